@@ -1,0 +1,110 @@
+//! The frame header (spec §7.2, semantics §8.1).
+
+use super::reader::ByteReader;
+use crate::error::{Result, decode_error};
+use crate::limits::{BITDEPTH_RANGE, MAX_LEVELS, MAX_T0_EXPONENT, QP_RANGE};
+use crate::wavelet::DisplacementFrame;
+use crate::zerotree::{ComponentPlan, Profile};
+use glam::DVec3;
+
+/// `frame_magic`: "ZTMF".
+pub const MAGIC: [u8; 4] = *b"ZTMF";
+/// `version` this decoder implements.
+pub const VERSION: u8 = 1;
+
+/// Everything a decoder needs besides the units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameHeader {
+    pub profile: Profile,
+    pub levels: u8,
+    pub bitdepth: u8,
+    pub frame: DisplacementFrame,
+    pub update_weight: f32,
+    /// Grid → world: `world = grid / scale + origin`.
+    pub origin: DVec3,
+    pub scale: f64,
+    /// One per coded component (3, or 1 in normal mode).
+    pub qp: Vec<i32>,
+    pub plans: Vec<ComponentPlan>,
+}
+
+impl FrameHeader {
+    pub fn write(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&MAGIC);
+        out.push(VERSION);
+        out.push(self.profile.code());
+        out.push(self.levels);
+        out.push(self.bitdepth);
+        out.push(self.frame.code());
+        out.extend_from_slice(&self.update_weight.to_le_bytes());
+        for c in self.origin.to_array() {
+            out.extend_from_slice(&c.to_le_bytes());
+        }
+        out.extend_from_slice(&self.scale.to_le_bytes());
+        for (qp, p) in self.qp.iter().zip(&self.plans) {
+            out.push(*qp as u8);
+            out.push(p.lod0 as u8 | (p.k0.is_some() as u8) << 1);
+            if let Some(k) = p.k0 {
+                out.push(k);
+            }
+        }
+    }
+
+    pub fn read(r: &mut ByteReader) -> Result<FrameHeader> {
+        if r.bytes(4, "header: frame_magic")? != MAGIC {
+            return decode_error("header: not a ztmesh frame (bad magic)");
+        }
+        let version = r.u8("header: version")?;
+        if version != VERSION {
+            return Err(crate::Error::Unsupported(format!("header: bitstream version {version} (this decoder reads {VERSION})")));
+        }
+        let profile = r.u8("header: profile")?;
+        let profile = Profile::from_code(profile).ok_or_else(|| crate::Error::Unsupported(format!("header: profile {profile}")))?;
+        let levels = r.u8("header: levels")?;
+        if levels > MAX_LEVELS {
+            return decode_error(format!("header: levels {levels} exceeds {MAX_LEVELS}"));
+        }
+        let bitdepth = r.u8("header: bitdepth")?;
+        if !BITDEPTH_RANGE.contains(&bitdepth) {
+            return decode_error(format!("header: bitdepth {bitdepth} outside {BITDEPTH_RANGE:?}"));
+        }
+        let frame = r.u8("header: frame_mode")?;
+        let frame = DisplacementFrame::from_code(frame).ok_or_else(|| crate::Error::Decode(format!("header: frame_mode {frame}")))?;
+        let update_weight = r.f32("header: update_weight")?;
+        if !(0.0..=1.0).contains(&update_weight) {
+            return decode_error(format!("header: update_weight {update_weight} outside [0, 1]"));
+        }
+        let origin = DVec3::new(r.f64("header: origin")?, r.f64("header: origin")?, r.f64("header: origin")?);
+        let scale = r.f64("header: scale")?;
+        if !origin.is_finite() || !(scale.is_finite() && scale > 0.0) {
+            return decode_error("header: origin or scale not finite and positive");
+        }
+        let mut qp = Vec::new();
+        let mut plans = Vec::new();
+        for _ in 0..frame.components() {
+            let q = r.u8("header: qp")? as i32;
+            if !QP_RANGE.contains(&q) {
+                return decode_error(format!("header: qp {q} outside {QP_RANGE:?}"));
+            }
+            let flags = r.u8("header: component_flags")?;
+            if flags > 3 {
+                return decode_error(format!("header: component_flags {flags} has reserved bits set"));
+            }
+            let k0 = if flags & 2 != 0 {
+                let k = r.u8("header: k0")?;
+                if k > MAX_T0_EXPONENT {
+                    return decode_error(format!("header: k0 {k} exceeds {MAX_T0_EXPONENT}"));
+                }
+                Some(k)
+            } else {
+                None
+            };
+            qp.push(q);
+            plans.push(ComponentPlan { lod0: flags & 1 != 0, k0 });
+        }
+        if levels == 0 && plans.iter().any(|p| p.k0.is_some()) {
+            return decode_error("header: zerotree passes with 0 subdivision levels");
+        }
+        Ok(FrameHeader { profile, levels, bitdepth, frame, update_weight, origin, scale, qp, plans })
+    }
+}

@@ -1,0 +1,70 @@
+//! The decoder: bytes → header → base → hierarchy → passes → coefficients → mesh (spec §9).
+
+use super::{Geometry, reconstruct};
+use crate::bitstream::{BaseMesh, ByteReader, FrameHeader, pass};
+use crate::error::{Result, config_error, decode_error};
+use crate::mesh::Mesh;
+use crate::quant::Coefficients;
+use crate::zerotree::{PassStats, ZerotreeDecoder};
+
+/// Decoder settings.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// Decode at most this many passes. Default: all present.
+    pub max_passes: Option<u32>,
+    /// Output the level-j mesh, j ≤ L. Default: L.
+    pub level: Option<u8>,
+}
+
+/// A decoded frame.
+#[derive(Clone, Debug)]
+pub struct DecodedFrame {
+    pub mesh: Mesh,
+    pub header: FrameHeader,
+    pub base: BaseMesh,
+    pub geometry: Geometry,
+    /// The reconstructed coefficients (exact when every pass was decoded).
+    pub coefficients: Coefficients,
+    pub passes: u32,
+    pub total_passes: u32,
+    /// Per decoded pass, per component.
+    pub stats: Vec<Vec<PassStats>>,
+    /// Bytes of an incomplete final pass unit that were ignored.
+    pub truncated_bytes: usize,
+}
+
+/// Decodes one frame (spec §9). A trailing incomplete pass unit is ignored and reported in
+/// [`DecodedFrame::truncated_bytes`]; anything else malformed is an error.
+pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> {
+    let mut r = ByteReader::new(bytes);
+    let header = FrameHeader::read(&mut r)?;
+    if let Some(j) = opts.level {
+        if j > header.levels {
+            return config_error(format!("level {j} is outside [0, {}] for this frame", header.levels));
+        }
+    }
+    let base = BaseMesh::read(r.sized("frame: base_mesh_unit")?, header.bitdepth)?;
+    let geometry = Geometry::build(&base, header.levels, header.frame)?;
+    let n0 = geometry.hierarchy.base_vertices();
+    let mut zt = ZerotreeDecoder::new(&geometry.tree, &header.plans, n0);
+    let total_passes = zt.total_passes();
+    let limit = opts.max_passes.unwrap_or(u32::MAX);
+    let mut stats = Vec::new();
+    let mut truncated_bytes = 0;
+    while !r.is_empty() && zt.passes_done() < limit {
+        let start = r.pos();
+        let Ok(payload) = r.sized("frame: pass_unit") else {
+            truncated_bytes = bytes.len() - start;
+            break;
+        };
+        let n = zt.passes_done();
+        if n >= total_passes {
+            return decode_error(format!("frame: data after the last pass ({total_passes})"));
+        }
+        let unit = pass::read(payload, n, &header.plans)?;
+        stats.push(zt.decode_pass(&unit)?);
+    }
+    let coefficients = zt.reconstruction();
+    let mesh = reconstruct(&geometry, &header, &coefficients, opts.level);
+    Ok(DecodedFrame { mesh, header, base, passes: zt.passes_done(), total_passes, geometry, coefficients, stats, truncated_bytes })
+}

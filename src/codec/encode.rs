@@ -1,0 +1,200 @@
+//! The encoder: mesh → clean → base → subdivide → displace → frame → lift → quantize → passes.
+
+use super::{Geometry, reconstruct};
+use crate::bitstream::{BaseMesh, FrameHeader, pass, put_uv};
+use crate::error::{Result, config_error};
+use crate::mesh::{CleanReport, Mesh, clean};
+use crate::quant::{Coefficients, check_qp, quantize};
+use crate::remesh::{BaseTarget, GridTransform, decimate, displace};
+use crate::wavelet::{DisplacementFrame, lifting};
+use crate::zerotree::{PassStats, Profile, ZerotreeEncoder};
+use std::time::Instant;
+
+/// Encoder settings. `Default` gives the documented defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EncoderConfig {
+    /// Subdivision levels L, in [0, 6]. Default: 3.
+    pub levels: u8,
+    /// Position bit depth, in [6, 16]. Default: 12.
+    pub bitdepth: u8,
+    /// QP per component (normal/tangent/bitangent or x/y/z), in [0, 51]. Default: 16 each.
+    pub qp: [i32; 3],
+    /// Base-mesh size. Default: 6% of the input faces.
+    pub base: BaseTarget,
+    /// Stop after this many passes. Default: all (lossless w.r.t. the quantized coefficients).
+    pub max_passes: Option<u32>,
+    /// Lifting update weight u in [0, 1]; 0 disables the update step. Default: 0.125 (V-DMC).
+    pub update_weight: f32,
+    /// Displacement coordinates. Default: local.
+    pub frame: DisplacementFrame,
+    pub profile: Profile,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        EncoderConfig {
+            levels: 3,
+            bitdepth: 12,
+            qp: [16; 3],
+            base: BaseTarget::default(),
+            max_passes: None,
+            update_weight: lifting::DEFAULT_UPDATE_WEIGHT,
+            frame: DisplacementFrame::default(),
+            profile: Profile::default(),
+        }
+    }
+}
+
+impl EncoderConfig {
+    pub fn validate(&self) -> Result<()> {
+        if self.levels > crate::limits::MAX_LEVELS {
+            return config_error(format!("levels {} is outside [0, {}]", self.levels, crate::limits::MAX_LEVELS));
+        }
+        if !crate::limits::BITDEPTH_RANGE.contains(&self.bitdepth) {
+            return config_error(format!("bit depth {} is outside {:?}", self.bitdepth, crate::limits::BITDEPTH_RANGE));
+        }
+        for &q in &self.qp {
+            check_qp(q)?;
+        }
+        if !(0.0..=1.0).contains(&self.update_weight) {
+            return config_error(format!("update weight {} is outside [0, 1]", self.update_weight));
+        }
+        Ok(())
+    }
+}
+
+/// What the encoder did, for logs and `info`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EncodeReport {
+    pub clean: CleanReport,
+    pub input_vertices: usize,
+    pub input_faces: usize,
+    pub base_vertices: usize,
+    pub base_faces: usize,
+    pub subdivided_vertices: usize,
+    /// Milliseconds in the front end (clean, decimate, subdivide, displace, lift, quantize).
+    pub front_end_ms: f64,
+    /// Milliseconds in zerotree coding.
+    pub zerotree_ms: f64,
+}
+
+/// The front end's result: everything up to the quantized coefficients.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub header: FrameHeader,
+    pub base: BaseMesh,
+    pub geometry: Geometry,
+    pub coefficients: Coefficients,
+    pub report: EncodeReport,
+}
+
+/// An encoded frame, with what the encoder knows about it.
+#[derive(Clone, Debug)]
+pub struct EncodedFrame {
+    pub bytes: Vec<u8>,
+    pub header: FrameHeader,
+    /// `pass_ends[k]`: the byte length of the frame cut after k passes (k = 0: no pass).
+    pub pass_ends: Vec<usize>,
+    /// The exact quantized coefficients, per component and vertex.
+    pub coefficients: Coefficients,
+    /// The decoder's output for these bytes, computed by the encoder.
+    pub reconstruction: Mesh,
+    /// Per pass, per component.
+    pub stats: Vec<Vec<PassStats>>,
+    pub geometry: Geometry,
+    pub base: BaseMesh,
+    pub report: EncodeReport,
+}
+
+impl EncodedFrame {
+    /// The frame cut after `k` passes (all of them if k is larger).
+    pub fn truncated(&self, k: usize) -> &[u8] {
+        &self.bytes[..self.pass_ends[k.min(self.pass_ends.len() - 1)]]
+    }
+}
+
+/// Runs the front end: clean, decimate, quantize the base, subdivide, displace, lift, quantize.
+pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
+    cfg.validate()?;
+    let t0 = Instant::now();
+    let (input, clean_report) = clean(mesh, true)?;
+    if input.faces.is_empty() {
+        return Err(crate::Error::Mesh("no faces left after cleaning".into()));
+    }
+    let grid = GridTransform::fit(&input, cfg.bitdepth)?;
+    let base_float = decimate(&input, cfg.base)?;
+    let base = BaseMesh { positions: base_float.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: base_float.faces.clone() };
+    // The decoder's base mesh is the canonical one (spec §9.1); the simple unit keeps the order,
+    // but round-tripping it keeps the encoder honest if a coder that reorders replaces it.
+    let mut unit = Vec::new();
+    base.write(cfg.bitdepth, &mut unit);
+    let base = BaseMesh::read(&unit, cfg.bitdepth)?;
+    let geometry = Geometry::build(&base, cfg.levels, cfg.frame)?;
+    let h = &geometry.hierarchy;
+    let surface = grid.mesh_to_grid(&input);
+    let mut d = displace::closest_point_displacements(&surface, &geometry.positions);
+    if let Some(f) = &geometry.frames {
+        f.to_local(cfg.frame, &mut d);
+    }
+    lifting::forward(h, &mut d, cfg.update_weight as f64);
+    let ncomp = cfg.frame.components();
+    let coefficients = quantize(h, &d, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
+    let plans = crate::zerotree::plan(&coefficients, h.base_vertices());
+    let header = FrameHeader {
+        profile: cfg.profile,
+        levels: cfg.levels,
+        bitdepth: cfg.bitdepth,
+        frame: cfg.frame,
+        update_weight: cfg.update_weight,
+        origin: grid.origin,
+        scale: grid.scale,
+        qp: cfg.qp[..ncomp].to_vec(),
+        plans,
+    };
+    let report = EncodeReport {
+        clean: clean_report,
+        input_vertices: input.positions.len(),
+        input_faces: input.faces.len(),
+        base_vertices: base.positions.len(),
+        base_faces: base.faces.len(),
+        subdivided_vertices: h.total_vertices(),
+        front_end_ms: t0.elapsed().as_secs_f64() * 1e3,
+        zerotree_ms: 0.0,
+    };
+    Ok(Analysis { header, base, geometry, coefficients, report })
+}
+
+/// Encodes one frame (spec §7.1).
+pub fn encode_frame(mesh: &Mesh, cfg: &EncoderConfig) -> Result<EncodedFrame> {
+    let a = analyze(mesh, cfg)?;
+    encode_analysis(a, cfg.max_passes)
+}
+
+/// Codes an [`Analysis`] into a frame, up to `max_passes` passes.
+pub fn encode_analysis(a: Analysis, max_passes: Option<u32>) -> Result<EncodedFrame> {
+    let Analysis { header, base, geometry, coefficients, mut report } = a;
+    let t0 = Instant::now();
+    let mut bytes = Vec::new();
+    header.write(&mut bytes);
+    let mut unit = Vec::new();
+    base.write(header.bitdepth, &mut unit);
+    put_uv(&mut bytes, unit.len() as u64);
+    bytes.extend_from_slice(&unit);
+    let mut pass_ends = vec![bytes.len()];
+    let mut stats = Vec::new();
+    let mut zt = ZerotreeEncoder::new(&geometry.tree, &coefficients, geometry.hierarchy.base_vertices());
+    let limit = max_passes.unwrap_or(u32::MAX);
+    while zt.passes_done() < limit {
+        let Some((unit, s)) = zt.encode_pass() else { break };
+        let mut payload = Vec::new();
+        pass::write(&unit, &mut payload);
+        put_uv(&mut bytes, payload.len() as u64);
+        bytes.extend_from_slice(&payload);
+        pass_ends.push(bytes.len());
+        stats.push(s);
+    }
+    let q_hat = zt.reconstruction();
+    report.zerotree_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let reconstruction = reconstruct(&geometry, &header, &q_hat, None);
+    Ok(EncodedFrame { bytes, header, pass_ends, coefficients, reconstruction, stats, geometry, base, report })
+}

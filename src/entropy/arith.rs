@@ -1,0 +1,269 @@
+//! Adaptive multi-symbol range coder (spec §9.5).
+//!
+//! A 32-bit range coder with byte-wise carry propagation (the LZMA `ShiftLow` scheme): `low` is
+//! kept in 64 bits, the pending byte and a run of 0xFF bytes are held back until a carry can no
+//! longer reach them. Two details keep short streams short, which matters because every pass of
+//! every component is a separately terminated stream:
+//! - the always-zero first byte of the LZMA scheme is not written;
+//! - the final flush picks the value in `[low, low + range)` with the most trailing zero bytes,
+//!   and trailing zero bytes are dropped: the decoder reads zeros past the end.
+//!
+//! Models are adaptive frequency tables ([`AdaptiveModel`]): counts start at
+//! [`AdaptiveModel::INIT`], grow by [`AdaptiveModel::INCREMENT`] per coded symbol and are halved
+//! when their total passes [`AdaptiveModel::LIMIT`].
+//!
+//! This work is based on: G. N. N. Martin, "Range encoding: an algorithm for removing redundancy
+//! from a digitised message", 1979; I. Pavlov, LZMA SDK range coder.
+
+use crate::error::{Result, decode_error};
+
+const TOP: u32 = 1 << 24;
+
+/// An adaptive frequency model over `N` symbols.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct AdaptiveModel<const N: usize> {
+    freq: [u32; N],
+    total: u32,
+}
+
+impl<const N: usize> Default for AdaptiveModel<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> AdaptiveModel<N> {
+    pub const INIT: u32 = 4;
+    pub const INCREMENT: u32 = 32;
+    pub const LIMIT: u32 = 1 << 16;
+
+    pub fn new() -> Self {
+        AdaptiveModel { freq: [Self::INIT; N], total: Self::INIT * N as u32 }
+    }
+
+    /// Cumulative count below `s` and the count of `s`.
+    #[inline]
+    fn interval(&self, s: usize) -> (u32, u32) {
+        let cum = self.freq[..s].iter().sum();
+        (cum, self.freq[s])
+    }
+
+    #[inline]
+    fn update(&mut self, s: usize) {
+        self.freq[s] += Self::INCREMENT;
+        self.total += Self::INCREMENT;
+        if self.total > Self::LIMIT {
+            self.total = 0;
+            for f in &mut self.freq {
+                *f = (*f + 1) / 2;
+                self.total += *f;
+            }
+        }
+    }
+
+    /// The model's current estimate of the cost of `s`, in bits.
+    pub fn cost(&self, s: usize) -> f64 {
+        -(self.freq[s] as f64 / self.total as f64).log2()
+    }
+}
+
+/// Something symbols can be coded into: a range encoder, or a bit counter.
+pub trait SymbolWriter {
+    /// Codes symbol `s` with `model` and adapts the model.
+    fn put<const N: usize>(&mut self, model: &mut AdaptiveModel<N>, s: usize);
+}
+
+/// The range encoder.
+#[derive(Clone, Debug)]
+pub struct RangeEncoder {
+    low: u64,
+    range: u32,
+    cache: u8,
+    cache_size: u64,
+    out: Vec<u8>,
+}
+
+impl Default for RangeEncoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RangeEncoder {
+    pub fn new() -> Self {
+        RangeEncoder { low: 0, range: u32::MAX, cache: 0, cache_size: 1, out: Vec::new() }
+    }
+
+    #[inline]
+    fn encode(&mut self, cum: u32, freq: u32, total: u32) {
+        let r = self.range / total;
+        self.low += r as u64 * cum as u64;
+        self.range = r * freq;
+        while self.range < TOP {
+            self.range <<= 8;
+            self.shift_low();
+        }
+    }
+
+    #[inline]
+    fn shift_low(&mut self) {
+        if (self.low as u32) < 0xFF00_0000 || (self.low >> 32) != 0 {
+            let carry = (self.low >> 32) as u8;
+            let mut temp = self.cache;
+            loop {
+                self.out.push(temp.wrapping_add(carry));
+                temp = 0xFF;
+                self.cache_size -= 1;
+                if self.cache_size == 0 {
+                    break;
+                }
+            }
+            self.cache = (self.low >> 24) as u8;
+        }
+        self.cache_size += 1;
+        self.low = (self.low & 0x00FF_FFFF) << 8;
+    }
+
+    /// Terminates the stream and returns its bytes.
+    pub fn finish(mut self) -> Vec<u8> {
+        let end = self.low + self.range as u64;
+        for mask in [u32::MAX as u64, 0xFF_FFFF, 0xFFFF, 0xFF, 0] {
+            let v = (self.low + mask) & !mask;
+            if v < end {
+                self.low = v;
+                break;
+            }
+        }
+        for _ in 0..5 {
+            self.shift_low();
+        }
+        // The first byte of this scheme is always zero; the decoder assumes it.
+        let mut out = self.out.split_off(1);
+        while out.last() == Some(&0) {
+            out.pop();
+        }
+        out
+    }
+}
+
+impl SymbolWriter for RangeEncoder {
+    #[inline]
+    fn put<const N: usize>(&mut self, model: &mut AdaptiveModel<N>, s: usize) {
+        let (cum, freq) = model.interval(s);
+        self.encode(cum, freq, model.total);
+        model.update(s);
+    }
+}
+
+/// Counts the bits symbols would cost, adapting the models exactly as the encoder would.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BitCounter {
+    pub bits: f64,
+}
+
+impl SymbolWriter for BitCounter {
+    fn put<const N: usize>(&mut self, model: &mut AdaptiveModel<N>, s: usize) {
+        self.bits += model.cost(s);
+        model.update(s);
+    }
+}
+
+/// The range decoder. Bytes past the end of its slice read as zero (see the module docs).
+#[derive(Clone, Debug)]
+pub struct RangeDecoder<'a> {
+    data: &'a [u8],
+    pos: usize,
+    range: u32,
+    code: u32,
+}
+
+impl<'a> RangeDecoder<'a> {
+    pub fn new(data: &'a [u8]) -> Self {
+        let mut d = RangeDecoder { data, pos: 0, range: u32::MAX, code: 0 };
+        for _ in 0..4 {
+            d.code = (d.code << 8) | d.next_byte() as u32;
+        }
+        d
+    }
+
+    #[inline]
+    fn next_byte(&mut self) -> u8 {
+        let b = self.data.get(self.pos).copied().unwrap_or(0);
+        self.pos = self.pos.saturating_add(1);
+        b
+    }
+
+    /// Decodes one symbol with `model` and adapts the model.
+    #[inline]
+    pub fn get<const N: usize>(&mut self, model: &mut AdaptiveModel<N>) -> Result<usize> {
+        let r = self.range / model.total;
+        let v = self.code / r;
+        if v >= model.total {
+            return decode_error("arith: code value outside the model's range (corrupt pass data)");
+        }
+        let mut s = 0;
+        let mut cum = 0;
+        while s + 1 < N && cum + model.freq[s] <= v {
+            cum += model.freq[s];
+            s += 1;
+        }
+        self.code -= r * cum;
+        self.range = r * model.freq[s];
+        while self.range < TOP {
+            self.code = (self.code << 8) | self.next_byte() as u32;
+            self.range <<= 8;
+        }
+        model.update(s);
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_round_trip_skewed_and_flat() {
+        let mut seq = Vec::new();
+        let mut s = 7u32;
+        for i in 0..20000 {
+            s = s.wrapping_mul(1103515245).wrapping_add(12345);
+            seq.push(if i < 10000 { ((s >> 16) % 4) as usize } else { ((s >> 16) % 23 == 0) as usize * 3 });
+        }
+        let mut enc = RangeEncoder::new();
+        let mut m = AdaptiveModel::<4>::new();
+        for &x in &seq {
+            enc.put(&mut m, x);
+        }
+        let bytes = enc.finish();
+        let mut dec = RangeDecoder::new(&bytes);
+        let mut m = AdaptiveModel::<4>::new();
+        for &x in &seq {
+            assert_eq!(dec.get(&mut m).unwrap(), x);
+        }
+    }
+
+    #[test]
+    fn verify_all_first_symbol_costs_no_bytes() {
+        let mut enc = RangeEncoder::new();
+        let mut m = AdaptiveModel::<4>::new();
+        for _ in 0..100 {
+            enc.put(&mut m, 0);
+        }
+        assert!(enc.finish().len() <= 1);
+    }
+
+    #[test]
+    fn verify_counter_matches_encoder_size() {
+        let mut enc = RangeEncoder::new();
+        let mut cnt = BitCounter::default();
+        let (mut m1, mut m2) = (AdaptiveModel::<4>::new(), AdaptiveModel::<4>::new());
+        for i in 0..5000usize {
+            let s = (i * 7 % 11 % 4) & 3;
+            enc.put(&mut m1, s);
+            cnt.put(&mut m2, s);
+        }
+        let bytes = enc.finish().len() as f64 * 8.0;
+        assert!((bytes - cnt.bits).abs() < 40.0, "{bytes} vs {}", cnt.bits);
+    }
+}

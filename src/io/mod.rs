@@ -1,0 +1,3 @@
+//! File formats around the codec that are not meshes: NumPy `.npz` for coefficient dumps.
+
+pub mod npz;

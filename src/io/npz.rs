@@ -1,0 +1,156 @@
+//! NumPy `.npz` archives of int32 arrays: a writer, and a reader for uncompressed archives.
+//!
+//! An `.npz` is a zip file of `.npy` files. The writer stores entries uncompressed (zip method 0)
+//! with CRC-32s, which `numpy.load` reads directly. `.npy` is format version 1.0 with a
+//! little-endian `<i4` array, C order, the header padded so the data starts at a multiple of 64.
+
+use crate::error::{Result, decode_error};
+
+/// A named int32 array with its shape.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Array {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub data: Vec<i32>,
+}
+
+impl Array {
+    pub fn new(name: impl Into<String>, shape: Vec<usize>, data: Vec<i32>) -> Self {
+        let a = Array { name: name.into(), shape, data };
+        assert_eq!(a.shape.iter().product::<usize>(), a.data.len(), "npz: shape does not match data");
+        a
+    }
+}
+
+fn npy_bytes(a: &Array) -> Vec<u8> {
+    let shape = match a.shape.len() {
+        1 => format!("({},)", a.shape[0]),
+        _ => format!("({})", a.shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+    };
+    let mut header = format!("{{'descr': '<i4', 'fortran_order': False, 'shape': {shape}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = Vec::with_capacity(10 + header.len() + a.data.len() * 4);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for v in &a.data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// Serializes arrays as an `.npz` (entries `NAME.npy`).
+pub fn write(arrays: &[Array]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut central = Vec::new();
+    for a in arrays {
+        let name = format!("{}.npy", a.name);
+        let data = npy_bytes(a);
+        let crc = crc32fast::hash(&data);
+        let offset = out.len() as u32;
+        let common = |v: &mut Vec<u8>| {
+            v.extend_from_slice(&20u16.to_le_bytes()); // version needed
+            v.extend_from_slice(&0u16.to_le_bytes()); // flags
+            v.extend_from_slice(&0u16.to_le_bytes()); // method: stored
+            v.extend_from_slice(&0u16.to_le_bytes()); // time
+            v.extend_from_slice(&0x21u16.to_le_bytes()); // date: 1980-01-01
+            v.extend_from_slice(&crc.to_le_bytes());
+            v.extend_from_slice(&(data.len() as u32).to_le_bytes());
+            v.extend_from_slice(&(data.len() as u32).to_le_bytes());
+            v.extend_from_slice(&(name.len() as u16).to_le_bytes());
+            v.extend_from_slice(&0u16.to_le_bytes()); // extra
+        };
+        out.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
+        common(&mut out);
+        out.extend_from_slice(name.as_bytes());
+        out.extend_from_slice(&data);
+        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
+        central.extend_from_slice(&20u16.to_le_bytes()); // made by
+        common(&mut central);
+        central.extend_from_slice(&[0u8; 8]); // comment len, disk, internal attr, (2 of 4) external
+        central.extend_from_slice(&[0u8; 2]);
+        central.extend_from_slice(&offset.to_le_bytes());
+        central.extend_from_slice(name.as_bytes());
+    }
+    let cd_offset = out.len() as u32;
+    out.extend_from_slice(&central);
+    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    out.extend_from_slice(&[0u8; 4]);
+    out.extend_from_slice(&(arrays.len() as u16).to_le_bytes());
+    out.extend_from_slice(&(arrays.len() as u16).to_le_bytes());
+    out.extend_from_slice(&(central.len() as u32).to_le_bytes());
+    out.extend_from_slice(&cd_offset.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes());
+    out
+}
+
+/// Reads an uncompressed `.npz` of `<i4` arrays (as [`write`] makes), checking CRCs.
+pub fn read(bytes: &[u8]) -> Result<Vec<Array>> {
+    let mut out = Vec::new();
+    let mut pos = 0usize;
+    let u16_at = |p: usize| -> Result<usize> {
+        bytes.get(p..p + 2).map(|b| u16::from_le_bytes([b[0], b[1]]) as usize).ok_or(crate::Error::Decode("npz: truncated".into()))
+    };
+    let u32_at = |p: usize| -> Result<u32> {
+        bytes.get(p..p + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).ok_or(crate::Error::Decode("npz: truncated".into()))
+    };
+    while u32_at(pos)? == 0x0403_4b50 {
+        if u16_at(pos + 8)? != 0 {
+            return decode_error("npz: compressed entries are not supported");
+        }
+        let crc = u32_at(pos + 14)?;
+        let size = u32_at(pos + 18)? as usize;
+        let name_len = u16_at(pos + 26)?;
+        let extra = u16_at(pos + 28)?;
+        let name_start = pos + 30;
+        let data_start = name_start + name_len + extra;
+        let name = bytes.get(name_start..name_start + name_len).ok_or(crate::Error::Decode("npz: truncated".into()))?;
+        let data = bytes.get(data_start..data_start + size).ok_or(crate::Error::Decode("npz: truncated".into()))?;
+        if crc32fast::hash(data) != crc {
+            return decode_error("npz: CRC mismatch");
+        }
+        let name = String::from_utf8_lossy(name).trim_end_matches(".npy").to_string();
+        out.push(parse_npy(name, data)?);
+        pos = data_start + size;
+    }
+    Ok(out)
+}
+
+fn parse_npy(name: String, d: &[u8]) -> Result<Array> {
+    if d.len() < 10 || &d[..6] != b"\x93NUMPY" {
+        return decode_error("npy: bad magic");
+    }
+    let hl = u16::from_le_bytes([d[8], d[9]]) as usize;
+    let header = std::str::from_utf8(d.get(10..10 + hl).ok_or(crate::Error::Decode("npy: truncated header".into()))?)
+        .map_err(|_| crate::Error::Decode("npy: header not text".into()))?;
+    if !header.contains("'<i4'") {
+        return decode_error("npy: only <i4 arrays are supported");
+    }
+    let shape_txt = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).unwrap_or("");
+    let shape: Vec<usize> = shape_txt.trim_start_matches([' ', '(']).split(',').filter_map(|s| s.trim().parse().ok()).collect();
+    let body = &d[10 + hl..];
+    let n: usize = shape.iter().product();
+    if body.len() != n * 4 {
+        return decode_error("npy: data size does not match shape");
+    }
+    let data = body.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    Ok(Array { name, shape, data })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_round_trip() {
+        let arrays = vec![Array::new("lod0", vec![3], vec![1, -2, 3]), Array::new("level1_parents", vec![2, 2], vec![0, 1, 1, 2])];
+        let bytes = write(&arrays);
+        assert_eq!(read(&bytes).unwrap(), arrays);
+        // Data starts 64-byte aligned inside each .npy.
+        let npy = npy_bytes(&arrays[0]);
+        assert_eq!((npy.len() - 12) % 64, 0);
+    }
+}

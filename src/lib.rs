@@ -1,0 +1,39 @@
+//! # ztmesh
+//!
+//! A codec for dynamic (time-varying) triangle meshes: each frame is decimated to a base mesh,
+//! subdivided back up by mid-point subdivision, and the displacements from the subdivided
+//! surface to the input are lifting-transformed, quantized and coded with **zerotrees on the
+//! edge hierarchy** in embedded passes.
+//!
+//! The modules follow the pipeline, data flowing one way:
+//!
+//! | stage | module | what it does |
+//! |---|---|---|
+//! | mesh | [`mesh`] | model, OBJ/PLY/glTF I/O, cleaning |
+//! | remesh | [`remesh`] | decimation, grid quantization, subdivision hierarchy, displacements |
+//! | wavelet | [`wavelet`] | local frames, lifting |
+//! | quantize | [`quant`] | V-DMC TM v4 quantization |
+//! | zerotree | [`zerotree`] | edge trees, dominant and subordinate passes |
+//! | entropy | [`entropy`] | range coder, RLGR, bit packing |
+//! | bitstream | [`bitstream`] | frame header, base-mesh unit, pass units (spec §7) |
+//! | codec | [`codec`] | whole-frame encode and decode |
+//!
+//! The bitstream is specified in `spec/bitstream.md`; section numbers (§) in the code refer to it.
+
+#![forbid(unsafe_code)]
+
+pub mod bitstream;
+pub mod codec;
+pub mod entropy;
+pub mod error;
+pub mod io;
+pub mod limits;
+pub mod mesh;
+pub mod quant;
+pub mod remesh;
+pub mod wavelet;
+pub mod zerotree;
+
+pub use codec::{DecodeOptions, DecodedFrame, EncodedFrame, EncoderConfig, decode_frame, encode_frame};
+pub use error::{Error, Result};
+pub use mesh::Mesh;

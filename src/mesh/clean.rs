@@ -1,0 +1,255 @@
+//! Mesh cleaning: what makes a capture frame codable.
+//!
+//! Volumetric captures are dirty: seam vertices duplicated at identical positions, faces with a
+//! repeated index, the same triangle twice, edges shared by three or more faces, bow-tie vertices,
+//! and vertices no face uses. The edge hierarchy (spec §9.2) needs every edge to bound at most two
+//! faces, and the local frame needs consistent winding, so [`clean`] does, in order:
+//!
+//! 1. rejects non-finite coordinates on referenced vertices (an error, never a silent drop);
+//! 2. welds vertices with bit-identical positions (optional; on for input meshes);
+//! 3. drops faces with a repeated index and duplicate faces (same three vertices, any order);
+//! 4. *splits* non-manifold configurations instead of dropping faces: two faces are joined across
+//!    an edge only if exactly two faces use it, with opposite winding. Around each vertex the
+//!    faces joined that way form fans; every fan after the first gets its own copy of the vertex.
+//!    This resolves non-manifold edges, bow-tie vertices and winding flips in one rule;
+//! 5. as a last guarantee, drops any face that would still make an edge bound a third face
+//!    (counted in [`CleanReport::dropped_nonmanifold`]; zero on all shared data);
+//! 6. drops unreferenced vertices, keeping the others in their original order.
+
+use super::Mesh;
+use crate::error::{Error, Result};
+use std::collections::HashMap;
+
+/// What [`clean`] changed, for logs and reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CleanReport {
+    pub welded: usize,
+    pub degenerate_faces: usize,
+    pub duplicate_faces: usize,
+    pub split_vertices: usize,
+    pub dropped_nonmanifold: usize,
+    pub unreferenced: usize,
+}
+
+impl std::fmt::Display for CleanReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "welded {}, degenerate faces {}, duplicate faces {}, split vertices {}, \
+             non-manifold faces dropped {}, unreferenced vertices {}",
+            self.welded,
+            self.degenerate_faces,
+            self.duplicate_faces,
+            self.split_vertices,
+            self.dropped_nonmanifold,
+            self.unreferenced
+        )
+    }
+}
+
+/// Cleans a mesh (see the module docs). `weld` merges bit-identical positions first.
+pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
+    mesh.validate_indices().map_err(Error::Mesh)?;
+    let mut report = CleanReport::default();
+    for f in &mesh.faces {
+        for &v in f {
+            if !mesh.positions[v as usize].is_finite() {
+                return Err(Error::Mesh(format!("vertex {v} has a non-finite coordinate")));
+            }
+        }
+    }
+    // 2. Weld.
+    let mut remap: Vec<u32> = (0..mesh.positions.len() as u32).collect();
+    if weld {
+        let mut seen: HashMap<[u64; 3], u32> = HashMap::with_capacity(mesh.positions.len());
+        for (i, p) in mesh.positions.iter().enumerate() {
+            // +0.0 and -0.0 are the same point.
+            let key = (*p + glam::DVec3::ZERO).to_array().map(f64::to_bits);
+            let first = *seen.entry(key).or_insert(i as u32);
+            if first != i as u32 {
+                remap[i] = first;
+                report.welded += 1;
+            }
+        }
+    }
+    // 3. Degenerate and duplicate faces.
+    let mut faces: Vec<[u32; 3]> = Vec::with_capacity(mesh.faces.len());
+    let mut face_set: HashMap<[u32; 3], ()> = HashMap::with_capacity(mesh.faces.len());
+    for f in &mesh.faces {
+        let g = f.map(|v| remap[v as usize]);
+        if g[0] == g[1] || g[1] == g[2] || g[0] == g[2] {
+            report.degenerate_faces += 1;
+            continue;
+        }
+        let mut key = g;
+        key.sort_unstable();
+        if face_set.insert(key, ()).is_some() {
+            report.duplicate_faces += 1;
+            continue;
+        }
+        faces.push(g);
+    }
+    let mut positions = mesh.positions.clone();
+    // 4. Split into manifold fans.
+    report.split_vertices = split_fans(&mut positions, &mut faces);
+    // 5. Guarantee at most two faces per edge.
+    let mut uses: HashMap<(u32, u32), u8> = HashMap::with_capacity(faces.len() * 3 / 2);
+    let before = faces.len();
+    faces.retain(|f| {
+        let keys = [0, 1, 2].map(|k| edge_key(f[k], f[(k + 1) % 3]));
+        if keys.iter().any(|k| uses.get(k).copied().unwrap_or(0) >= 2) {
+            return false;
+        }
+        for k in keys {
+            *uses.entry(k).or_insert(0) += 1;
+        }
+        true
+    });
+    report.dropped_nonmanifold = before - faces.len();
+    // 6. Compact.
+    let mut used = vec![false; positions.len()];
+    for f in &faces {
+        for &v in f {
+            used[v as usize] = true;
+        }
+    }
+    let mut new_index = vec![u32::MAX; positions.len()];
+    let mut out_pos = Vec::with_capacity(positions.len());
+    for (i, p) in positions.iter().enumerate() {
+        if used[i] {
+            new_index[i] = out_pos.len() as u32;
+            out_pos.push(*p);
+        }
+    }
+    // Vertices that welding merged away are not "unreferenced" in the user's sense.
+    report.unreferenced = positions.len() - out_pos.len() - report.welded;
+    let faces = faces.iter().map(|f| f.map(|v| new_index[v as usize])).collect();
+    Ok((Mesh::new(out_pos, faces), report))
+}
+
+fn edge_key(a: u32, b: u32) -> (u32, u32) {
+    if a < b { (a, b) } else { (b, a) }
+}
+
+fn find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        let p = parent[x as usize];
+        parent[x as usize] = parent[p as usize];
+        x = p;
+    }
+    x
+}
+
+/// Splits vertices into manifold fans (step 4); returns how many vertex copies were made.
+fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> usize {
+    // Directed uses of each undirected edge: (face, corner k of the edge's start).
+    let mut edges: HashMap<(u32, u32), Vec<(u32, u8)>> = HashMap::with_capacity(faces.len() * 3 / 2);
+    for (fi, f) in faces.iter().enumerate() {
+        for k in 0..3u8 {
+            let (a, b) = (f[k as usize], f[(k as usize + 1) % 3]);
+            edges.entry(edge_key(a, b)).or_default().push((fi as u32, k));
+        }
+    }
+    // Union-find over corners (face * 3 + k): corners of one vertex in faces joined across a
+    // manifold, consistently wound edge belong to one fan.
+    let mut parent: Vec<u32> = (0..faces.len() as u32 * 3).collect();
+    for uses in edges.values() {
+        if uses.len() != 2 {
+            continue;
+        }
+        let (f, k) = (uses[0].0, uses[0].1 as u32);
+        let (g, j) = (uses[1].0, uses[1].1 as u32);
+        let a = faces[f as usize][k as usize];
+        let b = faces[f as usize][((k + 1) % 3) as usize];
+        // Opposite winding: g traverses b -> a, so g's corner j holds b.
+        if faces[g as usize][j as usize] != b {
+            continue;
+        }
+        // Corner of a in f is k, in g it is j+1; corner of b in f is k+1, in g it is j.
+        let pairs = [(f * 3 + k, g * 3 + (j + 1) % 3), (f * 3 + (k + 1) % 3, g * 3 + j)];
+        for (x, y) in pairs {
+            let (rx, ry) = (find(&mut parent, x), find(&mut parent, y));
+            if rx != ry {
+                parent[rx.max(ry) as usize] = rx.min(ry);
+            }
+        }
+        let _ = a;
+    }
+    // The fan whose root is the vertex's first corner keeps the vertex; others get copies.
+    let mut owner: HashMap<u32, u32> = HashMap::new(); // fan root corner -> vertex id
+    let mut first_fan: Vec<u32> = vec![u32::MAX; positions.len()];
+    let mut copies = 0;
+    for c in 0..faces.len() as u32 * 3 {
+        let root = find(&mut parent, c);
+        let (fi, k) = ((c / 3) as usize, (c % 3) as usize);
+        let v = faces[fi][k];
+        let id = if let Some(&id) = owner.get(&root) {
+            id
+        } else {
+            let id = if first_fan[v as usize] == u32::MAX {
+                first_fan[v as usize] = root;
+                v
+            } else {
+                positions.push(positions[v as usize]);
+                copies += 1;
+                (positions.len() - 1) as u32
+            };
+            owner.insert(root, id);
+            id
+        };
+        faces[fi][k] = id;
+    }
+    copies
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn verify_weld_degenerate_duplicate() {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::X, DVec3::new(5.0, 5.0, 5.0)];
+        let m = Mesh::new(p, vec![[0, 1, 2], [0, 3, 2], [0, 1, 1], [2, 1, 0]]);
+        let (c, r) = clean(&m, true).unwrap();
+        assert_eq!(r.welded, 1);
+        assert_eq!(r.degenerate_faces, 1);
+        assert_eq!(r.duplicate_faces, 2);
+        assert_eq!(r.unreferenced, 1);
+        assert_eq!(c.faces.len(), 1);
+        assert_eq!(c.positions.len(), 3);
+    }
+
+    #[test]
+    fn verify_three_faces_on_an_edge_are_split() {
+        // A "book" of three pages on the spine 0-1.
+        let p = vec![DVec3::ZERO, DVec3::Z, DVec3::X, DVec3::Y, DVec3::NEG_X];
+        let m = Mesh::new(p, vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]]);
+        let (c, r) = clean(&m, true).unwrap();
+        assert_eq!(c.faces.len(), 3, "no face is dropped");
+        assert_eq!(r.dropped_nonmanifold, 0);
+        let mut uses: HashMap<(u32, u32), usize> = HashMap::new();
+        for f in &c.faces {
+            for k in 0..3 {
+                *uses.entry(edge_key(f[k], f[(k + 1) % 3])).or_default() += 1;
+            }
+        }
+        assert!(uses.values().all(|&n| n <= 2));
+        assert!(r.split_vertices >= 2);
+    }
+
+    #[test]
+    fn verify_bowtie_vertex_is_split() {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::NEG_X, DVec3::NEG_Y];
+        let m = Mesh::new(p, vec![[0, 1, 2], [0, 3, 4]]);
+        let (c, r) = clean(&m, true).unwrap();
+        assert_eq!(r.split_vertices, 1);
+        assert_eq!(c.positions.len(), 6);
+    }
+
+    #[test]
+    fn verify_nan_is_an_error() {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::new(f64::NAN, 0.0, 0.0)];
+        assert!(clean(&Mesh::new(p, vec![[0, 1, 2]]), true).is_err());
+    }
+}

@@ -1,0 +1,288 @@
+//! glTF 2.0: read `.gltf` (with embedded data URIs or external `.bin` files) and `.glb`; write GLB.
+//!
+//! Every triangle primitive of every mesh in the default scene is read, with its node's world
+//! transform applied, and merged into one [`Mesh`]. Buffer, view and accessor extents are checked
+//! against the bytes actually present before reading, so a lying file gives an error, not a panic.
+
+use super::{Mesh, ParseError};
+use glam::{DMat4, DVec3};
+use std::path::Path;
+
+fn err(what: impl Into<String>) -> ParseError {
+    ParseError::new("json", what)
+}
+
+/// Parses glTF or GLB bytes. `base` resolves external buffer URIs (`None`: only GLB and data URIs).
+pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
+    let doc = gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("gltf: {e}")))?;
+    let mut buffers: Vec<Vec<u8>> = Vec::new();
+    for buf in doc.buffers() {
+        let data = match buf.source() {
+            gltf::buffer::Source::Bin => doc
+                .blob
+                .clone()
+                .ok_or_else(|| err("gltf: buffer refers to a missing GLB BIN chunk"))?,
+            gltf::buffer::Source::Uri(uri) => load_uri(uri, base)?,
+        };
+        if data.len() < buf.length() {
+            return Err(err(format!(
+                "gltf: buffer {} declares {} bytes but holds {}",
+                buf.index(),
+                buf.length(),
+                data.len()
+            )));
+        }
+        buffers.push(data);
+    }
+    let mut mesh = Mesh::default();
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    match scene {
+        Some(scene) => {
+            for node in scene.nodes() {
+                walk(&node, DMat4::IDENTITY, &buffers, &mut mesh, 0)?;
+            }
+        }
+        None => {
+            for m in doc.meshes() {
+                add_mesh(&m, DMat4::IDENTITY, &buffers, &mut mesh)?;
+            }
+        }
+    }
+    Ok(mesh)
+}
+
+fn walk(
+    node: &gltf::Node,
+    parent: DMat4,
+    buffers: &[Vec<u8>],
+    out: &mut Mesh,
+    depth: usize,
+) -> Result<(), ParseError> {
+    if depth > 64 {
+        return Err(err("gltf: node hierarchy deeper than 64 (cycle?)"));
+    }
+    let local = node.transform().matrix();
+    let local = DMat4::from_cols_array_2d(&local.map(|c| c.map(|v| v as f64)));
+    let world = parent * local;
+    if let Some(m) = node.mesh() {
+        add_mesh(&m, world, buffers, out)?;
+    }
+    for child in node.children() {
+        walk(&child, world, buffers, out, depth + 1)?;
+    }
+    Ok(())
+}
+
+fn check_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<(), ParseError> {
+    let view = acc.view().ok_or_else(|| err("gltf: sparse or view-less accessors are not supported"))?;
+    let elem = acc.size();
+    let stride = view.stride().unwrap_or(elem);
+    let need = if acc.count() == 0 { 0 } else { (acc.count() - 1) as u128 * stride as u128 + elem as u128 };
+    if acc.offset() as u128 + need > view.length() as u128 {
+        return Err(err(format!("gltf: accessor {} overruns its buffer view", acc.index())));
+    }
+    let buf = &buffers[view.buffer().index()];
+    if view.offset() as u128 + view.length() as u128 > buf.len() as u128 {
+        return Err(err(format!("gltf: buffer view {} overruns its buffer", view.index())));
+    }
+    Ok(())
+}
+
+fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -> Result<(), ParseError> {
+    for prim in m.primitives() {
+        if prim.mode() != gltf::mesh::Mode::Triangles {
+            return Err(err(format!("gltf: primitive mode {:?} is not supported (triangles only)", prim.mode())));
+        }
+        let pos_acc = prim
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| err("gltf: primitive without POSITION"))?;
+        check_accessor(&pos_acc, buffers)?;
+        if let Some(ix) = prim.indices() {
+            check_accessor(&ix, buffers)?;
+        }
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|v| v.as_slice()));
+        let base = out.positions.len() as u32;
+        let positions = reader.read_positions().ok_or_else(|| err("gltf: unreadable POSITION"))?;
+        let mut n = 0u32;
+        for p in positions {
+            let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            out.positions.push(world.transform_point3(p));
+            n += 1;
+        }
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(ix) => ix.into_u32().collect(),
+            None => (0..n).collect(),
+        };
+        if indices.len() % 3 != 0 {
+            return Err(err("gltf: index count is not a multiple of 3"));
+        }
+        for t in indices.chunks_exact(3) {
+            if t.iter().any(|&i| i >= n) {
+                return Err(err(format!("gltf: index out of range (primitive has {n} vertices)")));
+            }
+            out.faces.push([base + t[0], base + t[1], base + t[2]]);
+        }
+    }
+    Ok(())
+}
+
+fn load_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, ParseError> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (_, data) = rest
+            .split_once(";base64,")
+            .ok_or_else(|| err("gltf: only base64 data URIs are supported"))?;
+        return base64_decode(data).ok_or_else(|| err("gltf: bad base64 in data URI"));
+    }
+    let base = base.ok_or_else(|| err(format!("gltf: external buffer {uri:?} needs a file path")))?;
+    if uri.contains("..") || uri.starts_with('/') || uri.contains(':') {
+        return Err(err(format!("gltf: refusing buffer URI {uri:?} outside the file's folder")));
+    }
+    std::fs::read(base.join(uri)).map_err(|e| err(format!("gltf: buffer {uri:?}: {e}")))
+}
+
+fn base64_decode(s: &str) -> Option<Vec<u8>> {
+    let val = |c: u8| -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            _ => return None,
+        } as u32)
+    };
+    let bytes: Vec<u8> = s.bytes().filter(|&c| c != b'=' && !c.is_ascii_whitespace()).collect();
+    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
+    for chunk in bytes.chunks(4) {
+        let mut acc = 0u32;
+        for (i, &c) in chunk.iter().enumerate() {
+            acc |= val(c)? << (18 - 6 * i);
+        }
+        let n = match chunk.len() {
+            4 => 3,
+            3 => 2,
+            2 => 1,
+            _ => return None,
+        };
+        out.extend_from_slice(&acc.to_be_bytes()[1..1 + n]);
+    }
+    Some(out)
+}
+
+/// Writes a GLB with one mesh, one node and f32 positions with u32 indices.
+pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
+    let mut bin = Vec::with_capacity(mesh.positions.len() * 12 + mesh.faces.len() * 12);
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+    for p in &mesh.positions {
+        for (k, c) in p.to_array().into_iter().enumerate() {
+            let v = c as f32;
+            lo[k] = lo[k].min(v);
+            hi[k] = hi[k].max(v);
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    if mesh.positions.is_empty() {
+        (lo, hi) = ([0.0; 3], [0.0; 3]);
+    }
+    let pos_len = bin.len();
+    for f in &mesh.faces {
+        for &i in f {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let idx_len = bin.len() - pos_len;
+    let json = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "ztmesh"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "mode": 4}]}],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": 34962},
+            {"buffer": 0, "byteOffset": pos_len, "byteLength": idx_len, "target": 34963}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": mesh.positions.len(), "type": "VEC3",
+             "min": lo, "max": hi},
+            {"bufferView": 1, "componentType": 5125, "count": mesh.faces.len() * 3, "type": "SCALAR"}
+        ]
+    });
+    glb_container(json.to_string().into_bytes(), bin)
+}
+
+/// Frames a JSON chunk and a BIN chunk as GLB (glTF 2.0 §4.4), padding each to 4 bytes.
+pub fn glb_container(mut json: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    if !bin.is_empty() {
+        out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+        out.extend_from_slice(b"BIN\0");
+        out.extend_from_slice(&bin);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_glb_round_trip() {
+        let m = Mesh::new(
+            vec![DVec3::ZERO, DVec3::X, DVec3::new(0.5, 2.0, -1.0)],
+            vec![[0, 1, 2]],
+        );
+        assert_eq!(parse(&write_glb(&m), None).unwrap(), m);
+    }
+
+    #[test]
+    fn verify_base64() {
+        assert_eq!(base64_decode("aGVsbG8=").unwrap(), b"hello");
+        assert_eq!(base64_decode("aGk").unwrap(), b"hi");
+    }
+
+    #[test]
+    fn verify_gltf_with_data_uri_and_node_transform() {
+        let mut bin = Vec::new();
+        for v in [0f32, 0., 0., 1., 0., 0., 0., 1., 0.] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        let uri = format!("data:application/octet-stream;base64,{}", {
+            // Minimal base64 encoder for the test.
+            const A: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+            let mut s = String::new();
+            for c in bin.chunks(3) {
+                let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+                for i in 0..=c.len() {
+                    s.push(A[(n >> (18 - 6 * i) & 63) as usize] as char);
+                }
+            }
+            s
+        });
+        let json = serde_json::json!({
+            "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+            "nodes": [{"mesh": 0, "translation": [10.0, 0.0, 0.0]}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+            "buffers": [{"byteLength": 36, "uri": uri}],
+            "bufferViews": [{"buffer": 0, "byteLength": 36}],
+            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                           "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]}]
+        });
+        let m = parse(json.to_string().as_bytes(), None).unwrap();
+        assert_eq!(m.faces, vec![[0, 1, 2]]);
+        assert_eq!(m.positions[1], DVec3::new(11.0, 0.0, 0.0));
+    }
+}

@@ -1,0 +1,133 @@
+//! The triangle-mesh model, file I/O and cleaning.
+//!
+//! A [`Mesh`] is positions (`glam::DVec3`, f64 so that float64 sources such as fandisk and the
+//! integer grid of the codec are exact) and triangles of `u32` indices. Readers: OBJ, PLY (ASCII,
+//! binary little and big endian) and glTF 2.0 (.gltf, .glb). Writers: OBJ, PLY and GLB.
+
+pub mod clean;
+pub mod gltf;
+pub mod obj;
+pub mod ply;
+pub mod synth;
+
+use crate::error::{Error, Result};
+use glam::DVec3;
+use std::path::Path;
+
+pub use clean::{CleanReport, clean};
+
+/// A triangle mesh.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub positions: Vec<DVec3>,
+    pub faces: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    pub fn new(positions: Vec<DVec3>, faces: Vec<[u32; 3]>) -> Self {
+        Mesh { positions, faces }
+    }
+
+    /// Axis-aligned bounding box of the referenced and unreferenced vertices, `None` if empty.
+    pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
+        let first = *self.positions.first()?;
+        Some(self.positions.iter().fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
+    }
+
+    /// Checks that every face index is in range.
+    pub fn validate_indices(&self) -> std::result::Result<(), String> {
+        let n = self.positions.len() as u64;
+        for (i, f) in self.faces.iter().enumerate() {
+            if let Some(bad) = f.iter().find(|&&v| v as u64 >= n) {
+                return Err(format!("face {i} references vertex {bad}, but there are {n} vertices"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A position in a file where parsing stopped, with the reason; [`load`] adds the file name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParseError {
+    /// Where: `"line 12"`, `"byte 4096"`, `"header"`.
+    pub at: String,
+    pub what: String,
+}
+
+impl ParseError {
+    pub fn new(at: impl Into<String>, what: impl Into<String>) -> Self {
+        ParseError { at: at.into(), what: what.into() }
+    }
+    fn with_path(self, path: &Path) -> Error {
+        Error::Format { path: path.to_path_buf(), at: self.at, what: self.what }
+    }
+}
+
+/// Mesh file formats that ztmesh reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    Obj,
+    Ply,
+    Gltf,
+    Glb,
+}
+
+impl MeshFormat {
+    /// The format named by a file's extension.
+    pub fn from_path(path: &Path) -> Option<MeshFormat> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "obj" => Some(MeshFormat::Obj),
+            "ply" => Some(MeshFormat::Ply),
+            "gltf" => Some(MeshFormat::Gltf),
+            "glb" => Some(MeshFormat::Glb),
+            _ => None,
+        }
+    }
+}
+
+/// Parses a mesh from bytes in the given format. `.gltf` files with external buffers need
+/// [`load`], which can resolve them relative to the file.
+pub fn parse(bytes: &[u8], format: MeshFormat) -> std::result::Result<Mesh, ParseError> {
+    match format {
+        MeshFormat::Obj => obj::parse(bytes),
+        MeshFormat::Ply => ply::parse(bytes),
+        MeshFormat::Gltf | MeshFormat::Glb => gltf::parse(bytes, None),
+    }
+}
+
+/// Reads a mesh file, choosing the format by extension. Errors name the file and the place.
+pub fn load(path: &Path) -> Result<Mesh> {
+    let format = MeshFormat::from_path(path).ok_or_else(|| Error::Format {
+        path: path.to_path_buf(),
+        at: "file name".into(),
+        what: "unknown mesh extension (expected .obj, .ply, .gltf or .glb)".into(),
+    })?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let mesh = match format {
+        MeshFormat::Gltf => gltf::parse(&bytes, path.parent()),
+        _ => parse(&bytes, format),
+    }
+    .map_err(|e| e.with_path(path))?;
+    Ok(mesh)
+}
+
+/// Encodes a mesh in the given format (`Gltf` is written as GLB bytes).
+pub fn to_bytes(mesh: &Mesh, format: MeshFormat) -> Vec<u8> {
+    match format {
+        MeshFormat::Obj => obj::write(mesh),
+        MeshFormat::Ply => ply::write(mesh, ply::Encoding::BinaryLittleEndian),
+        MeshFormat::Gltf | MeshFormat::Glb => gltf::write_glb(mesh),
+    }
+}
+
+/// Writes a mesh file, choosing the format by extension.
+pub fn save(mesh: &Mesh, path: &Path) -> Result<()> {
+    let format = MeshFormat::from_path(path).ok_or_else(|| {
+        Error::Config(format!(
+            "{}: unknown output extension (expected .obj, .ply or .glb)",
+            path.display()
+        ))
+    })?;
+    std::fs::write(path, to_bytes(mesh, format)).map_err(|e| Error::io(path, e))
+}

@@ -1,0 +1,95 @@
+//! Wavefront OBJ: `v` and `f` records; everything else (vt, vn, groups, materials) is ignored.
+//!
+//! Faces may use `v`, `v/vt`, `v//vn` or `v/vt/vn` references and negative (relative) indices.
+//! Polygons with more than three corners are split into a triangle fan.
+
+use super::{Mesh, ParseError};
+use glam::DVec3;
+use std::fmt::Write;
+
+pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+        ParseError::new(format!("line {line}"), "obj: not UTF-8 text")
+    })?;
+    let mut mesh = Mesh::default();
+    let mut corners: Vec<u32> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let at = || format!("line {}", i + 1);
+        let line = raw.split('#').next().unwrap_or("").trim();
+        let mut tok = line.split_ascii_whitespace();
+        match tok.next() {
+            Some("v") => {
+                let mut c = [0.0f64; 3];
+                for v in c.iter_mut() {
+                    let t = tok
+                        .next()
+                        .ok_or_else(|| ParseError::new(at(), "obj: vertex needs 3 coordinates"))?;
+                    *v = t
+                        .parse()
+                        .map_err(|_| ParseError::new(at(), format!("obj: bad coordinate {t:?}")))?;
+                }
+                mesh.positions.push(DVec3::from_array(c));
+            }
+            Some("f") => {
+                corners.clear();
+                for t in tok {
+                    let idx = t.split('/').next().unwrap_or("");
+                    let k: i64 = idx
+                        .parse()
+                        .map_err(|_| ParseError::new(at(), format!("obj: bad face index {t:?}")))?;
+                    let n = mesh.positions.len() as i64;
+                    let abs = if k > 0 { k - 1 } else { n + k };
+                    if k == 0 || abs < 0 || abs >= n {
+                        return Err(ParseError::new(
+                            at(),
+                            format!("obj: face index {k} out of range (1..={n} so far)"),
+                        ));
+                    }
+                    corners.push(abs as u32);
+                }
+                if corners.len() < 3 {
+                    return Err(ParseError::new(at(), "obj: face needs at least 3 corners"));
+                }
+                for j in 1..corners.len() - 1 {
+                    mesh.faces.push([corners[0], corners[j], corners[j + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(mesh)
+}
+
+/// Writes `v` and `f` records; coordinates use Rust's shortest round-trip formatting, so the
+/// f64 values read back exactly.
+pub fn write(mesh: &Mesh) -> Vec<u8> {
+    let mut s = String::with_capacity(mesh.positions.len() * 40 + mesh.faces.len() * 24);
+    s.push_str("# written by ztmesh\n");
+    for p in &mesh.positions {
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for f in &mesh.faces {
+        let _ = writeln!(s, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1);
+    }
+    s.into_bytes()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_polygon_fan_and_relative_indices() {
+        let m = parse(b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1/1 2//2 3/3/3 -1\n").unwrap();
+        assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    #[test]
+    fn verify_error_names_line() {
+        let e = parse(b"v 0 0 0\nv 1 0\n").unwrap_err();
+        assert_eq!(e.at, "line 2");
+        let e = parse(b"v 0 0 0\nf 1 2 3\n").unwrap_err();
+        assert!(e.what.contains("out of range"), "{e:?}");
+    }
+}

@@ -1,0 +1,221 @@
+//! Exact closest point on a triangle mesh, over a bounding-volume hierarchy.
+//!
+//! The BVH is built once per input frame by median splits on the longest axis (leaves of up to
+//! [`LEAF_SIZE`] triangles, nodes in one flat array, depth-first, for cache locality). A query
+//! descends nearer child first and prunes boxes farther than the best distance found so far.
+//!
+//! This work is based on: C. Ericson, *Real-Time Collision Detection*, §5.1.5 (closest point on
+//! a triangle, Voronoi-region tests).
+
+use crate::mesh::Mesh;
+use glam::DVec3;
+
+const LEAF_SIZE: usize = 4;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    lo: DVec3,
+    hi: DVec3,
+    /// Leaf: first triangle in `order`; inner: index of the right child (left is next).
+    index: u32,
+    /// Leaf: triangle count; inner: 0.
+    count: u32,
+}
+
+/// A BVH over a mesh's triangles.
+pub struct Bvh {
+    nodes: Vec<Node>,
+    tris: Vec<[DVec3; 3]>,
+}
+
+/// The result of a closest-point query.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Closest {
+    pub point: DVec3,
+    pub dist2: f64,
+    pub triangle: u32,
+}
+
+impl Bvh {
+    pub fn build(mesh: &Mesh) -> Bvh {
+        let tris: Vec<[DVec3; 3]> = mesh.faces.iter().map(|f| f.map(|v| mesh.positions[v as usize])).collect();
+        let mut ids: Vec<u32> = (0..tris.len() as u32).collect();
+        let centroids: Vec<DVec3> = tris.iter().map(|t| (t[0] + t[1] + t[2]) / 3.0).collect();
+        let mut nodes = Vec::with_capacity(2 * tris.len() / LEAF_SIZE + 1);
+        if !tris.is_empty() {
+            build_node(&tris, &centroids, &mut ids, 0, &mut nodes);
+        }
+        // Store triangles in leaf order so a leaf's triangles are contiguous.
+        let tris = ids.iter().map(|&i| tris[i as usize]).collect();
+        Bvh { nodes, tris }
+    }
+
+    /// The closest point of the mesh to `p`; `None` for an empty mesh.
+    pub fn closest(&self, p: DVec3) -> Option<Closest> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let mut best = Closest { point: DVec3::ZERO, dist2: f64::INFINITY, triangle: 0 };
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
+            if box_dist2(node, p) >= best.dist2 {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.index as usize;
+                for (k, t) in self.tris[first..first + node.count as usize].iter().enumerate() {
+                    let q = closest_on_triangle(p, t[0], t[1], t[2]);
+                    let d2 = (q - p).length_squared();
+                    if d2 < best.dist2 {
+                        best = Closest { point: q, dist2: d2, triangle: (first + k) as u32 };
+                    }
+                }
+            } else {
+                let left = stack[sp] + 1;
+                let right = node.index;
+                let (dl, dr) = (box_dist2(&self.nodes[left as usize], p), box_dist2(&self.nodes[right as usize], p));
+                // Push the farther child first so the nearer one is popped next.
+                let (near, far) = if dl <= dr { (left, right) } else { (right, left) };
+                if sp + 2 <= stack.len() {
+                    stack[sp] = far;
+                    stack[sp + 1] = near;
+                    sp += 2;
+                }
+            }
+        }
+        Some(best)
+    }
+}
+
+fn box_dist2(n: &Node, p: DVec3) -> f64 {
+    let d = (n.lo - p).max(DVec3::ZERO).max(p - n.hi);
+    d.length_squared()
+}
+
+fn build_node(tris: &[[DVec3; 3]], cent: &[DVec3], ids: &mut [u32], offset: usize, nodes: &mut Vec<Node>) -> u32 {
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    let (mut clo, mut chi) = (lo, hi);
+    for &i in ids.iter() {
+        for v in tris[i as usize] {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        clo = clo.min(cent[i as usize]);
+        chi = chi.max(cent[i as usize]);
+    }
+    let me = nodes.len() as u32;
+    nodes.push(Node { lo, hi, index: offset as u32, count: ids.len() as u32 });
+    let ext = chi - clo;
+    // Depth is bounded by ~log2(n) thanks to median splits, far below the 64-entry query stack.
+    if ids.len() <= LEAF_SIZE || ext.max_element() <= 0.0 {
+        return me;
+    }
+    let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+    let mid = ids.len() / 2;
+    ids.select_nth_unstable_by(mid, |&a, &b| cent[a as usize][axis].total_cmp(&cent[b as usize][axis]));
+    let (left, right) = ids.split_at_mut(mid);
+    build_node(tris, cent, left, offset, nodes);
+    let r = build_node(tris, cent, right, offset + mid, nodes);
+    nodes[me as usize].index = r;
+    nodes[me as usize].count = 0;
+    me
+}
+
+/// Closest point to `p` on triangle `abc` (Ericson §5.1.5). Degenerate triangles work too.
+pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return a + ab * v;
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return a + ac * w;
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return b + (c - b) * w;
+    }
+    let denom = va + vb + vc;
+    if denom.abs() < f64::MIN_POSITIVE {
+        // Degenerate (collinear) triangle: fall back to the closest of its edges.
+        let cands = [seg(p, a, b), seg(p, b, c), seg(p, c, a)];
+        return cands.into_iter().min_by(|x, y| (*x - p).length_squared().total_cmp(&(*y - p).length_squared())).unwrap_or(a);
+    }
+    let v = vb / denom;
+    let w = vc / denom;
+    a + ab * v + ac * w
+}
+
+fn seg(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
+    let d = b - a;
+    let l = d.length_squared();
+    if l <= 0.0 {
+        return a;
+    }
+    a + d * ((p - a).dot(d) / l).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::synth::icosphere;
+
+    #[test]
+    fn verify_against_brute_force() {
+        let m = icosphere(3);
+        let bvh = Bvh::build(&m);
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        for _ in 0..200 {
+            let p = DVec3::new(rnd(), rnd(), rnd());
+            let got = bvh.closest(p).unwrap();
+            let want = m
+                .faces
+                .iter()
+                .map(|f| {
+                    let q = closest_on_triangle(p, m.positions[f[0] as usize], m.positions[f[1] as usize], m.positions[f[2] as usize]);
+                    (q - p).length_squared()
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!((got.dist2 - want).abs() < 1e-12, "{} vs {}", got.dist2, want);
+        }
+    }
+
+    #[test]
+    fn verify_triangle_regions() {
+        let (a, b, c) = (DVec3::ZERO, DVec3::X, DVec3::Y);
+        let q = closest_on_triangle(DVec3::new(0.2, 0.2, 5.0), a, b, c);
+        assert!((q - DVec3::new(0.2, 0.2, 0.0)).length() < 1e-15, "{q}");
+        assert_eq!(closest_on_triangle(DVec3::new(-1.0, -1.0, 0.0), a, b, c), a);
+        assert_eq!(closest_on_triangle(DVec3::new(0.5, -1.0, 0.0), a, b, c), DVec3::new(0.5, 0.0, 0.0));
+    }
+}

@@ -1,0 +1,59 @@
+//! The integer position grid (V-DMC geometry quantization).
+//!
+//! The codec works in grid units: positions are mapped onto `[0, 2^bitdepth − 1]` with one
+//! uniform scale over the bounding box's largest side, and base vertices are rounded to integer
+//! grid points. Displacements and their quantization (V-DMC's `s = 2^(16 − bitdepth + …)`) are in
+//! the same units, which is what makes the TM's QP scale meaningful.
+
+use crate::error::{Result, config_error};
+use crate::limits::BITDEPTH_RANGE;
+use crate::mesh::Mesh;
+use glam::DVec3;
+
+/// Maps world coordinates to grid coordinates: `grid = (world − origin) · scale`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridTransform {
+    pub origin: DVec3,
+    pub scale: f64,
+    pub bitdepth: u8,
+}
+
+impl GridTransform {
+    /// The grid of `bitdepth` bits over the mesh's bounding box.
+    pub fn fit(mesh: &Mesh, bitdepth: u8) -> Result<GridTransform> {
+        if !BITDEPTH_RANGE.contains(&bitdepth) {
+            return config_error(format!("bit depth {bitdepth} is outside {BITDEPTH_RANGE:?}"));
+        }
+        let Some((lo, hi)) = mesh.bounds() else {
+            return config_error("cannot fit a grid to an empty mesh");
+        };
+        let side = (hi - lo).max_element();
+        let max = ((1u32 << bitdepth) - 1) as f64;
+        let scale = if side > 0.0 { max / side } else { 1.0 };
+        Ok(GridTransform { origin: lo, scale, bitdepth })
+    }
+
+    pub fn max_coord(&self) -> u32 {
+        (1u32 << self.bitdepth) - 1
+    }
+
+    pub fn to_grid(&self, p: DVec3) -> DVec3 {
+        (p - self.origin) * self.scale
+    }
+
+    pub fn to_world(&self, g: DVec3) -> DVec3 {
+        g / self.scale + self.origin
+    }
+
+    /// Rounds a world position to its (clamped) integer grid point.
+    pub fn quantize(&self, p: DVec3) -> [u32; 3] {
+        let g = self.to_grid(p).round();
+        let m = self.max_coord() as f64;
+        g.to_array().map(|c| c.clamp(0.0, m) as u32)
+    }
+
+    /// The mesh in grid coordinates (not rounded).
+    pub fn mesh_to_grid(&self, mesh: &Mesh) -> Mesh {
+        Mesh::new(mesh.positions.iter().map(|&p| self.to_grid(p)).collect(), mesh.faces.clone())
+    }
+}

@@ -1,0 +1,17 @@
+//! Remeshing: from an input mesh to a base mesh, its subdivision hierarchy and displacements.
+//!
+//! - [`simplify`]: QEM decimation to the base mesh (meshoptimizer);
+//! - [`grid`]: position quantization onto the integer grid the codec works in (V-DMC style);
+//! - [`subdivide`]: mid-point subdivision in V-DMC TM order and the vertex hierarchy (spec §9.1);
+//! - [`bvh`]: exact closest point on a triangle mesh;
+//! - [`displace`]: displacements from the subdivided base to the input surface.
+
+pub mod bvh;
+pub mod displace;
+pub mod grid;
+pub mod simplify;
+pub mod subdivide;
+
+pub use grid::GridTransform;
+pub use simplify::{BaseTarget, decimate};
+pub use subdivide::Hierarchy;

@@ -1,0 +1,252 @@
+//! One component's EZW passes: dominant and subordinate, encoder and decoder (spec §9.3).
+//!
+//! Pass n of a component with start exponent k0 uses the threshold `T = 2^(k0 − n)`.
+//!
+//! **Dominant pass**: nodes are visited in vertex order (coarse to fine, a whole level before the
+//! next, so no child before its parent). A node inside a zerotree coded earlier in this pass is
+//! skipped. Otherwise, with `m` its magnitude (0 once significant, "counted as 0 afterwards"):
+//! `m ≥ T` codes POS or NEG and appends the node to the subordinate list with interval `[T, 2T)`;
+//! else, if every descendant's `m` is below T, ZTR (its descendants are skipped); else IZ.
+//!
+//! **Subordinate pass** (T ≥ 2): every list entry, in list order, halves its interval
+//! `[lo, lo + T)`: bit 1 if the magnitude is at least `lo + T/2`. At T = 1 intervals have length 1
+//! and there is nothing to send. Bits go raw or RLGR-coded, whichever is smaller.
+//!
+//! **Reconstruction** (spec §9.3.4): the centre of the interval, `lo + len/2`, or `lo` once the
+//! interval length is 1 (which gives magnitude 1 for coefficients found at T = 1).
+
+use super::tree::EdgeTree;
+use crate::entropy::{AdaptiveModel, BitReader, BitWriter, RangeDecoder, RangeEncoder, SymbolWriter, rlgr};
+use crate::error::{Result, decode_error};
+
+/// A dominant-pass symbol (spec §8.4); the discriminant is the arithmetic-coder symbol index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Symbol {
+    Pos = 0,
+    Neg = 1,
+    Ztr = 2,
+    Iz = 3,
+}
+
+impl Symbol {
+    fn from_index(i: usize) -> Symbol {
+        [Symbol::Pos, Symbol::Neg, Symbol::Ztr, Symbol::Iz][i]
+    }
+}
+
+/// What one component's pass contained, for `ztmesh info`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PassStats {
+    /// Count of POS, NEG, ZTR, IZ.
+    pub symbols: [u32; 4],
+    pub refinement_bits: u32,
+    /// Whether the refinement bits were RLGR-coded (else raw).
+    pub rlgr: bool,
+    pub dominant_bytes: u32,
+    pub subordinate_bytes: u32,
+    pub lod0_bytes: u32,
+}
+
+/// The subordinate section of a pass: how the refinement bits are coded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Refinement {
+    pub rlgr: bool,
+    pub bytes: Vec<u8>,
+}
+
+/// State shared by encoder and decoder: significance, signs, the subordinate list, the model.
+#[derive(Clone, Debug)]
+pub struct ComponentState {
+    pub k0: u8,
+    /// Passes completed so far.
+    pub passes: u8,
+    significant: Vec<bool>,
+    negative: Vec<bool>,
+    sublist: Vec<u32>,
+    lo: Vec<u32>,
+    model: AdaptiveModel<4>,
+    skip: Vec<bool>,
+}
+
+impl ComponentState {
+    pub fn new(nodes: usize, k0: u8) -> Self {
+        ComponentState {
+            k0,
+            passes: 0,
+            significant: vec![false; nodes],
+            negative: vec![false; nodes],
+            sublist: Vec::new(),
+            lo: Vec::new(),
+            model: AdaptiveModel::new(),
+            skip: vec![false; nodes],
+        }
+    }
+
+    /// Passes this component has in all: one per threshold 2^k0 .. 1.
+    pub fn total_passes(&self) -> u8 {
+        self.k0 + 1
+    }
+
+    fn threshold(&self) -> u32 {
+        1u32 << (self.k0 - self.passes)
+    }
+
+    /// The reconstructed signed coefficients after the passes done so far (spec §9.3.4).
+    pub fn reconstruction(&self) -> Vec<i32> {
+        let mut out = vec![0i32; self.significant.len()];
+        if self.passes == 0 {
+            return out;
+        }
+        let last_t = 1u32 << (self.k0 - (self.passes - 1));
+        let len = (last_t / 2).max(1);
+        let offset = if len > 1 { len / 2 } else { 0 };
+        for (&node, &lo) in self.sublist.iter().zip(&self.lo) {
+            let m = (lo + offset) as i32;
+            out[node as usize] = if self.negative[node as usize] { -m } else { m };
+        }
+        out
+    }
+
+    fn mark_children(&mut self, tree: &EdgeTree, i: usize) {
+        for &c in tree.children(i) {
+            self.skip[c as usize] = true;
+        }
+    }
+}
+
+/// Encodes one pass of one component; `mags` and `negs` are the true magnitudes and signs.
+pub fn encode_pass(state: &mut ComponentState, tree: &EdgeTree, mags: &[u32], negs: &[bool]) -> (Vec<u8>, Option<Refinement>, PassStats) {
+    let t = state.threshold();
+    let mut stats = PassStats::default();
+    // Largest "counted" magnitude among each node's descendants, bottom-up (children have
+    // higher indices than their parents).
+    let n = tree.len();
+    let mut desc = vec![0u32; n];
+    for i in (0..n).rev() {
+        let mut m = 0;
+        for &c in tree.children(i) {
+            let c = c as usize;
+            let own = if state.significant[c] { 0 } else { mags[c] };
+            m = m.max(own).max(desc[c]);
+        }
+        desc[i] = m;
+    }
+    state.skip.iter_mut().for_each(|s| *s = false);
+    let mut enc = RangeEncoder::new();
+    for i in 0..n {
+        if state.skip[i] {
+            state.mark_children(tree, i);
+            continue;
+        }
+        let m = if state.significant[i] { 0 } else { mags[i] };
+        let sym = if m >= t {
+            if negs[i] { Symbol::Neg } else { Symbol::Pos }
+        } else if desc[i] < t {
+            Symbol::Ztr
+        } else {
+            Symbol::Iz
+        };
+        enc.put(&mut state.model, sym as usize);
+        stats.symbols[sym as usize] += 1;
+        match sym {
+            Symbol::Pos | Symbol::Neg => {
+                state.significant[i] = true;
+                state.negative[i] = negs[i];
+                state.sublist.push(i as u32);
+                state.lo.push(t);
+            }
+            Symbol::Ztr => state.mark_children(tree, i),
+            Symbol::Iz => {}
+        }
+    }
+    let dominant = enc.finish();
+    stats.dominant_bytes = dominant.len() as u32;
+    let refinement = (t >= 2).then(|| {
+        let half = t / 2;
+        let mut bits = Vec::with_capacity(state.sublist.len());
+        for (j, &node) in state.sublist.iter().enumerate() {
+            let b = mags[node as usize] >= state.lo[j] + half;
+            if b {
+                state.lo[j] += half;
+            }
+            bits.push(b as i32);
+        }
+        let mut raw = BitWriter::new();
+        for &b in &bits {
+            raw.put_bit(b == 1);
+        }
+        let raw = raw.finish();
+        let coded = rlgr::encode_to_bytes(&bits);
+        stats.refinement_bits = bits.len() as u32;
+        let r = if coded.len() < raw.len() { Refinement { rlgr: true, bytes: coded } } else { Refinement { rlgr: false, bytes: raw } };
+        stats.rlgr = r.rlgr;
+        stats.subordinate_bytes = r.bytes.len() as u32;
+        r
+    });
+    state.passes += 1;
+    (dominant, refinement, stats)
+}
+
+/// Decodes one pass of one component, mirroring [`encode_pass`].
+pub fn decode_pass(state: &mut ComponentState, tree: &EdgeTree, dominant: &[u8], refinement: Option<&Refinement>) -> Result<PassStats> {
+    let t = state.threshold();
+    let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
+    state.skip.iter_mut().for_each(|s| *s = false);
+    let mut dec = RangeDecoder::new(dominant);
+    for i in 0..tree.len() {
+        if state.skip[i] {
+            state.mark_children(tree, i);
+            continue;
+        }
+        let sym = Symbol::from_index(dec.get(&mut state.model)?);
+        stats.symbols[sym as usize] += 1;
+        match sym {
+            Symbol::Pos | Symbol::Neg => {
+                if state.significant[i] {
+                    return decode_error(format!("zerotree: node {i} coded significant twice"));
+                }
+                state.significant[i] = true;
+                state.negative[i] = sym == Symbol::Neg;
+                state.sublist.push(i as u32);
+                state.lo.push(t);
+            }
+            Symbol::Ztr => state.mark_children(tree, i),
+            Symbol::Iz => {
+                if tree.children(i).is_empty() {
+                    return decode_error(format!("zerotree: IZ coded for leaf node {i}"));
+                }
+            }
+        }
+    }
+    match (t >= 2, refinement) {
+        (true, Some(r)) => {
+            let n = state.sublist.len();
+            let half = t / 2;
+            let mut reader = BitReader::new(&r.bytes);
+            let bits = if r.rlgr {
+                rlgr::decode(&mut reader, n, 1)?
+            } else {
+                if r.bytes.len() != n.div_ceil(8) {
+                    return decode_error(format!("zerotree: {} raw refinement bytes for {n} bits", r.bytes.len()));
+                }
+                (0..n).map(|_| reader.bit().map(|b| b as i32)).collect::<Result<Vec<i32>>>()?
+            };
+            for (j, &b) in bits.iter().enumerate() {
+                if b < 0 {
+                    return decode_error("zerotree: negative refinement bit");
+                }
+                if b == 1 {
+                    state.lo[j] += half;
+                }
+            }
+            stats.refinement_bits = n as u32;
+            stats.rlgr = r.rlgr;
+            stats.subordinate_bytes = r.bytes.len() as u32;
+        }
+        (false, None) => {}
+        (true, None) => return decode_error("zerotree: pass lacks its refinement section"),
+        (false, Some(_)) => return decode_error("zerotree: refinement section at threshold 1"),
+    }
+    state.passes += 1;
+    Ok(stats)
+}

@@ -1,0 +1,228 @@
+//! All components of a frame, pass by pass (spec §9.3.1).
+//!
+//! Each component has its own start exponent: `T0 = 2^k0`, `k0 = floor(log2 cmax)` over its
+//! level-1..L coefficients, and passes n = 0..=k0 (the last at T = 1). A frame has as many passes
+//! as its longest component; a component whose passes are done sends nothing in later ones.
+//! LoD 0 (the base vertices' values) is RLGR-coded, exactly, in pass 0. A component whose values
+//! are all zero is flagged in the header ([`ComponentPlan`]) and never coded.
+
+use super::component::{self, ComponentState, PassStats, Refinement};
+use super::tree::EdgeTree;
+use crate::entropy::{BitReader, rlgr};
+use crate::error::{Result, decode_error};
+use crate::limits::MAX_COEFF_MAGNITUDE;
+use crate::quant::Coefficients;
+
+/// What the header says about one component (spec §8.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ComponentPlan {
+    /// LoD 0 has a non-zero value (and is coded in pass 0).
+    pub lod0: bool,
+    /// The zerotree start exponent, `None` if every level-1..L coefficient is zero.
+    pub k0: Option<u8>,
+}
+
+impl ComponentPlan {
+    /// Whether pass `n` carries this component's dominant section.
+    pub fn has_dominant(&self, n: u32) -> bool {
+        self.k0.is_some_and(|k| n <= k as u32)
+    }
+    /// Whether pass `n` carries this component's refinement section (its threshold is ≥ 2).
+    pub fn has_refinement(&self, n: u32) -> bool {
+        self.k0.is_some_and(|k| n < k as u32)
+    }
+}
+
+/// The plan of every component of `coeffs`, whose first `n0` values are LoD 0.
+pub fn plan(coeffs: &Coefficients, n0: usize) -> Vec<ComponentPlan> {
+    coeffs
+        .comps
+        .iter()
+        .map(|c| {
+            let lod0 = c[..n0].iter().any(|&v| v != 0);
+            let cmax = c[n0..].iter().map(|v| v.unsigned_abs()).max().unwrap_or(0);
+            let k0 = (cmax > 0).then(|| (31 - cmax.leading_zeros()) as u8);
+            ComponentPlan { lod0, k0 }
+        })
+        .collect()
+}
+
+/// The number of passes a frame with these plans has.
+pub fn total_passes(plans: &[ComponentPlan]) -> u32 {
+    let tree = plans.iter().filter_map(|p| p.k0).map(|k| k as u32 + 1).max().unwrap_or(0);
+    let lod0 = plans.iter().any(|p| p.lod0) as u32;
+    tree.max(lod0)
+}
+
+/// One component's sections in one pass; which are present follows from the plan (spec §7.5).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ComponentPass {
+    pub lod0: Option<Vec<u8>>,
+    pub dominant: Option<Vec<u8>>,
+    pub refinement: Option<Refinement>,
+}
+
+/// One pass of a frame: a section group per component.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PassUnit {
+    pub index: u32,
+    pub comps: Vec<ComponentPass>,
+}
+
+/// Produces a frame's passes one at a time.
+pub struct ZerotreeEncoder<'a> {
+    tree: &'a EdgeTree,
+    n0: usize,
+    plans: Vec<ComponentPlan>,
+    lod0: Vec<Vec<i32>>,
+    mags: Vec<Vec<u32>>,
+    negs: Vec<Vec<bool>>,
+    states: Vec<Option<ComponentState>>,
+    next: u32,
+}
+
+impl<'a> ZerotreeEncoder<'a> {
+    pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize) -> Self {
+        let plans = plan(coeffs, n0);
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k))).collect();
+        ZerotreeEncoder {
+            tree,
+            n0,
+            lod0: coeffs.comps.iter().map(|c| c[..n0].to_vec()).collect(),
+            mags: coeffs.comps.iter().map(|c| c[n0..].iter().map(|v| v.unsigned_abs()).collect()).collect(),
+            negs: coeffs.comps.iter().map(|c| c[n0..].iter().map(|&v| v < 0).collect()).collect(),
+            plans,
+            states,
+            next: 0,
+        }
+    }
+
+    pub fn plans(&self) -> &[ComponentPlan] {
+        &self.plans
+    }
+
+    pub fn total_passes(&self) -> u32 {
+        total_passes(&self.plans)
+    }
+
+    /// Passes coded so far.
+    pub fn passes_done(&self) -> u32 {
+        self.next
+    }
+
+    /// Codes the next pass, or `None` when every component is lossless.
+    pub fn encode_pass(&mut self) -> Option<(PassUnit, Vec<PassStats>)> {
+        let n = self.next;
+        if n >= self.total_passes() {
+            return None;
+        }
+        let mut comps = Vec::with_capacity(self.plans.len());
+        let mut stats = Vec::with_capacity(self.plans.len());
+        for c in 0..self.plans.len() {
+            let mut cp = ComponentPass::default();
+            let mut st = PassStats::default();
+            if n == 0 && self.plans[c].lod0 {
+                let bytes = rlgr::encode_to_bytes(&self.lod0[c]);
+                st.lod0_bytes = bytes.len() as u32;
+                cp.lod0 = Some(bytes);
+            }
+            if self.plans[c].has_dominant(n) {
+                let state = self.states[c].as_mut().expect("planned component has a state");
+                let (dom, refinement, s) = component::encode_pass(state, self.tree, &self.mags[c], &self.negs[c]);
+                st = PassStats { lod0_bytes: st.lod0_bytes, ..s };
+                cp.dominant = Some(dom);
+                cp.refinement = refinement;
+            }
+            comps.push(cp);
+            stats.push(st);
+        }
+        self.next += 1;
+        Some((PassUnit { index: n, comps }, stats))
+    }
+
+    /// The decoder's reconstruction after the passes coded so far, bit for bit.
+    pub fn reconstruction(&self) -> Coefficients {
+        reconstruct(self.n0, self.tree.len(), self.next, &self.lod0, &self.states)
+    }
+}
+
+fn reconstruct(n0: usize, nodes: usize, passes: u32, lod0: &[Vec<i32>], states: &[Option<ComponentState>]) -> Coefficients {
+    let comps = lod0
+        .iter()
+        .zip(states)
+        .map(|(l, s)| {
+            let mut v = Vec::with_capacity(n0 + nodes);
+            if passes > 0 && !l.is_empty() {
+                v.extend_from_slice(l);
+            } else {
+                v.resize(n0, 0);
+            }
+            match s {
+                Some(s) => v.extend(s.reconstruction()),
+                None => v.resize(n0 + nodes, 0),
+            }
+            v
+        })
+        .collect();
+    Coefficients { comps }
+}
+
+/// Consumes a frame's passes one at a time.
+pub struct ZerotreeDecoder<'a> {
+    tree: &'a EdgeTree,
+    n0: usize,
+    plans: Vec<ComponentPlan>,
+    lod0: Vec<Vec<i32>>,
+    states: Vec<Option<ComponentState>>,
+    next: u32,
+}
+
+impl<'a> ZerotreeDecoder<'a> {
+    pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize) -> Self {
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k))).collect();
+        ZerotreeDecoder { tree, n0, plans: plans.to_vec(), lod0: vec![Vec::new(); plans.len()], states, next: 0 }
+    }
+
+    pub fn total_passes(&self) -> u32 {
+        total_passes(&self.plans)
+    }
+
+    pub fn passes_done(&self) -> u32 {
+        self.next
+    }
+
+    /// Decodes the next pass. The unit's sections must be exactly those the plan calls for.
+    pub fn decode_pass(&mut self, unit: &PassUnit) -> Result<Vec<PassStats>> {
+        let n = self.next;
+        if n >= self.total_passes() {
+            return decode_error(format!("zerotree: pass {n} beyond the frame's {} passes", self.total_passes()));
+        }
+        if unit.comps.len() != self.plans.len() {
+            return decode_error("zerotree: pass unit has the wrong number of components");
+        }
+        let mut stats = Vec::with_capacity(self.plans.len());
+        for (c, cp) in unit.comps.iter().enumerate() {
+            let mut st = PassStats::default();
+            if let Some(bytes) = &cp.lod0 {
+                self.lod0[c] = rlgr::decode(&mut BitReader::new(bytes), self.n0, MAX_COEFF_MAGNITUDE)?;
+                st.lod0_bytes = bytes.len() as u32;
+            } else if n == 0 {
+                self.lod0[c] = vec![0; self.n0];
+            }
+            if let Some(dom) = &cp.dominant {
+                let state = self.states[c].as_mut().ok_or(crate::Error::Decode("zerotree: dominant section for an uncoded component".into()))?;
+                let s = component::decode_pass(state, self.tree, dom, cp.refinement.as_ref())?;
+                st = PassStats { lod0_bytes: st.lod0_bytes, ..s };
+            }
+            stats.push(st);
+        }
+        self.next += 1;
+        Ok(stats)
+    }
+
+    /// The reconstructed coefficients after the passes decoded so far.
+    pub fn reconstruction(&self) -> Coefficients {
+        let lod0: Vec<Vec<i32>> = self.lod0.iter().map(|l| if l.is_empty() { vec![0; self.n0] } else { l.clone() }).collect();
+        reconstruct(self.n0, self.tree.len(), self.next, &lod0, &self.states)
+    }
+}

@@ -1,0 +1,40 @@
+//! Zerotree coding of the wavelet coefficients on the edge hierarchy (spec §9.2–9.3).
+//!
+//! - [`tree`]: the [`EdgeTree`], one tree per base edge;
+//! - [`component`]: the per-component EZW state, dominant and subordinate passes, encoder and
+//!   decoder side by side so that they visibly mirror each other;
+//! - [`frame`]: all components of a frame, pass by pass, with LoD 0 in the first pass.
+//!
+//! This work is based on: J. M. Shapiro, "Embedded image coding using zerotrees of wavelet
+//! coefficients", IEEE TSP 1993; and "Zerotree Coding of Subdivision Wavelet Coefficients in
+//! Dynamic Time-Varying Meshes" (the paper this crate implements as profile `paper`).
+
+pub mod component;
+pub mod frame;
+pub mod tree;
+
+pub use component::{PassStats, Symbol};
+pub use frame::{ComponentPass, ComponentPlan, PassUnit, ZerotreeDecoder, ZerotreeEncoder, plan};
+pub use tree::EdgeTree;
+
+/// The coding profile (spec §8.1 `profile`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Profile {
+    /// The paper's coder: one adaptive 4-symbol model per component, raw or RLGR refinement.
+    #[default]
+    Paper,
+}
+
+impl Profile {
+    pub fn code(self) -> u8 {
+        match self {
+            Profile::Paper => 0,
+        }
+    }
+    pub fn from_code(c: u8) -> Option<Profile> {
+        match c {
+            0 => Some(Profile::Paper),
+            _ => None,
+        }
+    }
+}

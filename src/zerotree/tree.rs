@@ -1,0 +1,141 @@
+//! The edge hierarchy as zerotrees (spec §9.2).
+//!
+//! Every edge of the level-k mesh (k < L) carries the coefficient of the vertex inserted at its
+//! midpoint, so tree nodes are the vertices of levels 1..L, indexed `v − n0`. The roots are the
+//! level-1 vertices, one per base edge. An edge's children are the four level-(k+1) edges of the
+//! same orientation: its two halves and, in each adjacent sub-divided face, the interior edge
+//! parallel to it (three on a boundary). For level-k face t = (a, b, c) with midpoints
+//! (m_ab, m_bc, m_ca), centre face t and corner faces c0 = (a, m_ab, m_ca), c1 = (m_ab, b, m_bc),
+//! c2 = (m_ca, m_bc, c) one level finer:
+//!
+//! | edge | halves | parallel interior edge |
+//! |---|---|---|
+//! | ab | c0 edge 0, c1 edge 0 | centre edge 1 (m_bc → m_ca) |
+//! | bc | c1 edge 1, c2 edge 1 | centre edge 2 (m_ca → m_ab) |
+//! | ca | c2 edge 2, c0 edge 2 | centre edge 0 (m_ab → m_bc) |
+//!
+//! Child order: the two halves as seen from the edge's first face (lowest index), then the
+//! interior edges in face-index order. Every node at levels ≥ 2 has exactly one parent.
+
+use crate::remesh::Hierarchy;
+
+/// Zerotrees over the edge hierarchy: children lists in CSR form.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EdgeTree {
+    /// `level_start[k − 1]..level_start[k]` are the nodes of level k (k = 1..=L).
+    pub level_start: Vec<usize>,
+    child_start: Vec<u32>,
+    children: Vec<u32>,
+}
+
+impl EdgeTree {
+    pub fn build(h: &Hierarchy) -> EdgeTree {
+        let n0 = h.base_vertices();
+        let nodes = h.total_vertices() - n0;
+        let levels = h.levels as usize;
+        let level_start: Vec<usize> = (1..=levels + 1).map(|k| h.level_start[k] - n0).collect();
+        let mut level_start_full = vec![0];
+        level_start_full.extend_from_slice(&level_start[1..]);
+        let mut incidences = vec![0u32; nodes];
+        for k in 0..levels.saturating_sub(1) {
+            for mids in &h.face_mids[k] {
+                for &m in mids {
+                    incidences[m as usize - n0] += 1;
+                }
+            }
+        }
+        let mut child_start = vec![0u32; nodes + 1];
+        for i in 0..nodes {
+            let n = if incidences[i] > 0 { 2 + incidences[i] } else { 0 };
+            child_start[i + 1] = child_start[i] + n;
+        }
+        let mut children = vec![0u32; child_start[nodes] as usize];
+        let mut fill: Vec<u32> = child_start[..nodes].to_vec();
+        for k in 0..levels.saturating_sub(1) {
+            let fk = h.faces[k].len();
+            let finer = &h.face_mids[k + 1];
+            for (t, mids) in h.face_mids[k].iter().enumerate() {
+                let c = [fk + 3 * t, fk + 3 * t + 1, fk + 3 * t + 2];
+                // (half 1 face, edge), (half 2 face, edge), centre edge — the table above.
+                let table = [((c[0], 0), (c[1], 0), 1), ((c[1], 1), (c[2], 1), 2), ((c[2], 2), (c[0], 2), 0)];
+                for (j, &((f1, e1), (f2, e2), ei)) in table.iter().enumerate() {
+                    let node = mids[j] as usize - n0;
+                    let at = &mut fill[node];
+                    if *at == child_start[node] {
+                        children[*at as usize] = finer[f1][e1] - n0 as u32;
+                        children[*at as usize + 1] = finer[f2][e2] - n0 as u32;
+                        *at += 2;
+                    }
+                    children[*at as usize] = finer[t][ei] - n0 as u32;
+                    *at += 1;
+                }
+            }
+        }
+        EdgeTree { level_start: level_start_full, child_start, children }
+    }
+
+    /// Number of nodes (coefficients of levels 1..L).
+    pub fn len(&self) -> usize {
+        self.child_start.len() - 1
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The children of node `i`.
+    #[inline]
+    pub fn children(&self, i: usize) -> &[u32] {
+        &self.children[self.child_start[i] as usize..self.child_start[i + 1] as usize]
+    }
+
+    /// Number of roots (= unique base edges).
+    pub fn roots(&self) -> usize {
+        self.level_start.get(1).copied().unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_two_triangle_tree() {
+        // ABC, BDC: 5 base edges; the shared edge BC has 4 children, the others 3.
+        let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 2).unwrap();
+        let t = EdgeTree::build(&h);
+        assert_eq!(t.roots(), 5);
+        assert_eq!(t.len(), 5 + 16);
+        // Node 2 is vertex 6 = mid(B, C), the shared edge.
+        assert_eq!(h.parent(6), [1, 2]);
+        let sizes: Vec<usize> = (0..5).map(|i| t.children(i).len()).collect();
+        assert_eq!(sizes, vec![3, 3, 4, 3, 3]);
+        let mut all: Vec<u32> = (0..5).flat_map(|i| t.children(i).to_vec()).collect();
+        all.sort_unstable();
+        assert_eq!(all, (5..21).collect::<Vec<u32>>(), "every level-2 node has exactly one parent");
+        for i in 5..21 {
+            assert!(t.children(i).is_empty(), "level-L nodes are leaves");
+        }
+    }
+
+    #[test]
+    fn verify_children_are_halves_and_parallel_edges() {
+        let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 2).unwrap();
+        let t = EdgeTree::build(&h);
+        let n0 = 4;
+        // Geometric check: with A, B, C, D placed in the plane, every child edge is parallel to
+        // its parent edge and half as long.
+        let base = [glam::DVec3::new(0.0, 0.0, 0.0), glam::DVec3::new(4.0, 0.0, 0.0), glam::DVec3::new(1.0, 3.0, 0.0), glam::DVec3::new(5.0, 3.5, 0.0)];
+        let pos = h.subdivide_positions(&base);
+        for node in 0..t.roots() {
+            let [p, q] = h.parent(node + n0);
+            let e = pos[q as usize] - pos[p as usize];
+            for &c in t.children(node) {
+                let [a, b] = h.parent(c as usize + n0);
+                let f = pos[b as usize] - pos[a as usize];
+                assert!(e.cross(f).length() < 1e-9, "child {c} not parallel");
+                assert!((f.length() * 2.0 - e.length()).abs() < 1e-9);
+            }
+        }
+    }
+}
