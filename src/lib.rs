@@ -24,6 +24,7 @@
 
 pub mod bitstream;
 pub mod codec;
+pub mod demo;
 pub mod entropy;
 pub mod error;
 pub mod io;

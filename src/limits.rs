@@ -11,7 +11,7 @@ pub const MAX_BASE_FACES: u64 = 1 << 23;
 /// Most subdivision levels. Spec §10.
 pub const MAX_LEVELS: u8 = 6;
 /// Most faces of the fully subdivided mesh (base faces × 4^levels). Spec §10.
-pub const MAX_SUBDIVIDED_FACES: u64 = 1 << 26;
+pub const MAX_SUBDIVIDED_FACES: u64 = 1 << 24;
 /// Largest zerotree start exponent: T0 = 2^k0 with k0 ≤ this. Spec §10.
 pub const MAX_T0_EXPONENT: u8 = 24;
 /// Largest magnitude of a quantized coefficient (LoD 0 included). Spec §10.

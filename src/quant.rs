@@ -14,7 +14,7 @@ const SIXTH_ROOTS: [f64; 6] = [
     1.0,
     1.122_462_048_309_373,
     1.259_921_049_894_873_2,
-    1.414_213_562_373_095_1,
+    std::f64::consts::SQRT_2,
     1.587_401_051_968_199_5,
     1.781_797_436_280_678_6,
 ];
@@ -28,11 +28,7 @@ pub fn level_scale(bitdepth: u8, qp: i32, level: usize) -> f64 {
 
 /// Checks a QP against [`QP_RANGE`].
 pub fn check_qp(qp: i32) -> Result<()> {
-    if QP_RANGE.contains(&qp) {
-        Ok(())
-    } else {
-        config_error(format!("QP {qp} is outside {QP_RANGE:?}"))
-    }
+    if QP_RANGE.contains(&qp) { Ok(()) } else { config_error(format!("QP {qp} is outside {QP_RANGE:?}")) }
 }
 
 /// Quantized coefficients: `comps[c][v]` for component c and vertex v (all levels, LoD 0 first).
@@ -51,7 +47,7 @@ pub fn quantize(h: &Hierarchy, d: &[DVec3], ncomp: usize, bitdepth: u8, qp: &[i3
             for v in range.clone() {
                 let x = d[v][c];
                 let m = (x.abs() * s + 1.0 / 3.0).floor();
-                if !(m <= MAX_COEFF_MAGNITUDE as f64) {
+                if m.is_nan() || m > MAX_COEFF_MAGNITUDE as f64 {
                     return limit_error(format!(
                         "quantize: coefficient {x} at vertex {v} exceeds magnitude {MAX_COEFF_MAGNITUDE} (raise QP)"
                     ));

@@ -51,7 +51,9 @@ impl BaseMesh {
         let nv = r.uv("base: num_vertices")? as u64;
         let nf = r.uv("base: num_faces")? as u64;
         if nv > MAX_BASE_VERTICES || nf > MAX_BASE_FACES {
-            return limit_error(format!("base: {nv} vertices / {nf} faces exceed {MAX_BASE_VERTICES} / {MAX_BASE_FACES}"));
+            return limit_error(format!(
+                "base: {nv} vertices / {nf} faces exceed {MAX_BASE_VERTICES} / {MAX_BASE_FACES}"
+            ));
         }
         if nf > 0 && nv < 3 {
             return decode_error("base: faces need at least 3 vertices");
@@ -91,7 +93,10 @@ mod tests {
 
     #[test]
     fn verify_round_trip_and_rejects() {
-        let m = BaseMesh { positions: vec![[0, 1, 2], [4095, 7, 9], [3, 3, 3], [1, 2, 3]], faces: vec![[0, 1, 2], [2, 1, 3]] };
+        let m = BaseMesh {
+            positions: vec![[0, 1, 2], [4095, 7, 9], [3, 3, 3], [1, 2, 3]],
+            faces: vec![[0, 1, 2], [2, 1, 3]],
+        };
         let mut b = Vec::new();
         m.write(12, &mut b);
         assert_eq!(BaseMesh::read(&b, 12).unwrap(), m);

@@ -56,10 +56,13 @@ impl FrameHeader {
         }
         let version = r.u8("header: version")?;
         if version != VERSION {
-            return Err(crate::Error::Unsupported(format!("header: bitstream version {version} (this decoder reads {VERSION})")));
+            return Err(crate::Error::Unsupported(format!(
+                "header: bitstream version {version} (this decoder reads {VERSION})"
+            )));
         }
         let profile = r.u8("header: profile")?;
-        let profile = Profile::from_code(profile).ok_or_else(|| crate::Error::Unsupported(format!("header: profile {profile}")))?;
+        let profile = Profile::from_code(profile)
+            .ok_or_else(|| crate::Error::Unsupported(format!("header: profile {profile}")))?;
         let levels = r.u8("header: levels")?;
         if levels > MAX_LEVELS {
             return decode_error(format!("header: levels {levels} exceeds {MAX_LEVELS}"));
@@ -69,14 +72,15 @@ impl FrameHeader {
             return decode_error(format!("header: bitdepth {bitdepth} outside {BITDEPTH_RANGE:?}"));
         }
         let frame = r.u8("header: frame_mode")?;
-        let frame = DisplacementFrame::from_code(frame).ok_or_else(|| crate::Error::Decode(format!("header: frame_mode {frame}")))?;
+        let frame = DisplacementFrame::from_code(frame)
+            .ok_or_else(|| crate::Error::Decode(format!("header: frame_mode {frame}")))?;
         let update_weight = r.f32("header: update_weight")?;
         if !(0.0..=1.0).contains(&update_weight) {
             return decode_error(format!("header: update_weight {update_weight} outside [0, 1]"));
         }
         let origin = DVec3::new(r.f64("header: origin")?, r.f64("header: origin")?, r.f64("header: origin")?);
         let scale = r.f64("header: scale")?;
-        if !origin.is_finite() || !(scale.is_finite() && scale > 0.0) {
+        if !(origin.is_finite() && scale.is_finite() && scale > 0.0) {
             return decode_error("header: origin or scale not finite and positive");
         }
         let mut qp = Vec::new();

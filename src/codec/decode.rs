@@ -66,5 +66,15 @@ pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> 
     }
     let coefficients = zt.reconstruction();
     let mesh = reconstruct(&geometry, &header, &coefficients, opts.level);
-    Ok(DecodedFrame { mesh, header, base, passes: zt.passes_done(), total_passes, geometry, coefficients, stats, truncated_bytes })
+    Ok(DecodedFrame {
+        mesh,
+        header,
+        base,
+        passes: zt.passes_done(),
+        total_passes,
+        geometry,
+        coefficients,
+        stats,
+        truncated_bytes,
+    })
 }

@@ -123,7 +123,10 @@ pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
     }
     let grid = GridTransform::fit(&input, cfg.bitdepth)?;
     let base_float = decimate(&input, cfg.base)?;
-    let base = BaseMesh { positions: base_float.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: base_float.faces.clone() };
+    let base = BaseMesh {
+        positions: base_float.positions.iter().map(|&p| grid.quantize(p)).collect(),
+        faces: base_float.faces.clone(),
+    };
     // The decoder's base mesh is the canonical one (spec §9.1); the simple unit keeps the order,
     // but round-tripping it keeps the encoder honest if a coder that reorders replaces it.
     let mut unit = Vec::new();

@@ -6,6 +6,7 @@
 
 pub mod decode;
 pub mod encode;
+pub mod info;
 
 pub use decode::{DecodeOptions, DecodedFrame, decode_frame};
 pub use encode::{EncodeReport, EncodedFrame, EncoderConfig, analyze, encode_frame};
@@ -33,7 +34,8 @@ pub struct Geometry {
 impl Geometry {
     pub fn build(base: &BaseMesh, levels: u8, mode: DisplacementFrame) -> Result<Geometry> {
         let hierarchy = Hierarchy::build(base.positions.len(), &base.faces, levels)?;
-        let grid: Vec<DVec3> = base.positions.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
+        let grid: Vec<DVec3> =
+            base.positions.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
         let positions = hierarchy.subdivide_positions(&grid);
         let frames = (mode != DisplacementFrame::Global)
             .then(|| LocalFrames::compute(&positions, hierarchy.faces.last().expect("level L exists")));

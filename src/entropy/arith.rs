@@ -55,7 +55,7 @@ impl<const N: usize> AdaptiveModel<N> {
         if self.total > Self::LIMIT {
             self.total = 0;
             for f in &mut self.freq {
-                *f = (*f + 1) / 2;
+                *f = f.div_ceil(2);
                 self.total += *f;
             }
         }
@@ -228,7 +228,7 @@ mod tests {
         let mut s = 7u32;
         for i in 0..20000 {
             s = s.wrapping_mul(1103515245).wrapping_add(12345);
-            seq.push(if i < 10000 { ((s >> 16) % 4) as usize } else { ((s >> 16) % 23 == 0) as usize * 3 });
+            seq.push(if i < 10000 { ((s >> 16) % 4) as usize } else { ((s >> 16).is_multiple_of(23)) as usize * 3 });
         }
         let mut enc = RangeEncoder::new();
         let mut m = AdaptiveModel::<4>::new();

@@ -117,13 +117,13 @@ mod tests {
     fn verify_msb_first() {
         let mut w = BitWriter::new();
         w.put(0b101, 3);
-        w.put(0b11110000_1, 9);
+        w.put(0b1_1110_0001, 9);
         assert_eq!(w.bit_len(), 12);
         let bytes = w.finish();
         assert_eq!(bytes, vec![0b1011_1110, 0b0001_0000]);
         let mut r = BitReader::new(&bytes);
         assert_eq!(r.get(3).unwrap(), 0b101);
-        assert_eq!(r.get(9).unwrap(), 0b11110000_1);
+        assert_eq!(r.get(9).unwrap(), 0b1_1110_0001);
         assert_eq!(r.get(4).unwrap(), 0);
         assert!(r.bit().is_err());
     }

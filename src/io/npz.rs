@@ -1,10 +1,13 @@
-//! NumPy `.npz` archives of int32 arrays: a writer, and a reader for uncompressed archives.
+//! NumPy `.npz` archives of int32 arrays: a writer, and a reader (stored or deflated entries).
 //!
 //! An `.npz` is a zip file of `.npy` files. The writer stores entries uncompressed (zip method 0)
 //! with CRC-32s, which `numpy.load` reads directly. `.npy` is format version 1.0 with a
 //! little-endian `<i4` array, C order, the header padded so the data starts at a multiple of 64.
 
 use crate::error::{Result, decode_error};
+
+/// Largest entry the reader accepts (uncompressed or compressed).
+const MAX_ENTRY_BYTES: u64 = 1 << 31;
 
 /// A named int32 array with its shape.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -87,34 +90,75 @@ pub fn write(arrays: &[Array]) -> Vec<u8> {
     out
 }
 
-/// Reads an uncompressed `.npz` of `<i4` arrays (as [`write`] makes), checking CRCs.
+/// Reads an `.npz` of `<i4` arrays, stored or deflated, checking CRCs. Entries are bounded by
+/// their declared sizes, so a hostile archive cannot inflate without limit.
 pub fn read(bytes: &[u8]) -> Result<Vec<Array>> {
     let mut out = Vec::new();
     let mut pos = 0usize;
     let u16_at = |p: usize| -> Result<usize> {
-        bytes.get(p..p + 2).map(|b| u16::from_le_bytes([b[0], b[1]]) as usize).ok_or(crate::Error::Decode("npz: truncated".into()))
+        bytes
+            .get(p..p + 2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]) as usize)
+            .ok_or(crate::Error::Decode("npz: truncated".into()))
     };
     let u32_at = |p: usize| -> Result<u32> {
-        bytes.get(p..p + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).ok_or(crate::Error::Decode("npz: truncated".into()))
+        bytes
+            .get(p..p + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .ok_or(crate::Error::Decode("npz: truncated".into()))
     };
     while u32_at(pos)? == 0x0403_4b50 {
-        if u16_at(pos + 8)? != 0 {
-            return decode_error("npz: compressed entries are not supported");
-        }
+        let flags = u16_at(pos + 6)?;
+        let method = u16_at(pos + 8)?;
         let crc = u32_at(pos + 14)?;
-        let size = u32_at(pos + 18)? as usize;
+        let mut csize = u32_at(pos + 18)? as u64;
+        let mut size = u32_at(pos + 22)? as u64;
+        if flags & 8 != 0 {
+            return decode_error("npz: entries with data descriptors are not supported");
+        }
         let name_len = u16_at(pos + 26)?;
         let extra = u16_at(pos + 28)?;
         let name_start = pos + 30;
         let data_start = name_start + name_len + extra;
+        // Zip64 (numpy writes it): the real sizes sit in extra field 0x0001, uncompressed first.
+        if size == u32::MAX as u64 || csize == u32::MAX as u64 {
+            let ex =
+                bytes.get(name_start + name_len..data_start).ok_or(crate::Error::Decode("npz: truncated".into()))?;
+            let mut e = 0;
+            while e + 4 <= ex.len() {
+                let id = u16::from_le_bytes([ex[e], ex[e + 1]]);
+                let len = u16::from_le_bytes([ex[e + 2], ex[e + 3]]) as usize;
+                let body = ex.get(e + 4..e + 4 + len).ok_or(crate::Error::Decode("npz: bad extra field".into()))?;
+                if id == 1 {
+                    let mut f = body.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")));
+                    if size == u32::MAX as u64 {
+                        size = f.next().ok_or(crate::Error::Decode("npz: bad zip64 field".into()))?;
+                    }
+                    if csize == u32::MAX as u64 {
+                        csize = f.next().ok_or(crate::Error::Decode("npz: bad zip64 field".into()))?;
+                    }
+                }
+                e += 4 + len;
+            }
+        }
+        if size > MAX_ENTRY_BYTES || csize > MAX_ENTRY_BYTES {
+            return decode_error(format!("npz: entry of {size} bytes exceeds {MAX_ENTRY_BYTES}"));
+        }
+        let (size, csize) = (size as usize, csize as usize);
         let name = bytes.get(name_start..name_start + name_len).ok_or(crate::Error::Decode("npz: truncated".into()))?;
-        let data = bytes.get(data_start..data_start + size).ok_or(crate::Error::Decode("npz: truncated".into()))?;
-        if crc32fast::hash(data) != crc {
-            return decode_error("npz: CRC mismatch");
+        let raw = bytes.get(data_start..data_start + csize).ok_or(crate::Error::Decode("npz: truncated".into()))?;
+        let data = match method {
+            0 => raw.to_vec(),
+            8 => miniz_oxide::inflate::decompress_to_vec_with_limit(raw, size)
+                .map_err(|e| crate::Error::Decode(format!("npz: inflate failed: {e:?}")))?,
+            m => return decode_error(format!("npz: compression method {m} is not supported")),
+        };
+        if data.len() != size || crc32fast::hash(&data) != crc {
+            return decode_error("npz: CRC or size mismatch");
         }
         let name = String::from_utf8_lossy(name).trim_end_matches(".npy").to_string();
-        out.push(parse_npy(name, data)?);
-        pos = data_start + size;
+        out.push(parse_npy(name, &data)?);
+        pos = data_start + csize;
     }
     Ok(out)
 }
@@ -130,7 +174,8 @@ fn parse_npy(name: String, d: &[u8]) -> Result<Array> {
         return decode_error("npy: only <i4 arrays are supported");
     }
     let shape_txt = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).unwrap_or("");
-    let shape: Vec<usize> = shape_txt.trim_start_matches([' ', '(']).split(',').filter_map(|s| s.trim().parse().ok()).collect();
+    let shape: Vec<usize> =
+        shape_txt.trim_start_matches([' ', '(']).split(',').filter_map(|s| s.trim().parse().ok()).collect();
     let body = &d[10 + hl..];
     let n: usize = shape.iter().product();
     if body.len() != n * 4 {
@@ -146,7 +191,10 @@ mod tests {
 
     #[test]
     fn verify_round_trip() {
-        let arrays = vec![Array::new("lod0", vec![3], vec![1, -2, 3]), Array::new("level1_parents", vec![2, 2], vec![0, 1, 1, 2])];
+        let arrays = vec![
+            Array::new("lod0", vec![3], vec![1, -2, 3]),
+            Array::new("level1_parents", vec![2, 2], vec![0, 1, 1, 2]),
+        ];
         let bytes = write(&arrays);
         assert_eq!(read(&bytes).unwrap(), arrays);
         // Data starts 64-byte aligned inside each .npy.

@@ -18,10 +18,9 @@ pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for buf in doc.buffers() {
         let data = match buf.source() {
-            gltf::buffer::Source::Bin => doc
-                .blob
-                .clone()
-                .ok_or_else(|| err("gltf: buffer refers to a missing GLB BIN chunk"))?,
+            gltf::buffer::Source::Bin => {
+                doc.blob.clone().ok_or_else(|| err("gltf: buffer refers to a missing GLB BIN chunk"))?
+            }
             gltf::buffer::Source::Uri(uri) => load_uri(uri, base)?,
         };
         if data.len() < buf.length() {
@@ -51,13 +50,7 @@ pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
     Ok(mesh)
 }
 
-fn walk(
-    node: &gltf::Node,
-    parent: DMat4,
-    buffers: &[Vec<u8>],
-    out: &mut Mesh,
-    depth: usize,
-) -> Result<(), ParseError> {
+fn walk(node: &gltf::Node, parent: DMat4, buffers: &[Vec<u8>], out: &mut Mesh, depth: usize) -> Result<(), ParseError> {
     if depth > 64 {
         return Err(err("gltf: node hierarchy deeper than 64 (cycle?)"));
     }
@@ -93,9 +86,7 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
         if prim.mode() != gltf::mesh::Mode::Triangles {
             return Err(err(format!("gltf: primitive mode {:?} is not supported (triangles only)", prim.mode())));
         }
-        let pos_acc = prim
-            .get(&gltf::Semantic::Positions)
-            .ok_or_else(|| err("gltf: primitive without POSITION"))?;
+        let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| err("gltf: primitive without POSITION"))?;
         check_accessor(&pos_acc, buffers)?;
         if let Some(ix) = prim.indices() {
             check_accessor(&ix, buffers)?;
@@ -113,7 +104,7 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
             Some(ix) => ix.into_u32().collect(),
             None => (0..n).collect(),
         };
-        if indices.len() % 3 != 0 {
+        if !indices.len().is_multiple_of(3) {
             return Err(err("gltf: index count is not a multiple of 3"));
         }
         for t in indices.chunks_exact(3) {
@@ -128,9 +119,7 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
 
 fn load_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, ParseError> {
     if let Some(rest) = uri.strip_prefix("data:") {
-        let (_, data) = rest
-            .split_once(";base64,")
-            .ok_or_else(|| err("gltf: only base64 data URIs are supported"))?;
+        let (_, data) = rest.split_once(";base64,").ok_or_else(|| err("gltf: only base64 data URIs are supported"))?;
         return base64_decode(data).ok_or_else(|| err("gltf: bad base64 in data URI"));
     }
     let base = base.ok_or_else(|| err(format!("gltf: external buffer {uri:?} needs a file path")))?;
@@ -213,10 +202,10 @@ pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
 
 /// Frames a JSON chunk and a BIN chunk as GLB (glTF 2.0 §4.4), padding each to 4 bytes.
 pub fn glb_container(mut json: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
@@ -241,10 +230,7 @@ mod tests {
 
     #[test]
     fn verify_glb_round_trip() {
-        let m = Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::new(0.5, 2.0, -1.0)],
-            vec![[0, 1, 2]],
-        );
+        let m = Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::new(0.5, 2.0, -1.0)], vec![[0, 1, 2]]);
         assert_eq!(parse(&write_glb(&m), None).unwrap(), m);
     }
 

@@ -124,10 +124,7 @@ pub fn to_bytes(mesh: &Mesh, format: MeshFormat) -> Vec<u8> {
 /// Writes a mesh file, choosing the format by extension.
 pub fn save(mesh: &Mesh, path: &Path) -> Result<()> {
     let format = MeshFormat::from_path(path).ok_or_else(|| {
-        Error::Config(format!(
-            "{}: unknown output extension (expected .obj, .ply or .glb)",
-            path.display()
-        ))
+        Error::Config(format!("{}: unknown output extension (expected .obj, .ply or .glb)", path.display()))
     })?;
     std::fs::write(path, to_bytes(mesh, format)).map_err(|e| Error::io(path, e))
 }

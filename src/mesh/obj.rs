@@ -22,12 +22,8 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
             Some("v") => {
                 let mut c = [0.0f64; 3];
                 for v in c.iter_mut() {
-                    let t = tok
-                        .next()
-                        .ok_or_else(|| ParseError::new(at(), "obj: vertex needs 3 coordinates"))?;
-                    *v = t
-                        .parse()
-                        .map_err(|_| ParseError::new(at(), format!("obj: bad coordinate {t:?}")))?;
+                    let t = tok.next().ok_or_else(|| ParseError::new(at(), "obj: vertex needs 3 coordinates"))?;
+                    *v = t.parse().map_err(|_| ParseError::new(at(), format!("obj: bad coordinate {t:?}")))?;
                 }
                 mesh.positions.push(DVec3::from_array(c));
             }
@@ -35,9 +31,8 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
                 corners.clear();
                 for t in tok {
                     let idx = t.split('/').next().unwrap_or("");
-                    let k: i64 = idx
-                        .parse()
-                        .map_err(|_| ParseError::new(at(), format!("obj: bad face index {t:?}")))?;
+                    let k: i64 =
+                        idx.parse().map_err(|_| ParseError::new(at(), format!("obj: bad face index {t:?}")))?;
                     let n = mesh.positions.len() as i64;
                     let abs = if k > 0 { k - 1 } else { n + k };
                     if k == 0 || abs < 0 || abs >= n {

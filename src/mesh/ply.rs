@@ -76,8 +76,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, ParseError> {
     if !bytes.starts_with(b"ply") {
         return Err(ParseError::new("line 1", "ply: missing 'ply' magic"));
     }
-    let end = find(bytes, b"end_header")
-        .ok_or_else(|| ParseError::new("header", "ply: no 'end_header' line"))?;
+    let end = find(bytes, b"end_header").ok_or_else(|| ParseError::new("header", "ply: no 'end_header' line"))?;
     let mut body_start = end + b"end_header".len();
     // The header ends with "end_header\n" (or "\r\n").
     if bytes.get(body_start) == Some(&b'\r') {
@@ -86,8 +85,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, ParseError> {
     if bytes.get(body_start) == Some(&b'\n') {
         body_start += 1;
     }
-    let text = std::str::from_utf8(&bytes[..end])
-        .map_err(|_| ParseError::new("header", "ply: header is not ASCII"))?;
+    let text = std::str::from_utf8(&bytes[..end]).map_err(|_| ParseError::new("header", "ply: header is not ASCII"))?;
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -113,9 +111,8 @@ fn parse_header(bytes: &[u8]) -> Result<Header, ParseError> {
                 elements.push(Element { name: name.to_string(), count, props: Vec::new() });
             }
             Some("property") => {
-                let el = elements
-                    .last_mut()
-                    .ok_or_else(|| ParseError::new(at(), "ply: property before any element"))?;
+                let el =
+                    elements.last_mut().ok_or_else(|| ParseError::new(at(), "ply: property before any element"))?;
                 let bad = || ParseError::new(at(), format!("ply: bad property line {line:?}"));
                 let first = t.next().ok_or_else(bad)?;
                 if first == "list" {
@@ -182,8 +179,7 @@ impl Body<'_> {
             return Err(ParseError::new(self.at(), "ply: unexpected end of file"));
         }
         let tok = std::str::from_utf8(&self.bytes[start..self.pos]).unwrap_or("?");
-        tok.parse::<f64>()
-            .map_err(|_| ParseError::new(self.at(), format!("ply: bad number {tok:?}")))
+        tok.parse::<f64>().map_err(|_| ParseError::new(self.at(), format!("ply: bad number {tok:?}")))
     }
 
     fn next_binary(&mut self, ty: Scalar) -> Result<f64, ParseError> {
@@ -253,9 +249,9 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
         if is_vertex {
             mesh.positions.reserve(el.count as usize);
         }
-        let face_list = el.props.iter().position(|p| {
-            matches!(p, Property::List { name, .. } if name == "vertex_indices" || name == "vertex_index")
-        });
+        let face_list = el.props.iter().position(
+            |p| matches!(p, Property::List { name, .. } if name == "vertex_indices" || name == "vertex_index"),
+        );
         if is_face && face_list.is_none() {
             return Err(ParseError::new("header", "ply: face element lacks vertex_indices"));
         }
@@ -362,10 +358,7 @@ mod tests {
     use super::*;
 
     fn quad() -> Mesh {
-        Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.5), DVec3::Y],
-            vec![[0, 1, 2], [0, 2, 3]],
-        )
+        Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.5), DVec3::Y], vec![[0, 1, 2], [0, 2, 3]])
     }
 
     #[test]

@@ -113,7 +113,13 @@ fn build_node(tris: &[[DVec3; 3]], cent: &[DVec3], ids: &mut [u32], offset: usiz
     if ids.len() <= LEAF_SIZE || ext.max_element() <= 0.0 {
         return me;
     }
-    let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
     let mid = ids.len() / 2;
     ids.select_nth_unstable_by(mid, |&a, &b| cent[a as usize][axis].total_cmp(&cent[b as usize][axis]));
     let (left, right) = ids.split_at_mut(mid);
@@ -165,7 +171,10 @@ pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     if denom.abs() < f64::MIN_POSITIVE {
         // Degenerate (collinear) triangle: fall back to the closest of its edges.
         let cands = [seg(p, a, b), seg(p, b, c), seg(p, c, a)];
-        return cands.into_iter().min_by(|x, y| (*x - p).length_squared().total_cmp(&(*y - p).length_squared())).unwrap_or(a);
+        return cands
+            .into_iter()
+            .min_by(|x, y| (*x - p).length_squared().total_cmp(&(*y - p).length_squared()))
+            .unwrap_or(a);
     }
     let v = vb / denom;
     let w = vc / denom;
@@ -202,7 +211,12 @@ mod tests {
                 .faces
                 .iter()
                 .map(|f| {
-                    let q = closest_on_triangle(p, m.positions[f[0] as usize], m.positions[f[1] as usize], m.positions[f[2] as usize]);
+                    let q = closest_on_triangle(
+                        p,
+                        m.positions[f[0] as usize],
+                        m.positions[f[1] as usize],
+                        m.positions[f[2] as usize],
+                    );
                     (q - p).length_squared()
                 })
                 .fold(f64::INFINITY, f64::min);

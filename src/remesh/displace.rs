@@ -10,8 +10,5 @@ use glam::DVec3;
 /// The displacement of each of `points` to the closest point of `surface`.
 pub fn closest_point_displacements(surface: &Mesh, points: &[DVec3]) -> Vec<DVec3> {
     let bvh = Bvh::build(surface);
-    points
-        .iter()
-        .map(|&p| bvh.closest(p).map_or(DVec3::ZERO, |c| c.point - p))
-        .collect()
+    points.iter().map(|&p| bvh.closest(p).map_or(DVec3::ZERO, |c| c.point - p)).collect()
 }

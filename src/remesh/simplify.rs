@@ -45,8 +45,7 @@ pub fn decimate(mesh: &Mesh, target: BaseTarget) -> Result<Mesh> {
     }
     let verts: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.as_vec3().to_array()).collect();
     let bytes: &[u8] = meshopt::typed_to_bytes(&verts);
-    let adapter = meshopt::VertexDataAdapter::new(bytes, 12, 0)
-        .map_err(|e| Error::Mesh(format!("simplify: {e}")))?;
+    let adapter = meshopt::VertexDataAdapter::new(bytes, 12, 0).map_err(|e| Error::Mesh(format!("simplify: {e}")))?;
     let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
     // Error bound 1.0 (relative to the mesh extent) lets the face count decide.
     let out = meshopt::simplify(&indices, &adapter, want * 3, 1.0, meshopt::SimplifyOptions::None, None);

@@ -50,12 +50,12 @@ impl Hierarchy {
         let mut n = base_vertices;
         for _ in 0..levels {
             let faces = h.faces.last().expect("level 0 exists");
-            let (next_faces, mids, new_parents) = subdivide_once(n, faces);
-            n += new_parents.len();
-            h.parents.extend_from_slice(&new_parents);
+            let s = subdivide_once(n, faces);
+            n += s.parents.len();
+            h.parents.extend_from_slice(&s.parents);
             h.level_start.push(n);
-            h.face_mids.push(mids);
-            h.faces.push(next_faces);
+            h.face_mids.push(s.mids);
+            h.faces.push(s.faces);
         }
         Ok(h)
     }
@@ -95,8 +95,16 @@ impl Hierarchy {
     }
 }
 
-/// One round of mid-point subdivision: (faces, per-face edge midpoints, new vertices' parents).
-fn subdivide_once(n: usize, faces: &[[u32; 3]]) -> (Vec<[u32; 3]>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
+/// One round of mid-point subdivision.
+struct Subdivided {
+    faces: Vec<[u32; 3]>,
+    /// Per coarse face, the midpoints of its edges.
+    mids: Vec<[u32; 3]>,
+    /// The new vertices' parent edges.
+    parents: Vec<[u32; 2]>,
+}
+
+fn subdivide_once(n: usize, faces: &[[u32; 3]]) -> Subdivided {
     // Incident triangles of each vertex, in triangle-index order (CSR).
     let mut start = vec![0u32; n + 1];
     for f in faces {
@@ -149,7 +157,7 @@ fn subdivide_once(n: usize, faces: &[[u32; 3]]) -> (Vec<[u32; 3]>, Vec<[u32; 3]>
         next[f + 3 * t + 1] = [ab, b, bc];
         next[f + 3 * t + 2] = [ca, bc, c];
     }
-    (next, mids, parents)
+    Subdivided { faces: next, mids, parents }
 }
 
 #[cfg(test)]
@@ -174,7 +182,7 @@ mod tests {
     #[test]
     fn verify_limits() {
         assert!(Hierarchy::build(3, &[[0, 1, 2]], MAX_LEVELS + 1).is_err());
-        let many = vec![[0u32, 1, 2]; 1 << 20];
+        let many = vec![[0u32, 1, 2]; (1 << 12) + 1];
         assert!(Hierarchy::build(3, &many, 6).is_err());
     }
 }

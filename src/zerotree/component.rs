@@ -115,7 +115,12 @@ impl ComponentState {
 }
 
 /// Encodes one pass of one component; `mags` and `negs` are the true magnitudes and signs.
-pub fn encode_pass(state: &mut ComponentState, tree: &EdgeTree, mags: &[u32], negs: &[bool]) -> (Vec<u8>, Option<Refinement>, PassStats) {
+pub fn encode_pass(
+    state: &mut ComponentState,
+    tree: &EdgeTree,
+    mags: &[u32],
+    negs: &[bool],
+) -> (Vec<u8>, Option<Refinement>, PassStats) {
     let t = state.threshold();
     let mut stats = PassStats::default();
     // Largest "counted" magnitude among each node's descendants, bottom-up (children have
@@ -178,7 +183,11 @@ pub fn encode_pass(state: &mut ComponentState, tree: &EdgeTree, mags: &[u32], ne
         let raw = raw.finish();
         let coded = rlgr::encode_to_bytes(&bits);
         stats.refinement_bits = bits.len() as u32;
-        let r = if coded.len() < raw.len() { Refinement { rlgr: true, bytes: coded } } else { Refinement { rlgr: false, bytes: raw } };
+        let r = if coded.len() < raw.len() {
+            Refinement { rlgr: true, bytes: coded }
+        } else {
+            Refinement { rlgr: false, bytes: raw }
+        };
         stats.rlgr = r.rlgr;
         stats.subordinate_bytes = r.bytes.len() as u32;
         r
@@ -188,7 +197,12 @@ pub fn encode_pass(state: &mut ComponentState, tree: &EdgeTree, mags: &[u32], ne
 }
 
 /// Decodes one pass of one component, mirroring [`encode_pass`].
-pub fn decode_pass(state: &mut ComponentState, tree: &EdgeTree, dominant: &[u8], refinement: Option<&Refinement>) -> Result<PassStats> {
+pub fn decode_pass(
+    state: &mut ComponentState,
+    tree: &EdgeTree,
+    dominant: &[u8],
+    refinement: Option<&Refinement>,
+) -> Result<PassStats> {
     let t = state.threshold();
     let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
     state.skip.iter_mut().for_each(|s| *s = false);

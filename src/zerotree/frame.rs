@@ -146,7 +146,13 @@ impl<'a> ZerotreeEncoder<'a> {
     }
 }
 
-fn reconstruct(n0: usize, nodes: usize, passes: u32, lod0: &[Vec<i32>], states: &[Option<ComponentState>]) -> Coefficients {
+fn reconstruct(
+    n0: usize,
+    nodes: usize,
+    passes: u32,
+    lod0: &[Vec<i32>],
+    states: &[Option<ComponentState>],
+) -> Coefficients {
     let comps = lod0
         .iter()
         .zip(states)
@@ -210,7 +216,9 @@ impl<'a> ZerotreeDecoder<'a> {
                 self.lod0[c] = vec![0; self.n0];
             }
             if let Some(dom) = &cp.dominant {
-                let state = self.states[c].as_mut().ok_or(crate::Error::Decode("zerotree: dominant section for an uncoded component".into()))?;
+                let state = self.states[c]
+                    .as_mut()
+                    .ok_or(crate::Error::Decode("zerotree: dominant section for an uncoded component".into()))?;
                 let s = component::decode_pass(state, self.tree, dom, cp.refinement.as_ref())?;
                 st = PassStats { lod0_bytes: st.lod0_bytes, ..s };
             }
@@ -222,7 +230,8 @@ impl<'a> ZerotreeDecoder<'a> {
 
     /// The reconstructed coefficients after the passes decoded so far.
     pub fn reconstruction(&self) -> Coefficients {
-        let lod0: Vec<Vec<i32>> = self.lod0.iter().map(|l| if l.is_empty() { vec![0; self.n0] } else { l.clone() }).collect();
+        let lod0: Vec<Vec<i32>> =
+            self.lod0.iter().map(|l| if l.is_empty() { vec![0; self.n0] } else { l.clone() }).collect();
         reconstruct(self.n0, self.tree.len(), self.next, &lod0, &self.states)
     }
 }

@@ -125,7 +125,12 @@ mod tests {
         let n0 = 4;
         // Geometric check: with A, B, C, D placed in the plane, every child edge is parallel to
         // its parent edge and half as long.
-        let base = [glam::DVec3::new(0.0, 0.0, 0.0), glam::DVec3::new(4.0, 0.0, 0.0), glam::DVec3::new(1.0, 3.0, 0.0), glam::DVec3::new(5.0, 3.5, 0.0)];
+        let base = [
+            glam::DVec3::new(0.0, 0.0, 0.0),
+            glam::DVec3::new(4.0, 0.0, 0.0),
+            glam::DVec3::new(1.0, 3.0, 0.0),
+            glam::DVec3::new(5.0, 3.5, 0.0),
+        ];
         let pos = h.subdivide_positions(&base);
         for node in 0..t.roots() {
             let [p, q] = h.parent(node + n0);

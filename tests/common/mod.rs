@@ -1,0 +1,42 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use ztmesh::{Mesh, mesh};
+
+/// `../shared/data` beside the repository, if present. CI always has it: under `CI=true` a
+/// missing folder fails the test instead of skipping it.
+pub fn shared_data() -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    if p.is_dir() {
+        return Some(p);
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("CI=true but {} is missing: the shared-data tests must run in CI", p.display());
+    }
+    eprintln!("skipping: {} is absent", p.display());
+    None
+}
+
+/// `../shared/anchors/vdmc-tm-v4`, under the same rule as [`shared_data`].
+pub fn anchors() -> Option<PathBuf> {
+    shared_data().map(|d| d.join("../anchors/vdmc-tm-v4"))
+}
+
+pub fn load(rel: &str) -> Option<Mesh> {
+    let p = shared_data()?.join(rel);
+    Some(mesh::load(&p).unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// Mean squared distance between corresponding vertices of two meshes with equal vertex counts.
+pub fn mse(a: &Mesh, b: &Mesh) -> f64 {
+    assert_eq!(a.positions.len(), b.positions.len());
+    a.positions.iter().zip(&b.positions).map(|(p, q)| (*p - *q).length_squared()).sum::<f64>()
+        / a.positions.len() as f64
+}
+
+pub const BASKETBALL: &str = "dynamic/basketball_player/basketball_player_fr0011.ply";
+pub const MITCH: &str = "dynamic/mitch/mitch_fr0002.ply";
+pub const BUNNY_CLOSED: &str = "static/bunny_3k.ply";
+pub const BUNNY_HOLES: &str = "static/stanford_bunny_36k.ply";
+pub const RANGEMAP: &str = "static/face_rangemap_86k.ply";

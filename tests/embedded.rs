@@ -1,0 +1,92 @@
+//! Embeddedness: for every k, decoding k passes of the full stream equals decoding a stream
+//! encoded with at most k passes, which is a byte prefix of the full one; and the error against
+//! the lossless reconstruction does not grow with the pass count.
+
+mod common;
+
+use common::*;
+use ztmesh::{DecodeOptions, EncoderConfig, Mesh, decode_frame, encode_frame, mesh::synth};
+
+fn check_embedded(m: &Mesh, cfg: &EncoderConfig, name: &str) {
+    let full = encode_frame(m, cfg).unwrap();
+    let passes = full.pass_ends.len() - 1;
+    assert!(passes >= 4, "{name}: only {passes} passes");
+    for k in 0..=passes {
+        let short = encode_frame(m, &EncoderConfig { max_passes: Some(k as u32), ..cfg.clone() }).unwrap();
+        assert!(full.bytes.starts_with(&short.bytes), "{name}: {k}-pass stream is not a prefix");
+        assert_eq!(short.bytes.len(), full.pass_ends[k], "{name}: pass_ends[{k}]");
+        let a = decode_frame(&full.bytes, &DecodeOptions { max_passes: Some(k as u32), level: None }).unwrap();
+        let b = decode_frame(&short.bytes, &DecodeOptions::default()).unwrap();
+        assert_eq!(a.passes, k as u32);
+        assert_eq!(a.mesh, b.mesh, "{name}: k = {k}");
+        assert_eq!(b.mesh, short.reconstruction, "{name}: encoder reconstruction after {k} passes");
+        // A complete mesh at every k: same vertex and face counts.
+        assert_eq!(b.mesh.positions.len(), full.reconstruction.positions.len());
+        assert_eq!(b.mesh.faces, full.reconstruction.faces);
+    }
+}
+
+fn check_monotone(m: &Mesh, cfg: &EncoderConfig, name: &str) {
+    let enc = encode_frame(m, cfg).unwrap();
+    let mut prev = f64::INFINITY;
+    let mut errs = Vec::new();
+    for k in 0..enc.pass_ends.len() {
+        let dec = decode_frame(enc.truncated(k), &DecodeOptions::default()).unwrap();
+        let e = mse(&dec.mesh, &enc.reconstruction);
+        errs.push(e);
+        assert!(e <= prev, "{name}: error rose from {prev} to {e} at pass {k}: {errs:?}");
+        prev = e;
+    }
+    assert_eq!(prev, 0.0, "{name}: all passes are lossless");
+    assert!(errs[1] < errs[0], "{name}: the first pass helps");
+}
+
+#[test]
+fn embedded_on_generated_surface() {
+    check_embedded(&synth::blob(4, 0.3), &EncoderConfig::default(), "blob");
+}
+
+#[test]
+fn embedded_on_capture_frame() {
+    let Some(m) = load(BASKETBALL) else { return };
+    check_embedded(&m, &EncoderConfig { levels: 2, ..Default::default() }, "basketball_player");
+}
+
+#[test]
+fn error_non_increasing_on_real_data() {
+    for (rel, cfg) in [
+        (BASKETBALL, EncoderConfig::default()),
+        (MITCH, EncoderConfig { frame: ztmesh::wavelet::DisplacementFrame::Global, ..Default::default() }),
+        (BUNNY_HOLES, EncoderConfig { levels: 2, qp: [8; 3], ..Default::default() }),
+    ] {
+        let Some(m) = load(rel) else { return };
+        check_monotone(&m, &cfg, rel);
+    }
+}
+
+#[test]
+fn resolution_scalability() {
+    let m = synth::blob(4, 0.1);
+    let enc = encode_frame(&m, &EncoderConfig::default()).unwrap();
+    let full = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
+    for j in 0..=3u8 {
+        let d = decode_frame(&enc.bytes, &DecodeOptions { max_passes: None, level: Some(j) }).unwrap();
+        let h = &full.geometry.hierarchy;
+        assert_eq!(d.mesh.positions.len(), h.level_start[j as usize + 1]);
+        assert_eq!(d.mesh.faces, h.faces[j as usize]);
+        // Level-j vertices sit where they sit in the full mesh.
+        assert_eq!(d.mesh.positions[..], full.mesh.positions[..d.mesh.positions.len()]);
+    }
+    assert!(decode_frame(&enc.bytes, &DecodeOptions { max_passes: None, level: Some(4) }).is_err());
+}
+
+#[test]
+fn truncated_final_pass_is_ignored_and_reported() {
+    let enc = encode_frame(&synth::blob(3, 0.0), &EncoderConfig::default()).unwrap();
+    let cut = enc.pass_ends[2] + 3;
+    let d = decode_frame(&enc.bytes[..cut], &DecodeOptions::default()).unwrap();
+    assert_eq!(d.passes, 2);
+    assert_eq!(d.truncated_bytes, 3);
+    let two = decode_frame(enc.truncated(2), &DecodeOptions::default()).unwrap();
+    assert_eq!(d.mesh, two.mesh);
+}

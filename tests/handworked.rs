@@ -1,0 +1,157 @@
+//! The paper's Fig. 5: two triangles ABC and BDC, L = 2, with chosen coefficients. The symbol
+//! and refinement-bit sequences per pass below were worked out by hand from the rules (spec
+//! §9.3), and the test reads them back out of the coded pass bytes with an independent decoder.
+//!
+//! Base vertices A=0, B=1, C=2, D=3. Level-1 nodes (one per base edge, in TM order):
+//! AB, AC, BC, BD, CD. Each has 3 children (4 for the shared edge BC). Values, one component:
+//!
+//! | node | value | | node | value |
+//! |---|---|---|---|---|
+//! | AB | 12 | | first child of AB | 2 |
+//! | AC | 0 | | first child of AC | 6 |
+//! | BC | −5 | | first child of BC | −3 |
+//! | BD | 0 | | children of BD | 0 |
+//! | CD | 1 | | first child of CD | 1 |
+//!
+//! Every other child is 0. cmax = 12, so T0 = 8 and the passes run at T = 8, 4, 2, 1.
+//!
+//! - T=8: AB POS; AC ZTR (6 < 8); BC ZTR; BD ZTR; CD ZTR; AB's 3 children ZTR (the rest are
+//!   inside zerotrees). Refinement of [AB]: 12 ≥ 8+4 → 1.
+//! - T=4: AB ZTR (significant, counts as 0; child 2 < 4); AC IZ (child 6); BC NEG; BD ZTR;
+//!   CD ZTR; then in index order AC's children (6 → POS, others ZTR) and BC's 4 children (all
+//!   ZTR: 3 < 4). Refinement of [AB, BC, ACc]: 12 ≥ 14? 0; 5 ≥ 6? 0; 6 ≥ 6 → 1.
+//! - T=2: AB IZ (child 2); AC ZTR (its 6 is significant now); BC IZ (child −3); BD ZTR; CD ZTR
+//!   (1 < 2); AB's children (2 → POS, others ZTR); BC's children (−3 → NEG, others ZTR).
+//!   Refinement of [AB, BC, ACc, ABc, BCc], half = 1: 12 ≥ 13? 0; 5 ≥ 5 → 1; 6 ≥ 7? 0;
+//!   2 ≥ 3? 0; 3 ≥ 3 → 1.
+//! - T=1: AB ZTR; AC ZTR; BC ZTR; BD ZTR; CD POS; CD's children (1 → POS, others ZTR). No
+//!   refinement at T = 1.
+//!
+//! Reconstructions (centre of the interval, §9.3.4): after T=8: AB = 12 + ... interval [12,16)
+//! → 14. After T=4: AB [12,14) → 13, BC [4,6) → −5, ACc [6,8) → 7. After T=2 intervals have
+//! length 1: AB 12, BC −5, ACc 6, ABc 2, BCc −3. After T=1: everything exact.
+
+use ztmesh::entropy::{AdaptiveModel, BitReader, RangeDecoder, rlgr};
+use ztmesh::quant::Coefficients;
+use ztmesh::remesh::Hierarchy;
+use ztmesh::zerotree::{EdgeTree, Symbol, ZerotreeDecoder, ZerotreeEncoder};
+
+const AB: usize = 0;
+const AC: usize = 1;
+const BC: usize = 2;
+const BD: usize = 3;
+const CD: usize = 4;
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Role {
+    Root(usize),
+    /// The chosen (first) child of a root.
+    First(usize),
+    /// Any other child of a root.
+    Other(usize),
+}
+
+use Symbol::*;
+
+/// The hand-derived symbol of each node in each pass; `None` means skipped (inside a zerotree).
+fn expected(pass: usize, role: Role) -> Option<Symbol> {
+    match (pass, role) {
+        (0, Role::Root(AB)) => Some(Pos),
+        (0, Role::Root(_)) => Some(Ztr),
+        (0, Role::First(AB) | Role::Other(AB)) => Some(Ztr),
+        (0, _) => None,
+
+        (1, Role::Root(AB)) => Some(Ztr),
+        (1, Role::Root(AC)) => Some(Iz),
+        (1, Role::Root(BC)) => Some(Neg),
+        (1, Role::Root(_)) => Some(Ztr),
+        (1, Role::First(AC)) => Some(Pos),
+        (1, Role::Other(AC) | Role::First(BC) | Role::Other(BC)) => Some(Ztr),
+        (1, _) => None,
+
+        (2, Role::Root(AB) | Role::Root(BC)) => Some(Iz),
+        (2, Role::Root(_)) => Some(Ztr),
+        (2, Role::First(AB)) => Some(Pos),
+        (2, Role::First(BC)) => Some(Neg),
+        (2, Role::Other(AB) | Role::Other(BC)) => Some(Ztr),
+        (2, _) => None,
+
+        (3, Role::Root(CD)) => Some(Pos),
+        (3, Role::Root(_)) => Some(Ztr),
+        (3, Role::First(CD)) => Some(Pos),
+        (3, Role::Other(CD)) => Some(Ztr),
+        (3, _) => None,
+        _ => unreachable!(),
+    }
+}
+
+const REFINEMENT: [&[i32]; 4] = [&[1], &[0, 0, 1], &[0, 1, 0, 0, 1], &[]];
+
+#[test]
+fn fig5_two_triangles_symbols_and_refinement_bits() {
+    let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 2).unwrap();
+    let tree = EdgeTree::build(&h);
+    assert_eq!(h.parents[..5], [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]], "roots AB, AC, BC, BD, CD");
+    let n0 = 4;
+    let sizes = [AB, AC, BC, BD, CD].map(|r| tree.children(r).len());
+    assert_eq!(sizes, [3, 3, 4, 3, 3], "the shared edge BC has four children");
+    let mut roles = vec![Role::Root(0); tree.len()];
+    let mut values = vec![0i32; n0 + tree.len()];
+    values[..4].copy_from_slice(&[3, 0, -1, 0]);
+    let root_values = [12, 0, -5, 0, 1];
+    let first_values = [2, 6, -3, 0, 1];
+    for r in 0..5 {
+        roles[r] = Role::Root(r);
+        values[n0 + r] = root_values[r];
+        for (i, &c) in tree.children(r).iter().enumerate() {
+            roles[c as usize] = if i == 0 { Role::First(r) } else { Role::Other(r) };
+            if i == 0 {
+                values[n0 + c as usize] = first_values[r];
+            }
+        }
+    }
+    let coeffs = Coefficients { comps: vec![values.clone()] };
+    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0);
+    assert_eq!(enc.plans()[0].k0, Some(3), "T0 = 8");
+    assert_eq!(enc.total_passes(), 4);
+    let mut model = AdaptiveModel::<4>::new();
+    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0);
+    let after: [&[(usize, i32)]; 4] =
+        [&[(AB, 14)], &[(AB, 13), (BC, -5)], &[(AB, 12), (BC, -5)], &[(AB, 12), (BC, -5), (CD, 1)]];
+    for pass in 0..4 {
+        let (unit, stats) = enc.encode_pass().expect("pass exists");
+        let want: Vec<Symbol> = (0..tree.len()).filter_map(|i| expected(pass, roles[i])).collect();
+        let dom = unit.comps[0].dominant.as_ref().expect("dominant section");
+        let mut rd = RangeDecoder::new(dom);
+        let got: Vec<Symbol> = (0..want.len()).map(|_| [Pos, Neg, Ztr, Iz][rd.get(&mut model).unwrap()]).collect();
+        assert_eq!(got, want, "pass {pass} dominant symbols");
+        let counts = [Pos, Neg, Ztr, Iz].map(|s| want.iter().filter(|&&w| w == s).count() as u32);
+        assert_eq!(stats[0].symbols, counts, "pass {pass}: no symbols beyond the hand-derived ones");
+        match &unit.comps[0].refinement {
+            Some(r) => {
+                let n = REFINEMENT[pass].len();
+                let bits: Vec<i32> = if r.rlgr {
+                    rlgr::decode(&mut BitReader::new(&r.bytes), n, 1).unwrap()
+                } else {
+                    let mut br = BitReader::new(&r.bytes);
+                    (0..n).map(|_| br.bit().unwrap() as i32).collect()
+                };
+                assert_eq!(bits, REFINEMENT[pass], "pass {pass} refinement bits");
+            }
+            None => assert!(REFINEMENT[pass].is_empty() && pass == 3, "only T = 1 has no refinement"),
+        }
+        // LoD 0 rides in pass 0 only.
+        assert_eq!(unit.comps[0].lod0.is_some(), pass == 0);
+        dec.decode_pass(&unit).unwrap();
+        let rec = dec.reconstruction();
+        assert_eq!(rec, enc.reconstruction(), "pass {pass}: encoder and decoder agree");
+        for &(node, v) in after[pass] {
+            assert_eq!(rec.comps[0][n0 + node], v, "pass {pass}: node {node}");
+        }
+        let acc_first = n0 + tree.children(AC)[0] as usize;
+        let expect_acc = [0, 7, 6, 6][pass];
+        assert_eq!(rec.comps[0][acc_first], expect_acc, "pass {pass}: first child of AC");
+    }
+    assert!(enc.encode_pass().is_none(), "the encoder stops by itself");
+    assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
+}
