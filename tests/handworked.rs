@@ -18,8 +18,8 @@
 //! - T=8: AB POS; AC ZTR (6 < 8); BC ZTR; BD ZTR; CD ZTR; AB's 3 children ZTR (the rest are
 //!   inside zerotrees). Refinement of [AB]: 12 ≥ 8+4 → 1.
 //! - T=4: AB ZTR (significant, counts as 0; child 2 < 4); AC IZ (child 6); BC NEG; BD ZTR;
-//!   CD ZTR; then in index order AC's children (6 → POS, others ZTR) and BC's 4 children (all
-//!   ZTR: 3 < 4). Refinement of [AB, BC, ACc]: 12 ≥ 14? 0; 5 ≥ 6? 0; 6 ≥ 6 → 1.
+//!   CD ZTR; then, in the order of their parents, AC's children (6 → POS, others ZTR) and BC's
+//!   4 children (all ZTR: 3 < 4). Refinement of [AB, BC, ACc]: 12 ≥ 14? 0; 5 ≥ 6? 0; 6 ≥ 6 → 1.
 //! - T=2: AB IZ (child 2); AC ZTR (its 6 is significant now); BC IZ (child −3); BD ZTR; CD ZTR
 //!   (1 < 2); AB's children (2 → POS, others ZTR); BC's children (−3 → NEG, others ZTR).
 //!   Refinement of [AB, BC, ACc, ABc, BCc], half = 1: 12 ≥ 13? 0; 5 ≥ 5 → 1; 6 ≥ 7? 0;
@@ -120,7 +120,27 @@ fn fig5_two_triangles_symbols_and_refinement_bits() {
         [&[(AB, 14)], &[(AB, 13), (BC, -5)], &[(AB, 12), (BC, -5)], &[(AB, 12), (BC, -5), (CD, 1)]];
     for pass in 0..4 {
         let (unit, stats) = enc.encode_pass().expect("pass exists");
-        let want: Vec<Symbol> = (0..tree.len()).filter_map(|i| expected(pass, roles[i])).collect();
+        // Scan order (spec §9.3.2): the roots, then level by level the children of every visited
+        // node not coded ZTR, in visiting order. Visited nodes must have a hand-derived symbol;
+        // nodes the scan never reaches must be marked skipped (None) in the table.
+        let mut want = Vec::new();
+        let mut visited = vec![false; tree.len()];
+        let mut level: Vec<usize> = (0..tree.roots()).collect();
+        while !level.is_empty() {
+            let mut next = Vec::new();
+            for &i in &level {
+                visited[i] = true;
+                let sym = expected(pass, roles[i]).unwrap_or_else(|| panic!("pass {pass}: node {i} visited"));
+                want.push(sym);
+                if sym != Ztr {
+                    next.extend(tree.children(i).iter().map(|&c| c as usize));
+                }
+            }
+            level = next;
+        }
+        for i in 0..tree.len() {
+            assert_eq!(visited[i], expected(pass, roles[i]).is_some(), "pass {pass}: node {i} skip rule");
+        }
         let dom = unit.comps[0].dominant.as_ref().expect("dominant section");
         let mut rd = RangeDecoder::new(dom);
         let got: Vec<Symbol> = (0..want.len()).map(|_| [Pos, Neg, Ztr, Iz][rd.get(&mut model).unwrap()]).collect();

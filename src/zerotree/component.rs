@@ -2,11 +2,14 @@
 //!
 //! Pass n of a component with start exponent k0 uses the threshold `T = 2^(k0 − n)`.
 //!
-//! **Dominant pass**: nodes are visited in vertex order (coarse to fine, a whole level before the
-//! next, so no child before its parent). A node inside a zerotree coded earlier in this pass is
-//! skipped. Otherwise, with `m` its magnitude (0 once significant, "counted as 0 afterwards"):
-//! `m ≥ T` codes POS or NEG and appends the node to the subordinate list with interval `[T, 2T)`;
-//! else, if every descendant's `m` is below T, ZTR (its descendants are skipped); else IZ.
+//! **Dominant pass** (scan order, spec §9.3.2): breadth first, a whole level before the next, so
+//! no child before its parent. Level 1 is visited in node order (the roots); a node of level
+//! k + 1 is visited when its parent was visited in this pass and not coded ZTR, in the order of
+//! the parents' visits and, under one parent, in child order (§9.2). Nodes inside a zerotree are
+//! never touched, so a pass costs time in proportion to the symbols it codes. With `m` a visited
+//! node's magnitude (0 once significant: "counted as 0 afterwards"): `m ≥ T` codes POS or NEG
+//! and appends the node to the subordinate list with interval `[T, 2T)`; else, if every
+//! descendant's `m` is below T, ZTR; else IZ.
 //!
 //! **Subordinate pass** (T ≥ 2): every list entry, in list order, halves its interval
 //! `[lo, lo + T)`: bit 1 if the magnitude is at least `lo + T/2`. At T = 1 intervals have length 1
@@ -65,7 +68,9 @@ pub struct ComponentState {
     sublist: Vec<u32>,
     lo: Vec<u32>,
     model: AdaptiveModel<4>,
-    skip: Vec<bool>,
+    /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
+    cur: Vec<u32>,
+    next: Vec<u32>,
 }
 
 impl ComponentState {
@@ -78,7 +83,8 @@ impl ComponentState {
             sublist: Vec::new(),
             lo: Vec::new(),
             model: AdaptiveModel::new(),
-            skip: vec![false; nodes],
+            cur: Vec::new(),
+            next: Vec::new(),
         }
     }
 
@@ -107,10 +113,11 @@ impl ComponentState {
         out
     }
 
-    fn mark_children(&mut self, tree: &EdgeTree, i: usize) {
-        for &c in tree.children(i) {
-            self.skip[c as usize] = true;
-        }
+    /// Starts a pass's scan at the roots.
+    fn start_scan(&mut self, tree: &EdgeTree) {
+        self.cur.clear();
+        self.cur.extend(0..tree.roots() as u32);
+        self.next.clear();
     }
 }
 
@@ -136,33 +143,33 @@ pub fn encode_pass(
         }
         desc[i] = m;
     }
-    state.skip.iter_mut().for_each(|s| *s = false);
     let mut enc = RangeEncoder::new();
-    for i in 0..n {
-        if state.skip[i] {
-            state.mark_children(tree, i);
-            continue;
-        }
-        let m = if state.significant[i] { 0 } else { mags[i] };
-        let sym = if m >= t {
-            if negs[i] { Symbol::Neg } else { Symbol::Pos }
-        } else if desc[i] < t {
-            Symbol::Ztr
-        } else {
-            Symbol::Iz
-        };
-        enc.put(&mut state.model, sym as usize);
-        stats.symbols[sym as usize] += 1;
-        match sym {
-            Symbol::Pos | Symbol::Neg => {
+    state.start_scan(tree);
+    while !state.cur.is_empty() {
+        for k in 0..state.cur.len() {
+            let i = state.cur[k] as usize;
+            let m = if state.significant[i] { 0 } else { mags[i] };
+            let sym = if m >= t {
+                if negs[i] { Symbol::Neg } else { Symbol::Pos }
+            } else if desc[i] < t {
+                Symbol::Ztr
+            } else {
+                Symbol::Iz
+            };
+            enc.put(&mut state.model, sym as usize);
+            stats.symbols[sym as usize] += 1;
+            if let Symbol::Pos | Symbol::Neg = sym {
                 state.significant[i] = true;
                 state.negative[i] = negs[i];
                 state.sublist.push(i as u32);
                 state.lo.push(t);
             }
-            Symbol::Ztr => state.mark_children(tree, i),
-            Symbol::Iz => {}
+            if sym != Symbol::Ztr {
+                state.next.extend_from_slice(tree.children(i));
+            }
         }
+        std::mem::swap(&mut state.cur, &mut state.next);
+        state.next.clear();
     }
     let dominant = enc.finish();
     stats.dominant_bytes = dominant.len() as u32;
@@ -205,32 +212,36 @@ pub fn decode_pass(
 ) -> Result<PassStats> {
     let t = state.threshold();
     let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
-    state.skip.iter_mut().for_each(|s| *s = false);
     let mut dec = RangeDecoder::new(dominant);
-    for i in 0..tree.len() {
-        if state.skip[i] {
-            state.mark_children(tree, i);
-            continue;
-        }
-        let sym = Symbol::from_index(dec.get(&mut state.model)?);
-        stats.symbols[sym as usize] += 1;
-        match sym {
-            Symbol::Pos | Symbol::Neg => {
-                if state.significant[i] {
-                    return decode_error(format!("zerotree: node {i} coded significant twice"));
+    state.start_scan(tree);
+    while !state.cur.is_empty() {
+        for k in 0..state.cur.len() {
+            let i = state.cur[k] as usize;
+            let sym = Symbol::from_index(dec.get(&mut state.model)?);
+            stats.symbols[sym as usize] += 1;
+            let children = tree.children(i);
+            match sym {
+                Symbol::Pos | Symbol::Neg => {
+                    if state.significant[i] {
+                        return decode_error(format!("zerotree: node {i} coded significant twice"));
+                    }
+                    state.significant[i] = true;
+                    state.negative[i] = sym == Symbol::Neg;
+                    state.sublist.push(i as u32);
+                    state.lo.push(t);
+                    state.next.extend_from_slice(children);
                 }
-                state.significant[i] = true;
-                state.negative[i] = sym == Symbol::Neg;
-                state.sublist.push(i as u32);
-                state.lo.push(t);
-            }
-            Symbol::Ztr => state.mark_children(tree, i),
-            Symbol::Iz => {
-                if tree.children(i).is_empty() {
-                    return decode_error(format!("zerotree: IZ coded for leaf node {i}"));
+                Symbol::Ztr => {}
+                Symbol::Iz => {
+                    if children.is_empty() {
+                        return decode_error(format!("zerotree: IZ coded for leaf node {i}"));
+                    }
+                    state.next.extend_from_slice(children);
                 }
             }
         }
+        std::mem::swap(&mut state.cur, &mut state.next);
+        state.next.clear();
     }
     match (t >= 2, refinement) {
         (true, Some(r)) => {
@@ -243,7 +254,7 @@ pub fn decode_pass(
                 if r.bytes.len() != n.div_ceil(8) {
                     return decode_error(format!("zerotree: {} raw refinement bytes for {n} bits", r.bytes.len()));
                 }
-                (0..n).map(|_| reader.bit().map(|b| b as i32)).collect::<Result<Vec<i32>>>()?
+                (0..n).map(|j| (r.bytes[j >> 3] >> (7 - (j & 7)) & 1) as i32).collect()
             };
             for (j, &b) in bits.iter().enumerate() {
                 if b < 0 {
