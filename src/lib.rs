@@ -27,6 +27,8 @@ pub mod codec;
 pub mod demo;
 pub mod entropy;
 pub mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod io;
 pub mod limits;
 pub mod mesh;

@@ -14,12 +14,19 @@ fn err(what: impl Into<String>) -> ParseError {
 
 /// Parses glTF or GLB bytes. `base` resolves external buffer URIs (`None`: only GLB and data URIs).
 pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
-    let doc = gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("gltf: {e}")))?;
+    // GLB framing is split here, with checked lengths: the gltf crate's own splitter underflows
+    // on a header length below 12 (found by fuzzing).
+    let (json, blob) = if bytes.starts_with(b"glTF") { split_glb(bytes)? } else { (bytes, None) };
+    // The gltf crate's own validation indexes arrays with unchecked indices and its wrappers
+    // unwrap unvalidated enums (both found by fuzzing), so parse without it and check every
+    // index and enum this reader touches first.
+    let doc = gltf::Gltf::from_slice_without_validation(json).map_err(|e| err(format!("gltf: {e}")))?;
+    check_document(doc.as_json())?;
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for buf in doc.buffers() {
         let data = match buf.source() {
             gltf::buffer::Source::Bin => {
-                doc.blob.clone().ok_or_else(|| err("gltf: buffer refers to a missing GLB BIN chunk"))?
+                blob.ok_or_else(|| err("gltf: buffer refers to a missing GLB BIN chunk"))?.to_vec()
             }
             gltf::buffer::Source::Uri(uri) => load_uri(uri, base)?,
         };
@@ -37,8 +44,9 @@ pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
     let scene = doc.default_scene().or_else(|| doc.scenes().next());
     match scene {
         Some(scene) => {
+            let mut visits = 0;
             for node in scene.nodes() {
-                walk(&node, DMat4::IDENTITY, &buffers, &mut mesh, 0)?;
+                walk(&node, DMat4::IDENTITY, &buffers, &mut mesh, 0, &mut visits)?;
             }
         }
         None => {
@@ -50,9 +58,120 @@ pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
     Ok(mesh)
 }
 
-fn walk(node: &gltf::Node, parent: DMat4, buffers: &[Vec<u8>], out: &mut Mesh, depth: usize) -> Result<(), ParseError> {
-    if depth > 64 {
-        return Err(err("gltf: node hierarchy deeper than 64 (cycle?)"));
+/// Checks every index, enum and nesting this reader relies on (glTF 2.0 §3.x "index" rules).
+fn check_document(root: &gltf::json::Root) -> Result<(), ParseError> {
+    use gltf::json::accessor::{ComponentType, GenericComponentType, Type};
+    use gltf::json::validation::Checked;
+    let bad = |what: String| Err(err(format!("gltf: {what}")));
+    let (na, nv, nb, nm, nn, ns) = (
+        root.accessors.len(),
+        root.buffer_views.len(),
+        root.buffers.len(),
+        root.meshes.len(),
+        root.nodes.len(),
+        root.scenes.len(),
+    );
+    if root.scene.is_some_and(|s| s.value() >= ns) {
+        return bad("default scene out of range".into());
+    }
+    for (i, s) in root.scenes.iter().enumerate() {
+        if s.nodes.iter().any(|n| n.value() >= nn) {
+            return bad(format!("scene {i} names a missing node"));
+        }
+    }
+    for (i, n) in root.nodes.iter().enumerate() {
+        if n.mesh.is_some_and(|m| m.value() >= nm) || n.children.iter().flatten().any(|c| c.value() >= nn) {
+            return bad(format!("node {i} names a missing mesh or child"));
+        }
+    }
+    for (i, m) in root.meshes.iter().enumerate() {
+        for p in &m.primitives {
+            if !matches!(p.mode, Checked::Valid(_)) {
+                return bad(format!("mesh {i}: invalid primitive mode"));
+            }
+            if p.attributes.values().chain(p.indices.iter()).any(|a| a.value() >= na) {
+                return bad(format!("mesh {i} names a missing accessor"));
+            }
+            if let Some(a) = p.attributes.get(&Checked::Valid(gltf::Semantic::Positions)) {
+                let acc = &root.accessors[a.value()];
+                let f32_vec3 = matches!(acc.component_type, Checked::Valid(GenericComponentType(ComponentType::F32)))
+                    && matches!(acc.type_, Checked::Valid(Type::Vec3));
+                if !f32_vec3 {
+                    return bad(format!("mesh {i}: POSITION must be float VEC3"));
+                }
+            }
+            if let Some(a) = p.indices {
+                let acc = &root.accessors[a.value()];
+                let ok_type = matches!(
+                    acc.component_type,
+                    Checked::Valid(GenericComponentType(ComponentType::U8 | ComponentType::U16 | ComponentType::U32))
+                );
+                if !ok_type || !matches!(acc.type_, Checked::Valid(Type::Scalar)) {
+                    return bad(format!("mesh {i}: indices must be unsigned SCALAR"));
+                }
+            }
+        }
+    }
+    for (i, a) in root.accessors.iter().enumerate() {
+        if a.buffer_view.is_some_and(|v| v.value() >= nv)
+            || !matches!(a.component_type, Checked::Valid(_))
+            || !matches!(a.type_, Checked::Valid(_))
+        {
+            return bad(format!("accessor {i} is invalid"));
+        }
+    }
+    for (i, v) in root.buffer_views.iter().enumerate() {
+        if v.buffer.value() >= nb {
+            return bad(format!("buffer view {i} names a missing buffer"));
+        }
+    }
+    Ok(())
+}
+
+/// Splits a GLB (glTF 2.0 §4.4) into its JSON chunk and optional BIN chunk.
+fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), ParseError> {
+    let at = |p: usize| ParseError::new(format!("byte {p}"), "gltf: truncated or inconsistent GLB container");
+    let u32_at = |p: usize| -> Result<usize, ParseError> {
+        bytes.get(p..p + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize).ok_or_else(|| at(p))
+    };
+    let version = u32_at(4)?;
+    if version != 2 {
+        return Err(ParseError::new("byte 4", format!("gltf: GLB version {version} (expected 2)")));
+    }
+    let total = u32_at(8)?.min(bytes.len());
+    let mut pos = 12;
+    let mut chunks: Vec<(&[u8], usize)> = Vec::new();
+    while pos + 8 <= total {
+        let len = u32_at(pos)?;
+        let kind = u32_at(pos + 4)?;
+        let end = (pos + 8).checked_add(len).ok_or_else(|| at(pos))?;
+        chunks.push((bytes.get(pos + 8..end).ok_or_else(|| at(pos))?, kind));
+        pos = end.next_multiple_of(4);
+    }
+    let json = match chunks.first() {
+        Some(&(b, 0x4E4F_534A)) => b,
+        _ => return Err(ParseError::new("byte 12", "gltf: the first GLB chunk is not JSON")),
+    };
+    let bin = chunks.get(1).filter(|c| c.1 == 0x004E_4942).map(|c| c.0);
+    Ok((json, bin))
+}
+
+/// Most node visits while walking a scene: nodes may be shared, so paths can multiply.
+const MAX_NODE_VISITS: usize = 1 << 16;
+/// Most vertices read from one file (instancing can repeat a mesh many times).
+const MAX_VERTICES: usize = 1 << 24;
+
+fn walk(
+    node: &gltf::Node,
+    parent: DMat4,
+    buffers: &[Vec<u8>],
+    out: &mut Mesh,
+    depth: usize,
+    visits: &mut usize,
+) -> Result<(), ParseError> {
+    *visits += 1;
+    if depth > 64 || *visits > MAX_NODE_VISITS {
+        return Err(err("gltf: node hierarchy too deep or too large (cycle?)"));
     }
     let local = node.transform().matrix();
     let local = DMat4::from_cols_array_2d(&local.map(|c| c.map(|v| v as f64)));
@@ -61,7 +180,7 @@ fn walk(node: &gltf::Node, parent: DMat4, buffers: &[Vec<u8>], out: &mut Mesh, d
         add_mesh(&m, world, buffers, out)?;
     }
     for child in node.children() {
-        walk(&child, world, buffers, out, depth + 1)?;
+        walk(&child, world, buffers, out, depth + 1, visits)?;
     }
     Ok(())
 }
@@ -90,6 +209,9 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
         check_accessor(&pos_acc, buffers)?;
         if let Some(ix) = prim.indices() {
             check_accessor(&ix, buffers)?;
+        }
+        if out.positions.len() + pos_acc.count() > MAX_VERTICES {
+            return Err(err(format!("gltf: more than {MAX_VERTICES} vertices")));
         }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|v| v.as_slice()));
         let base = out.positions.len() as u32;

@@ -54,7 +54,7 @@ pub fn total_passes(plans: &[ComponentPlan]) -> u32 {
     tree.max(lod0)
 }
 
-/// One component's sections in one pass; which are present follows from the plan (spec §7.5).
+/// One component's sections in one pass; which are present follows from the plan (spec §7.4).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ComponentPass {
     pub lod0: Option<Vec<u8>>,

@@ -1,0 +1,52 @@
+//! Writes the fuzz seed corpus (`fuzz/corpus/<target>/`) from real encodes.
+//!
+//! `cargo run --example fuzz_seeds` — frames of generated surfaces (never of the shared data,
+//! whose licences forbid copying it into the repository) at several settings and truncations;
+//! base-mesh units; small OBJ, PLY and GLB files; coefficient dumps.
+
+use std::path::Path;
+use ztmesh::bitstream::{BaseMesh, ByteReader, FrameHeader};
+use ztmesh::codec::info::coefficient_arrays;
+use ztmesh::mesh::{self, MeshFormat, ply, synth};
+use ztmesh::remesh::BaseTarget;
+use ztmesh::wavelet::DisplacementFrame;
+use ztmesh::{EncoderConfig, encode_frame};
+
+fn put(target: &str, name: &str, bytes: &[u8]) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target);
+    std::fs::create_dir_all(&dir).expect("corpus dir");
+    std::fs::write(dir.join(name), bytes).expect("write seed");
+}
+
+fn main() {
+    let meshes = [("blob", synth::blob(2, 0.2)), ("remeshed", synth::remeshed_blob(3, 7))];
+    for (name, m) in &meshes {
+        for (tag, frame, levels) in [
+            ("g1", DisplacementFrame::Global, 1),
+            ("l2", DisplacementFrame::Local, 2),
+            ("n2", DisplacementFrame::Normal, 2),
+        ] {
+            let cfg = EncoderConfig { frame, levels, base: BaseTarget::Faces(40), ..Default::default() };
+            let enc = encode_frame(m, &cfg).expect("encode");
+            // The decode_frame harness reads a first options byte; 0 = defaults.
+            let with_opts = |b: &[u8]| [&[0u8][..], b].concat();
+            put("decode_frame", &format!("{name}_{tag}_full"), &with_opts(&enc.bytes));
+            put("decode_frame", &format!("{name}_{tag}_pass1"), &with_opts(enc.truncated(1)));
+            let mut r = ByteReader::new(&enc.bytes);
+            let header = FrameHeader::read(&mut r).expect("header");
+            let unit = r.sized("base").expect("base unit");
+            put("base_mesh", &format!("{name}_{tag}"), &[&[header.bitdepth - 6][..], unit].concat());
+            let arrays =
+                coefficient_arrays(&enc.geometry.hierarchy, &enc.coefficients, &enc.base.positions, &header.qp);
+            put("npz", &format!("{name}_{tag}"), &ztmesh::io::npz::write(&arrays));
+            let _ = BaseMesh::read(unit, header.bitdepth).expect("own base unit");
+        }
+    }
+    let small = synth::blob(1, 0.0);
+    put("mesh_parsers", "obj", &[&[0u8][..], &mesh::to_bytes(&small, MeshFormat::Obj)].concat());
+    put("mesh_parsers", "ply_ascii", &[&[1u8][..], &ply::write(&small, ply::Encoding::Ascii)].concat());
+    put("mesh_parsers", "ply_be", &[&[1u8][..], &ply::write(&small, ply::Encoding::BinaryBigEndian)].concat());
+    put("mesh_parsers", "glb", &[&[2u8][..], &mesh::to_bytes(&small, MeshFormat::Glb)].concat());
+    put("entropy", "text", b"zerotree coding of subdivision wavelet coefficients \x00\x00\x00\xff\xff");
+    println!("seeds written to fuzz/corpus/");
+}

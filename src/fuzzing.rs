@@ -1,0 +1,75 @@
+//! Fuzz harnesses, kept in the library so that the fuzz targets stay a few lines each and the
+//! same checks run in the test suite on the committed corpus.
+//!
+//! Each harness takes arbitrary bytes and asserts what must hold for *any* input: no panic, and
+//! when a parser succeeds, its output is internally consistent.
+
+use crate::bitstream::BaseMesh;
+use crate::entropy::{AdaptiveModel, BitReader, RangeDecoder, RangeEncoder, SymbolWriter, rlgr};
+use crate::mesh::{self, MeshFormat};
+use crate::{DecodeOptions, decode_frame};
+
+/// The frame decoder: any bytes, any pass limit and level.
+pub fn decode_frame_bytes(data: &[u8]) {
+    let (opts, body) = match data.split_first() {
+        Some((&b, rest)) => (
+            DecodeOptions {
+                max_passes: (b & 0x80 != 0).then_some((b & 0x0F) as u32),
+                level: (b & 0x40 != 0).then_some((b >> 4) & 3),
+            },
+            rest,
+        ),
+        None => (DecodeOptions::default(), data),
+    };
+    if let Ok(d) = decode_frame(body, &opts) {
+        let n = d.mesh.positions.len() as u32;
+        assert!(d.mesh.faces.iter().flatten().all(|&v| v < n), "decoded face index out of range");
+        assert!(d.passes <= d.total_passes);
+    }
+}
+
+/// The base-mesh unit parser; the first byte picks the bit depth.
+pub fn base_mesh_unit(data: &[u8]) {
+    let Some((&b, rest)) = data.split_first() else { return };
+    let bitdepth = 6 + b % 11;
+    if let Ok(m) = BaseMesh::read(rest, bitdepth) {
+        let n = m.positions.len() as u32;
+        assert!(m.faces.iter().flatten().all(|&v| v < n));
+        assert!(m.positions.iter().flatten().all(|&c| c < 1 << bitdepth));
+    }
+}
+
+/// The mesh readers; the first byte picks the format. Parsed meshes must be cleanable.
+pub fn mesh_parsers(data: &[u8]) {
+    let Some((&b, rest)) = data.split_first() else { return };
+    let format = [MeshFormat::Obj, MeshFormat::Ply, MeshFormat::Glb][b as usize % 3];
+    if let Ok(m) = mesh::parse(rest, format) {
+        assert!(m.validate_indices().is_ok(), "parser returned out-of-range indices");
+        let _ = mesh::clean(&m, true);
+    }
+}
+
+/// The .npz reader.
+pub fn npz(data: &[u8]) {
+    let _ = crate::io::npz::read(data);
+}
+
+/// Entropy coders: the bytes are a message; coding then decoding it must give it back, and
+/// decoding the raw bytes as a stream must not panic.
+pub fn entropy_round_trip(data: &[u8]) {
+    let mut enc = RangeEncoder::new();
+    let mut m = AdaptiveModel::<4>::new();
+    for &b in data {
+        enc.put(&mut m, (b & 3) as usize);
+    }
+    let bytes = enc.finish();
+    let mut dec = RangeDecoder::new(&bytes);
+    let mut m = AdaptiveModel::<4>::new();
+    for &b in data {
+        assert_eq!(dec.get(&mut m).expect("own stream decodes"), (b & 3) as usize);
+    }
+    let values: Vec<i32> = data.chunks(2).map(|c| (c[0] as i8 as i32) * (*c.get(1).unwrap_or(&1) as i32)).collect();
+    let coded = rlgr::encode_to_bytes(&values);
+    assert_eq!(rlgr::decode(&mut BitReader::new(&coded), values.len(), 1 << 16).expect("own RLGR decodes"), values);
+    let _ = rlgr::decode(&mut BitReader::new(data), data.len() * 2, 1 << 24);
+}
