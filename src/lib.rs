@@ -19,6 +19,22 @@
 //! | codec | [`codec`] | whole-frame encode and decode |
 //!
 //! The bitstream is specified in `spec/bitstream.md`; section numbers (§) in the code refer to it.
+//!
+//! # Example
+//!
+//! ```
+//! use ztmesh::{DecodeOptions, EncoderConfig, decode_frame, encode_frame, mesh::synth};
+//!
+//! let input = synth::blob(3, 0.0); // a generated 1,280-face surface
+//! let frame = encode_frame(&input, &EncoderConfig::default())?;
+//! // All passes: lossless with respect to the quantized displacements.
+//! let full = decode_frame(&frame.bytes, &DecodeOptions::default())?;
+//! assert_eq!(full.mesh, frame.reconstruction);
+//! // Any pass prefix decodes to a complete, coarser mesh.
+//! let coarse = decode_frame(frame.truncated(2), &DecodeOptions::default())?;
+//! assert_eq!(coarse.mesh.faces, full.mesh.faces);
+//! # Ok::<(), ztmesh::Error>(())
+//! ```
 
 #![forbid(unsafe_code)]
 

@@ -20,6 +20,12 @@ const SIXTH_ROOTS: [f64; 6] = [
 ];
 
 /// The quantizer scale of a subdivision level: `2^(16 − bitdepth + (4 − qp)/6 − level)`.
+///
+/// ```
+/// // QP 28 at 12 bits is a unit step at LoD 0; each finer level doubles the step.
+/// assert_eq!(ztmesh::quant::level_scale(12, 28, 0), 1.0);
+/// assert_eq!(ztmesh::quant::level_scale(12, 28, 2), 0.25);
+/// ```
 pub fn level_scale(bitdepth: u8, qp: i32, level: usize) -> f64 {
     let e6 = 6 * (16 - bitdepth as i64) + (4 - qp as i64) - 6 * level as i64;
     let (whole, frac) = (e6.div_euclid(6), e6.rem_euclid(6));
