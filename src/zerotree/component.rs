@@ -57,7 +57,30 @@ pub struct Refinement {
     pub bytes: Vec<u8>,
 }
 
-/// State shared by encoder and decoder: significance, signs, the subordinate list, the model.
+/// Chooses the model each dominant symbol is coded with: the plug point for context modelling.
+///
+/// Encoder and decoder call it at the same point of the scan with the same arguments, so any
+/// implementation that depends only on what both sides know (the node, the tree, the state of
+/// earlier symbols) keeps them in step.
+pub trait DominantContexts: std::fmt::Debug {
+    /// The model for node `i`'s symbol in the current pass.
+    fn model(&mut self, i: usize, tree: &EdgeTree) -> &mut AdaptiveModel<4>;
+}
+
+/// Profile `paper`: one adaptive model per component, across all of the frame's passes.
+#[derive(Clone, Debug, Default)]
+pub struct PaperContexts {
+    model: AdaptiveModel<4>,
+}
+
+impl DominantContexts for PaperContexts {
+    #[inline]
+    fn model(&mut self, _i: usize, _tree: &EdgeTree) -> &mut AdaptiveModel<4> {
+        &mut self.model
+    }
+}
+
+/// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
 pub struct ComponentState {
     pub k0: u8,
@@ -67,7 +90,7 @@ pub struct ComponentState {
     negative: Vec<bool>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
-    model: AdaptiveModel<4>,
+    contexts: PaperContexts,
     /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
     cur: Vec<u32>,
     next: Vec<u32>,
@@ -82,7 +105,7 @@ impl ComponentState {
             negative: vec![false; nodes],
             sublist: Vec::new(),
             lo: Vec::new(),
-            model: AdaptiveModel::new(),
+            contexts: PaperContexts::default(),
             cur: Vec::new(),
             next: Vec::new(),
         }
@@ -156,7 +179,7 @@ pub fn encode_pass(
             } else {
                 Symbol::Iz
             };
-            enc.put(&mut state.model, sym as usize);
+            enc.put(state.contexts.model(i, tree), sym as usize);
             stats.symbols[sym as usize] += 1;
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.significant[i] = true;
@@ -217,7 +240,7 @@ pub fn decode_pass(
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
             let i = state.cur[k] as usize;
-            let sym = Symbol::from_index(dec.get(&mut state.model)?);
+            let sym = Symbol::from_index(dec.get(state.contexts.model(i, tree))?);
             stats.symbols[sym as usize] += 1;
             let children = tree.children(i);
             match sym {

@@ -13,7 +13,7 @@ pub mod component;
 pub mod frame;
 pub mod tree;
 
-pub use component::{PassStats, Symbol};
+pub use component::{DominantContexts, PaperContexts, PassStats, Symbol};
 pub use frame::{ComponentPass, ComponentPlan, PassUnit, ZerotreeDecoder, ZerotreeEncoder, plan};
 pub use tree::EdgeTree;
 
