@@ -31,7 +31,11 @@ pub fn run(dir: &Path) -> Result<String> {
     let cfg = EncoderConfig::default();
     let enc = encode_frame(&input, &cfg)?;
     let stream = dir.join("blob.ztm");
-    std::fs::write(&stream, &enc.bytes).map_err(|e| Error::io(&stream, e))?;
+    let seq = crate::codec::sequence::sequence_info(&cfg, 1, (30, 1));
+    let file = std::fs::File::create(&stream).map_err(|e| Error::io(&stream, e))?;
+    let mut mux = crate::container::ztm::ZtmMuxer::new(std::io::BufWriter::new(file), &seq, true)?;
+    crate::container::Muxer::write_frame(&mut mux, 0, &crate::bitstream::FrameParts::split(&enc.bytes)?)?;
+    crate::container::Muxer::finish(&mut mux)?;
     let (lo, hi) = input.bounds().expect("the blob is not empty");
     let diag = (hi - lo).length();
     let r = &enc.report;

@@ -40,6 +40,7 @@
 
 pub mod bitstream;
 pub mod codec;
+pub mod container;
 pub mod demo;
 pub mod entropy;
 pub mod error;

@@ -3,10 +3,14 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use ztmesh::codec::info;
+use ztmesh::bitstream::FrameParts;
+use ztmesh::codec::{info, sequence};
+use ztmesh::container::truncate::{self, Budget};
+use ztmesh::container::{self, ContainerFormat, DemuxedFrame, SequenceInfo};
+use ztmesh::io::frames;
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
-use ztmesh::{DecodeOptions, EncoderConfig, Error, Result, decode_frame, encode_frame, mesh};
+use ztmesh::{DecodeOptions, EncoderConfig, Error, Result, decode_frame, mesh};
 
 #[derive(Parser)]
 #[command(name = "ztmesh", version, about = "Zerotree codec for dynamic meshes (subdivision-wavelet displacements)")]
@@ -17,15 +21,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Encode a mesh (OBJ, PLY, glTF/GLB) into a ztmesh frame stream.
+    /// Encode a mesh, a directory of numbered frames or a printf pattern (frame_%04d.ply) into
+    /// one stream (.ztm, or .glb carriage).
     Encode {
         input: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+        /// Frame rate stored in the sequence header.
+        #[arg(long, default_value_t = 30)]
+        fps: u32,
         #[command(flatten)]
         codec: CodecArgs,
     },
-    /// Decode a stream into a mesh (.ply, .obj or .glb by extension).
+    /// Decode a stream into meshes (.ply, .obj or .glb by extension); a sequence needs a pattern
+    /// such as out_%04d.ply.
     Decode {
         input: PathBuf,
         #[arg(short, long)]
@@ -37,19 +46,43 @@ enum Command {
         #[arg(long)]
         level: Option<u8>,
     },
-    /// Print a stream's header and per-pass statistics.
+    /// Print a stream's sequence header, its frames, and one frame's per-pass statistics.
     Info {
         input: PathBuf,
+        /// The frame whose passes to detail.
+        #[arg(long, default_value_t = 0)]
+        frame: u32,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
-    /// Write the quantized coefficients, parent edges and base faces as NumPy .npz.
-    DumpCoeffs {
-        /// A .ztm stream (decoded), or a mesh (run through the encoder's front end).
+    /// Drop passes per frame without re-encoding.
+    Truncate {
         input: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+        /// Keep at most K passes per frame.
+        #[arg(long, conflicts_with_all = ["bytes_per_frame", "kbps"])]
+        passes: Option<u32>,
+        /// Keep at most B container bytes per frame (header and base mesh always stay).
+        #[arg(long, conflicts_with = "kbps")]
+        bytes_per_frame: Option<u64>,
+        /// Keep what fits R kbit/s at --fps frames per second.
+        #[arg(long, requires = "fps")]
+        kbps: Option<f64>,
+        #[arg(long)]
+        fps: Option<f64>,
+    },
+    /// Check every CRC and report, per frame, what decodes. Exits non-zero on any damage.
+    Verify { input: PathBuf },
+    /// Write one frame's quantized coefficients, parent edges and base faces as NumPy .npz.
+    DumpCoeffs {
+        /// A stream (its frame --frame is decoded), or a mesh (run through the encoder's front end).
+        input: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        frame: u32,
         #[command(flatten)]
         codec: CodecArgs,
     },
@@ -136,60 +169,172 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
 }
 
+/// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
+fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
+    let bytes = read(input)?;
+    if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
+        let parts = FrameParts::split(&bytes)?;
+        let n = parts.passes.len() as u32;
+        let f = DemuxedFrame { index: 0, parts: Some(parts), declared_passes: Some(n), issues: Vec::new() };
+        return Ok((None, vec![f], Vec::new()));
+    }
+    container::read_all(bytes).map_err(|e| match e {
+        Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
+        e => e,
+    })
+}
+
+fn output_format(output: &Path) -> Result<ContainerFormat> {
+    ContainerFormat::from_path(output)
+        .ok_or_else(|| Error::Config(format!("{}: the output must be .ztm or .glb", output.display())))
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Encode { input, output, codec } => {
+        Command::Encode { input, output, fps, codec } => {
             let cfg = codec.config()?;
-            let m = mesh::load(&input)?;
-            let enc = encode_frame(&m, &cfg)?;
-            write(&output, &enc.bytes)?;
-            let r = &enc.report;
-            eprintln!(
-                "{}: {} vertices, {} faces (cleaned: {}) -> base {} faces, {} subdivided vertices; {} passes, {} bytes ({:.1} + {:.1} ms)",
-                input.display(),
-                r.input_vertices,
-                r.input_faces,
-                r.clean,
-                r.base_faces,
-                r.subdivided_vertices,
-                enc.stats.len(),
-                enc.bytes.len(),
-                r.front_end_ms,
-                r.zerotree_ms
-            );
+            let files = frames::expand_inputs(&input)?;
+            let format = output_format(&output)?;
+            let seq = sequence::sequence_info(&cfg, files.len() as u32, (fps, 1));
+            let tmp = output.with_extension("partial");
+            let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            let mut mux = format.muxer(std::io::BufWriter::new(file), &seq)?;
+            let n = files.len();
+            let mut total = 0usize;
+            sequence::encode_files(&files, &cfg, mux.as_mut(), |i, path, enc| {
+                let r = &enc.report;
+                total += enc.bytes.len();
+                eprintln!(
+                    "[{}/{n}] {}: {} vertices, {} faces (cleaned: {}) -> base {} faces; {} passes, {} bytes ({:.0} + {:.0} ms)",
+                    i + 1,
+                    path.display(),
+                    r.input_vertices,
+                    r.input_faces,
+                    r.clean,
+                    r.base_faces,
+                    enc.stats.len(),
+                    enc.bytes.len(),
+                    r.front_end_ms,
+                    r.zerotree_ms
+                );
+            })?;
+            drop(mux);
+            std::fs::rename(&tmp, &output).map_err(|e| Error::io(&output, e))?;
+            eprintln!("{}: {n} frames, {total} bytes of frame data", output.display());
         }
         Command::Decode { input, output, passes, level } => {
-            let bytes = read(&input)?;
-            let dec = decode_frame(&bytes, &DecodeOptions { max_passes: passes, level })?;
-            if dec.truncated_bytes > 0 {
-                eprintln!("warning: ignored {} bytes of an incomplete final pass", dec.truncated_bytes);
+            let (_, frames, stream_issues) = frames_of(&input)?;
+            if frames.len() > 1 && !frames::is_pattern(&output) {
+                return Err(Error::Config(format!(
+                    "{} holds {} frames: give an output pattern such as out_%04d.ply",
+                    input.display(),
+                    frames.len()
+                )));
             }
-            mesh::save(&dec.mesh, &output)?;
-            eprintln!(
-                "{}: {} of {} passes -> {} vertices, {} faces",
-                output.display(),
-                dec.passes,
-                dec.total_passes,
-                dec.mesh.positions.len(),
-                dec.mesh.faces.len()
-            );
+            for issue in &stream_issues {
+                eprintln!("warning: {issue}");
+            }
+            let opts = DecodeOptions { max_passes: passes, level };
+            for f in &frames {
+                for issue in &f.issues {
+                    eprintln!("warning: {issue}");
+                }
+                let Some(dec) = sequence::decode_demuxed(f, &opts)? else { continue };
+                let path = frames::format_pattern(&output, f.index)?;
+                mesh::save(&dec.mesh, &path)?;
+                eprintln!(
+                    "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
+                    path.display(),
+                    f.index,
+                    dec.passes,
+                    dec.total_passes,
+                    dec.mesh.positions.len(),
+                    dec.mesh.faces.len()
+                );
+            }
         }
-        Command::Info { input, json } => {
-            let bytes = read(&input)?;
-            let dec = decode_frame(&bytes, &DecodeOptions::default())?;
-            let v = info::describe(&dec, bytes.len());
+        Command::Info { input, frame, json } => {
+            let (seq, frames, stream_issues) = frames_of(&input)?;
+            let list: Vec<serde_json::Value> = frames
+                .iter()
+                .map(|f| {
+                    let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
+                    serde_json::json!({"frame": f.index, "passes": f.parts.as_ref().map(|p| p.passes.len()),
+                        "declared_passes": f.declared_passes, "bytes": bytes, "issues": f.issues})
+                })
+                .collect();
+            let chosen = frames.iter().find(|f| f.index == frame);
+            let detail = match chosen.and_then(|f| f.bitstream()) {
+                Some(b) => Some(info::describe(&decode_frame(&b, &DecodeOptions::default())?, b.len())),
+                None => None,
+            };
+            let v = serde_json::json!({
+                "sequence": seq.as_ref().map(|s| serde_json::json!({"frame_count": s.frame_count, "fps": [s.fps_num, s.fps_den],
+                    "profile": s.profile, "levels": s.levels, "bitdepth": s.bitdepth, "frame_mode": s.frame_mode, "qp": s.qp})),
+                "frames": list,
+                "stream_issues": stream_issues,
+                "frame_detail": detail,
+            });
             if json {
                 println!("{}", serde_json::to_string_pretty(&v).expect("json"));
             } else {
                 print_info(&v);
             }
         }
-        Command::DumpCoeffs { input, output, codec } => {
-            let arrays = if input.extension().is_some_and(|e| e == "ztm") {
-                let dec = decode_frame(&read(&input)?, &DecodeOptions::default())?;
+        Command::Truncate { input, output, passes, bytes_per_frame, kbps, fps } => {
+            let budget = match (passes, bytes_per_frame, kbps, fps) {
+                (Some(k), _, _, _) => Budget::Passes(k),
+                (_, Some(b), _, _) => Budget::BytesPerFrame(b),
+                (_, _, Some(r), Some(f)) if f > 0.0 && r >= 0.0 => Budget::from_rate(r, f),
+                _ => {
+                    return Err(Error::Config(
+                        "truncate needs --passes, --bytes-per-frame, or --kbps with --fps > 0".into(),
+                    ));
+                }
+            };
+            let (bytes, report) = sequence::truncate_container(read(&input)?, budget, output_format(&output)?)?;
+            write(&output, &bytes)?;
+            for (index, kept, had, b) in &report.frames {
+                eprintln!("frame {index}: {kept} of {had} passes, {b} bytes");
+            }
+            for l in &report.lost {
+                eprintln!("warning: {l}");
+            }
+            eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
+        }
+        Command::Verify { input } => {
+            let v = sequence::verify(read(&input)?)?;
+            for f in &v.frames {
+                let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
+                let total = f.total_passes.map_or("?".to_string(), |t| t.to_string());
+                println!("frame {}: {status}, {} of {total} passes, {} bytes", f.index, f.passes, f.bytes);
+                for i in &f.issues {
+                    println!("  {i}");
+                }
+            }
+            for i in &v.stream_issues {
+                println!("stream: {i}");
+            }
+            let bad = v.frames.iter().filter(|f| !f.issues.is_empty() || !f.decodes).count();
+            println!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
+            if !v.is_clean() {
+                return Err(Error::Decode(format!("{}: damaged", input.display())));
+            }
+        }
+        Command::DumpCoeffs { input, output, frame, codec } => {
+            let is_stream = ContainerFormat::from_path(&input).is_some()
+                || read(&input)?.starts_with(&ztmesh::bitstream::header::MAGIC);
+            let arrays = if is_stream {
+                let (_, frames, _) = frames_of(&input)?;
+                let f = frames
+                    .iter()
+                    .find(|f| f.index == frame)
+                    .ok_or_else(|| Error::Config(format!("no frame {frame}")))?;
+                let dec = sequence::decode_demuxed(f, &DecodeOptions::default())?
+                    .ok_or_else(|| Error::Decode(format!("frame {frame} cannot be decoded")))?;
                 if dec.passes < dec.total_passes {
                     eprintln!(
-                        "warning: stream has {} of {} passes; dumping reconstructed values",
+                        "warning: frame has {} of {} passes; dumping reconstructed values",
                         dec.passes, dec.total_passes
                     );
                 }
@@ -215,6 +360,29 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn print_info(v: &serde_json::Value) {
+    if let Some(seq) = v["sequence"].as_object() {
+        println!("sequence: {}", serde_json::Value::Object(seq.clone()));
+    }
+    let frames = v["frames"].as_array().cloned().unwrap_or_default();
+    println!("{} frames", frames.len());
+    println!("{:>6} {:>7} {:>9} {:>9}", "frame", "passes", "declared", "bytes");
+    for f in &frames {
+        let s = |k: &str| f[k].to_string();
+        println!("{:>6} {:>7} {:>9} {:>9}", s("frame"), s("passes"), s("declared_passes"), s("bytes"));
+        for i in f["issues"].as_array().into_iter().flatten() {
+            println!("       {}", i.as_str().unwrap_or("?"));
+        }
+    }
+    for i in v["stream_issues"].as_array().into_iter().flatten() {
+        println!("stream: {}", i.as_str().unwrap_or("?"));
+    }
+    if !v["frame_detail"].is_null() {
+        println!();
+        print_frame(&v["frame_detail"]);
+    }
+}
+
+fn print_frame(v: &serde_json::Value) {
     // serde_json's Display ignores width, so render each value to a string first.
     let s = |v: &serde_json::Value| match v {
         serde_json::Value::String(s) => s.clone(),

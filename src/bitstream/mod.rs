@@ -12,10 +12,12 @@
 //! Cutting a frame after any whole pass unit leaves a valid frame (the stream is embedded).
 
 pub mod base;
+pub mod frame;
 pub mod header;
 pub mod pass;
 pub mod reader;
 
 pub use base::BaseMesh;
+pub use frame::FrameParts;
 pub use header::FrameHeader;
 pub use reader::{ByteReader, put_uv};

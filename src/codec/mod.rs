@@ -7,6 +7,7 @@
 pub mod decode;
 pub mod encode;
 pub mod info;
+pub mod sequence;
 
 pub use decode::{DecodeOptions, DecodedFrame, decode_frame};
 pub use encode::{EncodeReport, EncodedFrame, EncoderConfig, analyze, encode_frame};

@@ -129,7 +129,7 @@ fn check_document(root: &gltf::json::Root) -> Result<(), ParseError> {
 }
 
 /// Splits a GLB (glTF 2.0 §4.4) into its JSON chunk and optional BIN chunk.
-fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), ParseError> {
+pub(crate) fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), ParseError> {
     let at = |p: usize| ParseError::new(format!("byte {p}"), "gltf: truncated or inconsistent GLB container");
     let u32_at = |p: usize| -> Result<usize, ParseError> {
         bytes.get(p..p + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize).ok_or_else(|| at(p))

@@ -1,0 +1,165 @@
+//! Sequences: frames in, container out, and back; `verify` and `truncate` over containers.
+
+use crate::bitstream::FrameParts;
+use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, SequenceInfo, truncate};
+use crate::error::Result;
+use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
+use std::path::PathBuf;
+
+/// The sequence header an encoder configuration implies.
+pub fn sequence_info(cfg: &EncoderConfig, frame_count: u32, fps: (u32, u32)) -> SequenceInfo {
+    let n = cfg.frame.components();
+    SequenceInfo {
+        frame_count,
+        fps_num: fps.0,
+        fps_den: fps.1,
+        profile: cfg.profile.code(),
+        levels: cfg.levels,
+        bitdepth: cfg.bitdepth,
+        frame_mode: cfg.frame.code(),
+        qp: cfg.qp[..n].iter().map(|&q| q as u8).collect(),
+    }
+}
+
+/// Encodes mesh files as frames 0, 1, … into a muxer; `progress` sees each encoded frame.
+pub fn encode_files(
+    files: &[PathBuf],
+    cfg: &EncoderConfig,
+    mux: &mut dyn Muxer,
+    mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame),
+) -> Result<()> {
+    for (i, path) in files.iter().enumerate() {
+        let m = mesh::load(path)?;
+        let enc = encode_frame(&m, cfg)?;
+        mux.write_frame(i as u32, &FrameParts::split(&enc.bytes)?)?;
+        progress(i, path, &enc);
+    }
+    mux.finish()
+}
+
+/// What `verify` found for one frame.
+#[derive(Clone, Debug)]
+pub struct FrameCheck {
+    pub index: u32,
+    /// Passes that arrived whole and decode.
+    pub passes: u32,
+    /// Passes the encoder produced (from the frame header), if the header was readable.
+    pub total_passes: Option<u32>,
+    /// Passes the muxer declared for this frame (after any truncation), if seen.
+    pub declared_passes: Option<u32>,
+    /// Container bytes of the frame's whole chunks.
+    pub bytes: u64,
+    /// Whether the frame decodes to a mesh.
+    pub decodes: bool,
+    /// Everything that went wrong, chunk level and decode level.
+    pub issues: Vec<String>,
+}
+
+/// The result of checking a whole container.
+#[derive(Clone, Debug)]
+pub struct Verification {
+    pub sequence: Option<SequenceInfo>,
+    pub frames: Vec<FrameCheck>,
+    pub stream_issues: Vec<String>,
+}
+
+impl Verification {
+    /// No CRC failure, no lost chunk, every frame decodes with every pass it declared.
+    pub fn is_clean(&self) -> bool {
+        self.stream_issues.is_empty()
+            && self
+                .frames
+                .iter()
+                .all(|f| f.issues.is_empty() && f.decodes && f.declared_passes.is_none_or(|d| d == f.passes))
+    }
+}
+
+/// Decodes one demuxed frame (all passes present); `None` when it cannot be decoded.
+pub fn decode_demuxed(f: &DemuxedFrame, opts: &DecodeOptions) -> Result<Option<crate::DecodedFrame>> {
+    match f.bitstream() {
+        Some(b) => decode_frame(&b, opts).map(Some),
+        None => Ok(None),
+    }
+}
+
+/// Checks every CRC of a container and decodes every frame.
+pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
+    let (sequence, frames, stream_issues) = container::read_all(bytes)?;
+    let mut out = Vec::with_capacity(frames.len());
+    for f in frames {
+        let mut issues = f.issues.clone();
+        let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
+        let (passes, total_passes, decodes) = match decode_demuxed(&f, &DecodeOptions::default()) {
+            Ok(Some(d)) => (d.passes, Some(d.total_passes), true),
+            Ok(None) => (0, None, false),
+            Err(e) => {
+                issues.push(format!("frame {}: {e}", f.index));
+                (0, None, false)
+            }
+        };
+        out.push(FrameCheck {
+            index: f.index,
+            passes,
+            total_passes,
+            declared_passes: f.declared_passes,
+            bytes,
+            decodes,
+            issues,
+        });
+    }
+    Ok(Verification { sequence, frames: out, stream_issues })
+}
+
+/// What `truncate` did.
+#[derive(Clone, Debug, Default)]
+pub struct TruncateReport {
+    /// Per kept frame: (index, passes kept, passes before, bytes after).
+    pub frames: Vec<(u32, usize, usize, u64)>,
+    /// Frames that could not be carried over (lost header or base), with the reasons.
+    pub lost: Vec<String>,
+}
+
+/// Drops passes per frame to fit `budget`, without re-encoding; writes `format`.
+pub fn truncate_container(
+    bytes: Vec<u8>,
+    budget: truncate::Budget,
+    format: ContainerFormat,
+) -> Result<(Vec<u8>, TruncateReport)> {
+    let (seq, frames, _) = container::read_all(bytes)?;
+    let seq = seq.unwrap_or_default();
+    let mut report = TruncateReport::default();
+    let out = SharedBuf::default();
+    let mut mux = format.muxer(out.clone(), &seq)?;
+    for f in frames {
+        let Some(parts) = &f.parts else {
+            report.lost.extend(f.issues);
+            continue;
+        };
+        let k = truncate::passes_to_keep(f.index, parts, budget);
+        mux.write_frame(f.index, &truncate::cut(parts, k))?;
+        report.frames.push((f.index, k, parts.passes.len(), truncate::frame_bytes(f.index, parts, k)));
+    }
+    mux.finish()?;
+    drop(mux);
+    Ok((out.take(), report))
+}
+
+/// A `Write` into a shared buffer, so a boxed muxer's output can be taken back.
+#[derive(Clone, Default)]
+pub struct SharedBuf(std::rc::Rc<std::cell::RefCell<Vec<u8>>>);
+
+impl SharedBuf {
+    pub fn take(&self) -> Vec<u8> {
+        std::mem::take(&mut self.0.borrow_mut())
+    }
+}
+
+impl std::io::Write for SharedBuf {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}

@@ -1,0 +1,186 @@
+//! GLB carriage (spec §12): a sequence as one glTF 2.0 binary file that any viewer opens.
+//!
+//! Frame i becomes mesh i, node i and scene i; the default scene is frame 0's. The mesh is the
+//! frame's decoded base mesh (float positions in output units, u32 indices), so a stock viewer
+//! shows the coarse surface. Node i carries the extension
+//!
+//! ```json
+//! "extensions": { "ZTMESH_zerotree": { "frame": 7, "header": 3, "base": 4, "passes": [5, 6, 7] } }
+//! ```
+//!
+//! whose numbers are buffer views holding the frame header (§7.2), the base-mesh unit (§7.3) and
+//! the pass units (§7.4). The extension is listed in `extensionsUsed`, not `extensionsRequired`.
+//! Truncating passes means dropping trailing entries of `passes`.
+
+use super::{DemuxedFrame, Demuxer, Muxer, SequenceInfo};
+use crate::bitstream::{BaseMesh, FrameParts};
+use crate::error::{Error, Result, decode_error};
+use serde_json::{Value, json};
+use std::collections::VecDeque;
+use std::io::Write;
+
+/// The extension's name.
+pub const EXTENSION: &str = "ZTMESH_zerotree";
+
+/// Collects frames and writes the GLB at [`Muxer::finish`] (GLB needs its total size first).
+pub struct GlbMuxer<W: Write> {
+    out: Option<W>,
+    seq: SequenceInfo,
+    frames: Vec<(u32, FrameParts)>,
+}
+
+impl<W: Write> GlbMuxer<W> {
+    pub fn new(out: W, seq: &SequenceInfo) -> Self {
+        GlbMuxer { out: Some(out), seq: seq.clone(), frames: Vec::new() }
+    }
+}
+
+/// The GLB bytes for a sequence of frames.
+pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>> {
+    let mut bin: Vec<u8> = Vec::new();
+    let mut views: Vec<Value> = Vec::new();
+    let mut view = |bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| -> usize {
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()});
+        if let Some(t) = target {
+            v["target"] = json!(t);
+        }
+        bin.extend_from_slice(data);
+        views.push(v);
+        views.len() - 1
+    };
+    let (mut accessors, mut meshes, mut nodes, mut scenes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (i, (index, parts)) in frames.iter().enumerate() {
+        let header = parts.parse_header()?;
+        let base = BaseMesh::read(&parts.base, header.bitdepth)?;
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        let mut pos = Vec::with_capacity(base.positions.len() * 12);
+        for p in &base.positions {
+            for k in 0..3 {
+                let v = (p[k] as f64 / header.scale + header.origin[k]) as f32;
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+                pos.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let idx: Vec<u8> = base.faces.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let pv = view(&mut bin, &pos, Some(34962));
+        let iv = view(&mut bin, &idx, Some(34963));
+        let hv = view(&mut bin, &parts.header, None);
+        let bv = view(&mut bin, &parts.base, None);
+        let passes: Vec<usize> = parts.passes.iter().map(|p| view(&mut bin, p, None)).collect();
+        accessors.push(json!({"bufferView": pv, "componentType": 5126, "count": base.positions.len(), "type": "VEC3", "min": lo, "max": hi}));
+        accessors
+            .push(json!({"bufferView": iv, "componentType": 5125, "count": base.faces.len() * 3, "type": "SCALAR"}));
+        meshes.push(json!({"name": format!("frame {index} base mesh"), "primitives": [{"attributes": {"POSITION": 2 * i}, "indices": 2 * i + 1, "mode": 4}]}));
+        nodes.push(json!({"name": format!("frame {index}"), "mesh": i,
+            "extensions": {EXTENSION: {"frame": index, "header": hv, "base": bv, "passes": passes}}}));
+        scenes.push(json!({"name": format!("frame {index}"), "nodes": [i]}));
+    }
+    let doc = json!({
+        "asset": {"version": "2.0", "generator": "ztmesh"},
+        "extensionsUsed": [EXTENSION],
+        "extensions": {EXTENSION: {"version": 1, "frame_count": seq.frame_count, "fps": [seq.fps_num, seq.fps_den],
+            "profile": seq.profile, "levels": seq.levels, "bitdepth": seq.bitdepth, "frame_mode": seq.frame_mode, "qp": seq.qp}},
+        "scene": 0,
+        "scenes": scenes,
+        "nodes": nodes,
+        "meshes": meshes,
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": bin.len()}],
+    });
+    Ok(crate::mesh::gltf::glb_container(doc.to_string().into_bytes(), bin))
+}
+
+impl<W: Write> Muxer for GlbMuxer<W> {
+    fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+        self.frames.push((index, frame.clone()));
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        let Some(mut out) = self.out.take() else { return Ok(()) };
+        let bytes = build(&self.seq, &self.frames)?;
+        out.write_all(&bytes).and_then(|_| out.flush()).map_err(|e| Error::io("<glb output>", e))
+    }
+}
+
+/// Reads the frames of a ztmesh GLB.
+pub struct GlbDemuxer {
+    seq: Option<SequenceInfo>,
+    frames: VecDeque<DemuxedFrame>,
+}
+
+impl GlbDemuxer {
+    pub fn new(bytes: &[u8]) -> Result<GlbDemuxer> {
+        let (json, bin) = crate::mesh::gltf::split_glb(bytes).map_err(|e| Error::Decode(e.what))?;
+        let bin = bin.unwrap_or(&[]);
+        let doc: Value = serde_json::from_slice(json).map_err(|e| Error::Decode(format!("glb: {e}")))?;
+        let Some(ext) = doc.pointer(&format!("/extensions/{EXTENSION}")) else {
+            return decode_error(format!("glb: no {EXTENSION} extension: a plain glTF file, not a ztmesh stream"));
+        };
+        let u8_of = |k: &str| ext.get(k).and_then(Value::as_u64).unwrap_or(0).min(255) as u8;
+        let u32_of = |v: Option<&Value>| v.and_then(Value::as_u64).unwrap_or(0).min(u32::MAX as u64) as u32;
+        let seq = SequenceInfo {
+            frame_count: u32_of(ext.get("frame_count")),
+            fps_num: u32_of(ext.pointer("/fps/0")),
+            fps_den: u32_of(ext.pointer("/fps/1")),
+            profile: u8_of("profile"),
+            levels: u8_of("levels"),
+            bitdepth: u8_of("bitdepth"),
+            frame_mode: u8_of("frame_mode"),
+            qp: ext
+                .get("qp")
+                .and_then(Value::as_array)
+                .map_or(Vec::new(), |a| a.iter().take(3).map(|q| q.as_u64().unwrap_or(0).min(255) as u8).collect()),
+        };
+        let views = doc.get("bufferViews").and_then(Value::as_array).cloned().unwrap_or_default();
+        let slice = |i: &Value| -> std::result::Result<Vec<u8>, String> {
+            let i = i.as_u64().ok_or("buffer view index is not a number")? as usize;
+            let v = views.get(i).ok_or(format!("buffer view {i} missing"))?;
+            let off = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
+            let len = v.get("byteLength").and_then(Value::as_u64).ok_or("buffer view without byteLength")? as usize;
+            let end = off.checked_add(len).ok_or("buffer view overflows")?;
+            bin.get(off..end).map(|s| s.to_vec()).ok_or(format!("buffer view {i} outside the BIN chunk"))
+        };
+        let mut frames = VecDeque::new();
+        for (n, node) in doc.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
+            let Some(e) = node.pointer(&format!("/extensions/{EXTENSION}")) else { continue };
+            let index = u32_of(e.get("frame"));
+            let parts = (|| -> std::result::Result<FrameParts, String> {
+                let header = slice(e.get("header").ok_or("no header view")?)?;
+                let base = slice(e.get("base").ok_or("no base view")?)?;
+                let passes = e.get("passes").and_then(Value::as_array).ok_or("no passes list")?;
+                if passes.len() > 25 {
+                    return Err(format!("{} passes (at most 25)", passes.len()));
+                }
+                let passes = passes.iter().map(&slice).collect::<std::result::Result<Vec<_>, _>>()?;
+                Ok(FrameParts { header, base, passes })
+            })();
+            let (parts, issues) = match parts {
+                Ok(p) => (Some(p), Vec::new()),
+                Err(what) => (None, vec![format!("frame {index} (node {n}): {what}")]),
+            };
+            let declared = parts.as_ref().map(|p| p.passes.len() as u32);
+            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues });
+        }
+        Ok(GlbDemuxer { seq: Some(seq), frames })
+    }
+}
+
+impl Demuxer for GlbDemuxer {
+    fn sequence(&self) -> Option<&SequenceInfo> {
+        self.seq.as_ref()
+    }
+
+    fn next_frame(&mut self) -> Result<Option<DemuxedFrame>> {
+        Ok(self.frames.pop_front())
+    }
+
+    fn stream_issues(&self) -> &[String] {
+        &[]
+    }
+}

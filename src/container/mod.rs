@@ -1,0 +1,134 @@
+//! Containers: how frames travel in a sequence (spec §11, §12).
+//!
+//! A [`Muxer`] takes whole frames ([`FrameParts`]); a [`Demuxer`] gives them back, each with the
+//! passes that arrived whole and a list of what went wrong. The CLI and the daemon use only these
+//! traits; [`ContainerFormat`] picks the implementation by file extension or by probing the
+//! first bytes:
+//!
+//! | format | module | what it is |
+//! |---|---|---|
+//! | `.ztm` | [`ztm`] | the native stream: signature, then CRC-checked chunks with sync markers; streamable, optional trailing index |
+//! | `.glb` | [`glb`] | glTF carriage: each frame's base mesh as plain glTF geometry, the passes in buffer views named by the `ZTMESH_zerotree` extension |
+
+pub mod chunk;
+pub mod glb;
+pub mod truncate;
+pub mod ztm;
+
+use crate::bitstream::FrameParts;
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// Stream-level facts written at the start of a sequence (spec §11.4). Frame headers stay
+/// authoritative for decoding; this is for players and tools.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub struct SequenceInfo {
+    /// Frames in the sequence; 0 when unknown (a live stream).
+    pub frame_count: u32,
+    /// Frame rate as a fraction; 0/0 when unknown.
+    pub fps_num: u32,
+    pub fps_den: u32,
+    /// The encoder's settings, for display: profile, levels, bit depth, frame mode, QPs.
+    pub profile: u8,
+    pub levels: u8,
+    pub bitdepth: u8,
+    pub frame_mode: u8,
+    pub qp: Vec<u8>,
+}
+
+/// A frame as a demuxer delivers it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DemuxedFrame {
+    pub index: u32,
+    /// The frame's parts, with the passes that arrived whole and in order; `None` when the header
+    /// or the base mesh was lost, so the frame cannot be decoded at all.
+    pub parts: Option<FrameParts>,
+    /// The pass count the muxer declared for this frame (from the frame-end chunk), if seen.
+    pub declared_passes: Option<u32>,
+    /// What was wrong with this frame's chunks (CRC failures, gaps, strays).
+    pub issues: Vec<String>,
+}
+
+impl DemuxedFrame {
+    /// The frame bitstream with every pass that arrived.
+    pub fn bitstream(&self) -> Option<Vec<u8>> {
+        self.parts.as_ref().map(|p| p.join(usize::MAX))
+    }
+}
+
+/// Writes frames into a container.
+pub trait Muxer {
+    /// Appends frame `index` with all of its passes.
+    fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()>;
+    /// Completes the container (index, trailer, flush). No frame may follow.
+    fn finish(&mut self) -> Result<()>;
+}
+
+/// Reads frames out of a container.
+///
+/// Recovery: damage inside one frame's chunks is reported in that frame's
+/// [`DemuxedFrame::issues`] and never ends the stream; `Ok(None)` means the input is exhausted.
+/// `Err` is reserved for I/O errors and for inputs that are not this container at all.
+pub trait Demuxer {
+    /// The sequence header, once read (`None` if it was lost or has not arrived).
+    fn sequence(&self) -> Option<&SequenceInfo>;
+    /// The next frame in stream order.
+    fn next_frame(&mut self) -> Result<Option<DemuxedFrame>>;
+    /// Damage not attributable to any frame (corrupt bytes between frames, a damaged tail).
+    fn stream_issues(&self) -> &[String];
+}
+
+/// The container formats ztmesh reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContainerFormat {
+    Ztm,
+    Glb,
+}
+
+impl ContainerFormat {
+    pub fn from_path(path: &Path) -> Option<ContainerFormat> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "ztm" => Some(ContainerFormat::Ztm),
+            "glb" => Some(ContainerFormat::Glb),
+            _ => None,
+        }
+    }
+
+    /// Recognises a container by its first bytes.
+    pub fn probe(head: &[u8]) -> Option<ContainerFormat> {
+        if head.starts_with(&chunk::SIGNATURE) {
+            Some(ContainerFormat::Ztm)
+        } else if head.starts_with(b"glTF") {
+            Some(ContainerFormat::Glb)
+        } else {
+            None
+        }
+    }
+
+    /// A muxer writing to `out`.
+    pub fn muxer<W: std::io::Write + 'static>(self, out: W, seq: &SequenceInfo) -> Result<Box<dyn Muxer>> {
+        Ok(match self {
+            ContainerFormat::Ztm => Box::new(ztm::ZtmMuxer::new(out, seq, true)?),
+            ContainerFormat::Glb => Box::new(glb::GlbMuxer::new(out, seq)),
+        })
+    }
+}
+
+/// A demuxer over bytes in memory, chosen by probing them.
+pub fn demuxer(bytes: Vec<u8>) -> Result<Box<dyn Demuxer>> {
+    match ContainerFormat::probe(&bytes) {
+        Some(ContainerFormat::Ztm) => Ok(Box::new(ztm::ZtmDemuxer::new(std::io::Cursor::new(bytes)))),
+        Some(ContainerFormat::Glb) => Ok(Box::new(glb::GlbDemuxer::new(&bytes)?)),
+        None => Err(Error::Decode("container: not a ztmesh stream (.ztm signature or GLB) ".into())),
+    }
+}
+
+/// Reads every frame of a container in memory.
+pub fn read_all(bytes: Vec<u8>) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
+    let mut d = demuxer(bytes)?;
+    let mut frames = Vec::new();
+    while let Some(f) = d.next_frame()? {
+        frames.push(f);
+    }
+    Ok((d.sequence().cloned(), frames, d.stream_issues().to_vec()))
+}
