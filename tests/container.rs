@@ -1,0 +1,333 @@
+//! The container: round trips, any prefix decodes, corruption is detected and contained, resync,
+//! unknown chunks, the index, truncation, and the GLB carriage.
+
+mod common;
+
+use proptest::prelude::*;
+use std::io::Cursor;
+use ztmesh::bitstream::FrameParts;
+use ztmesh::codec::sequence::{self, SharedBuf};
+use ztmesh::container::chunk::{self, ChunkType, Parsed};
+use ztmesh::container::truncate::{self, Budget};
+use ztmesh::container::ztm::{self, ZtmDemuxer, ZtmMuxer};
+use ztmesh::container::{self, ContainerFormat, Demuxer, Muxer};
+use ztmesh::{DecodeOptions, EncoderConfig, Mesh, decode_frame, encode_frame, mesh::synth};
+
+fn small_cfg() -> EncoderConfig {
+    EncoderConfig { levels: 2, base: ztmesh::remesh::BaseTarget::Faces(80), ..Default::default() }
+}
+
+/// Frames of the generated surface, encoded.
+fn generated_frames(n: u32) -> Vec<FrameParts> {
+    (0..n)
+        .map(|i| FrameParts::split(&encode_frame(&synth::remeshed_blob(3, i), &small_cfg()).unwrap().bytes).unwrap())
+        .collect()
+}
+
+fn mux(frames: &[FrameParts], format: ContainerFormat) -> Vec<u8> {
+    let out = SharedBuf::default();
+    let seq = sequence::sequence_info(&small_cfg(), frames.len() as u32, (30, 1));
+    let mut m = format.muxer(out.clone(), &seq).unwrap();
+    for (i, f) in frames.iter().enumerate() {
+        m.write_frame(i as u32, f).unwrap();
+    }
+    m.finish().unwrap();
+    drop(m);
+    out.take()
+}
+
+/// (end offset, kind, frame, pass) of every chunk of an undamaged .ztm.
+fn layout(bytes: &[u8]) -> Vec<(usize, ChunkType, u32, u32)> {
+    let mut pos = chunk::SIGNATURE.len();
+    let mut out = Vec::new();
+    while pos < bytes.len() {
+        match chunk::parse(&bytes[pos..]) {
+            Parsed::Chunk { chunk, len } => {
+                pos += len;
+                out.push((pos, chunk.kind, chunk.frame, chunk.pass));
+            }
+            other => panic!("undamaged stream failed to parse at {pos}: {other:?}"),
+        }
+    }
+    out
+}
+
+#[test]
+fn ztm_and_glb_round_trip() {
+    let frames = generated_frames(4);
+    for format in [ContainerFormat::Ztm, ContainerFormat::Glb] {
+        let (seq, got, issues) = container::read_all(mux(&frames, format)).unwrap();
+        assert!(issues.is_empty(), "{issues:?}");
+        assert_eq!(seq.unwrap().frame_count, 4);
+        assert_eq!(got.len(), 4);
+        for (i, f) in got.iter().enumerate() {
+            assert_eq!(f.index, i as u32);
+            assert!(f.issues.is_empty(), "{:?}", f.issues);
+            assert_eq!(f.parts.as_ref().unwrap(), &frames[i], "{format:?} frame {i}");
+        }
+    }
+}
+
+/// What a prefix of `cut` bytes must yield, per frame: None (absent), Some(None) (header only:
+/// undecodable), Some(Some(k)) (decodes with k passes).
+fn expected_for_cut(lay: &[(usize, ChunkType, u32, u32)], cut: usize, nframes: u32) -> Vec<Option<Option<usize>>> {
+    (0..nframes)
+        .map(|f| {
+            let done = |k: ChunkType| lay.iter().any(|&(end, kind, fr, _)| kind == k && fr == f && end <= cut);
+            if !done(ChunkType::FrameHeader) {
+                return None;
+            }
+            if !done(ChunkType::BaseMesh) {
+                return Some(None);
+            }
+            Some(Some(
+                lay.iter().filter(|&&(end, kind, fr, _)| kind == ChunkType::Pass && fr == f && end <= cut).count(),
+            ))
+        })
+        .collect()
+}
+
+fn check_prefix(bytes: &[u8], frames: &[FrameParts], lay: &[(usize, ChunkType, u32, u32)], cut: usize) {
+    let want = expected_for_cut(lay, cut, frames.len() as u32);
+    let mut d = ZtmDemuxer::new(Cursor::new(bytes[..cut].to_vec()));
+    let mut got = Vec::new();
+    if cut < chunk::SIGNATURE.len() {
+        assert!(d.next_frame().is_err(), "a cut inside the signature is not a stream");
+        return;
+    }
+    while let Some(f) = d.next_frame().unwrap() {
+        got.push(f);
+    }
+    let present: Vec<_> = want.iter().enumerate().filter(|(_, w)| w.is_some()).collect();
+    assert_eq!(got.len(), present.len(), "cut {cut}: frames");
+    for (f, (i, w)) in got.iter().zip(present) {
+        assert_eq!(f.index, i as u32);
+        match w.expect("present") {
+            None => assert!(f.parts.is_none(), "cut {cut}: frame {i} has no base mesh yet"),
+            Some(k) => {
+                let parts = f.parts.as_ref().unwrap_or_else(|| panic!("cut {cut}: frame {i} lost"));
+                assert_eq!(parts.passes.len(), k, "cut {cut}: frame {i} passes");
+                let dec = decode_frame(&parts.join(k), &DecodeOptions::default()).unwrap();
+                let reference = decode_frame(&frames[i].join(k), &DecodeOptions::default()).unwrap();
+                assert_eq!(dec.mesh, reference.mesh, "cut {cut}: frame {i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_prefix_decodes_each_frame_to_its_whole_passes() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    // Every chunk boundary, one byte either side of it, and a stride through the rest.
+    let mut cuts: Vec<usize> = lay.iter().flat_map(|&(e, ..)| [e.saturating_sub(1), e, e + 1]).collect();
+    cuts.extend((0..bytes.len()).step_by(97));
+    cuts.retain(|&c| c <= bytes.len());
+    for cut in cuts {
+        check_prefix(&bytes, &frames, &lay, cut);
+    }
+}
+
+#[test]
+fn corrupted_pass_is_reported_its_frame_keeps_earlier_passes_and_decoding_resumes() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    // Frame 1, pass 2: flip one bit in the middle of its payload.
+    let i = lay.iter().position(|&(_, k, f, p)| k == ChunkType::Pass && f == 1 && p == 2).unwrap();
+    let (start, end) = (lay[i - 1].0, lay[i].0);
+    let mut bad = bytes.clone();
+    bad[(start + end) / 2] ^= 0x10;
+    let v = sequence::verify(bad.clone()).unwrap();
+    assert!(!v.is_clean());
+    let f1 = &v.frames[1];
+    assert!(f1.issues.iter().any(|s| s.contains("CRC mismatch")), "{:?}", f1.issues);
+    assert_eq!(f1.passes, 2, "frame 1 decodes from the passes before the damaged one");
+    assert!(f1.decodes);
+    assert_eq!(v.frames[2].passes as usize, frames[2].passes.len(), "frame 2 is untouched");
+    assert!(v.frames[2].issues.is_empty());
+    assert_eq!(v.frames[0].passes as usize, frames[0].passes.len());
+}
+
+#[test]
+fn damaged_header_loses_only_its_frame() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    let i = lay.iter().position(|&(_, k, f, _)| k == ChunkType::FrameHeader && f == 1).unwrap();
+    let mut bad = bytes.clone();
+    bad[lay[i - 1].0 + 8] ^= 0xFF;
+    let v = sequence::verify(bad).unwrap();
+    let idx: Vec<u32> = v.frames.iter().map(|f| f.index).collect();
+    assert_eq!(idx, [0, 1, 2], "the lost frame is still reported");
+    assert!(!v.frames[1].decodes && !v.frames[1].issues.is_empty());
+    assert!(v.frames[0].decodes && v.frames[2].decodes && v.frames[2].issues.is_empty());
+}
+
+#[test]
+fn garbage_between_chunks_is_skipped_by_resync() {
+    let frames = generated_frames(2);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    let split = lay.iter().find(|&&(_, k, f, _)| k == ChunkType::FrameEnd && f == 0).unwrap().0;
+    // Garbage that even contains a fake sync marker.
+    let mut bad = bytes[..split].to_vec();
+    bad.extend_from_slice(b"\x00\x01noise\xA5ZTC\x04\x01\x00\x05hello\x00\x00\x00\x00more noise");
+    bad.extend_from_slice(&bytes[split..]);
+    let (_, got, issues) = container::read_all(bad).unwrap();
+    assert_eq!(got.len(), 2);
+    assert!(got.iter().all(|f| f.parts.is_some()));
+    assert_eq!(got[1].parts.as_ref().unwrap(), &frames[1]);
+    assert!(!issues.is_empty(), "the garbage is reported");
+}
+
+#[test]
+fn unknown_chunks_are_skipped() {
+    let frames = generated_frames(2);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    let split = lay.iter().find(|&&(_, k, f, _)| k == ChunkType::Pass && f == 0).unwrap().0;
+    let mut grown = bytes[..split].to_vec();
+    chunk::write(&mut grown, ChunkType::Unknown(0x9A), 0, 0, b"future ancillary data");
+    chunk::write(&mut grown, ChunkType::Unknown(0x33), 0, 0, b"future critical data");
+    grown.extend_from_slice(&bytes[split..]);
+    let (_, got, _) = container::read_all(grown).unwrap();
+    assert_eq!(got[0].parts.as_ref().unwrap(), &frames[0]);
+    assert_eq!(got[1].parts.as_ref().unwrap(), &frames[1]);
+    assert_eq!(got[0].issues.len(), 1, "only the unknown critical chunk is reported: {:?}", got[0].issues);
+}
+
+#[test]
+fn index_seeks_to_any_frame() {
+    let frames = generated_frames(4);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let mut cur = Cursor::new(bytes.clone());
+    let index = ztm::read_index(&mut cur).unwrap().expect("finished files carry an index");
+    assert_eq!(index.len(), 4);
+    for e in index.iter().rev() {
+        let mut d = ZtmDemuxer::resume(Cursor::new(bytes[e.offset as usize..].to_vec()));
+        let f = d.next_frame().unwrap().unwrap();
+        assert_eq!(f.index, e.frame);
+        assert_eq!(f.parts.unwrap(), frames[e.frame as usize]);
+    }
+    // A live stream (no index) reads front to back all the same.
+    let out = SharedBuf::default();
+    let mut m = ZtmMuxer::new(out.clone(), &Default::default(), false).unwrap();
+    m.write_frame(0, &frames[0]).unwrap();
+    m.finish().unwrap();
+    let live = out.take();
+    assert!(ztm::read_index(&mut Cursor::new(live.clone())).unwrap().is_none());
+    assert_eq!(container::read_all(live).unwrap().1.len(), 1);
+}
+
+#[test]
+fn truncate_keeps_whole_passes_within_budget() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    for k in 0..5 {
+        let (out, _) = sequence::truncate_container(bytes.clone(), Budget::Passes(k), ContainerFormat::Ztm).unwrap();
+        let (_, got, _) = container::read_all(out).unwrap();
+        for (f, orig) in got.iter().zip(&frames) {
+            let p = f.parts.as_ref().unwrap();
+            assert_eq!(p, &truncate::cut(orig, k as usize), "the kept units are byte-identical");
+            assert_eq!(f.declared_passes, Some(p.passes.len() as u32));
+        }
+    }
+    for budget in [0u64, 4000, 6000, 9000, 1 << 20] {
+        let (out, report) =
+            sequence::truncate_container(bytes.clone(), Budget::BytesPerFrame(budget), ContainerFormat::Ztm).unwrap();
+        for &(index, kept, had, b) in &report.frames {
+            let orig = &frames[index as usize];
+            assert!(b <= budget || kept == 0, "frame {index}: {b} > {budget}");
+            if kept < had {
+                assert!(truncate::frame_bytes(index, orig, kept + 1) > budget, "one more pass would have fit");
+            }
+        }
+        let v = sequence::verify(out).unwrap();
+        assert!(v.is_clean(), "{budget}: {:?}", v.frames.iter().map(|f| &f.issues).collect::<Vec<_>>());
+    }
+}
+
+#[test]
+fn glb_carriage_shows_base_mesh_to_a_plain_gltf_reader() {
+    let frames = generated_frames(2);
+    let bytes = mux(&frames, ContainerFormat::Glb);
+    let plain: Mesh = ztmesh::mesh::parse(&bytes, ztmesh::mesh::MeshFormat::Glb).unwrap();
+    let header = frames[0].parse_header().unwrap();
+    let base = ztmesh::bitstream::BaseMesh::read(&frames[0].base, header.bitdepth).unwrap();
+    assert_eq!(plain.faces, base.faces, "the default scene is frame 0's base mesh");
+    assert_eq!(plain.positions.len(), base.positions.len());
+    let full = decode_frame(&frames[0].join(usize::MAX), &DecodeOptions::default()).unwrap();
+    let (lo, hi) = full.mesh.bounds().unwrap();
+    for p in &plain.positions {
+        assert!(p.cmpge(lo - 0.05).all() && p.cmple(hi + 0.05).all(), "base positions are in output units");
+    }
+}
+
+#[test]
+fn real_sequences_survive_prefixes() {
+    let Some(root) = common::shared_data() else { return };
+    let mut files: Vec<_> = std::fs::read_dir(root.join("dynamic/mitch"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    files.sort();
+    let cfg = EncoderConfig { levels: 2, ..Default::default() };
+    let frames: Vec<FrameParts> = files[..4]
+        .iter()
+        .map(|p| FrameParts::split(&encode_frame(&ztmesh::mesh::load(p).unwrap(), &cfg).unwrap().bytes).unwrap())
+        .collect();
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    for cut in (0..=bytes.len()).step_by(bytes.len() / 150) {
+        check_prefix(&bytes, &frames, &lay, cut);
+    }
+}
+
+fn sample_stream() -> (Vec<u8>, Vec<FrameParts>) {
+    thread_local!(static S: (Vec<u8>, Vec<FrameParts>) = {
+        let frames = generated_frames(2);
+        (mux(&frames, ContainerFormat::Ztm), frames)
+    });
+    S.with(|s| s.clone())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    /// A single-bit flip anywhere is detected (reported) or leaves every frame decodable.
+    #[test]
+    fn any_single_bit_flip_is_detected_or_harmless(pos in any::<prop::sample::Index>(), bit in 0u8..8) {
+        let (mut bytes, frames) = sample_stream();
+        let i = pos.index(bytes.len());
+        bytes[i] ^= 1 << bit;
+        match sequence::verify(bytes) {
+            Err(_) => prop_assert!(i < chunk::SIGNATURE.len(), "only a damaged signature rejects the stream"),
+            Ok(v) => {
+                let detected = !v.is_clean();
+                if !detected {
+                    // Undetected: every frame must come out whole.
+                    for (f, orig) in v.frames.iter().zip(&frames) {
+                        prop_assert!(f.decodes);
+                        prop_assert_eq!(f.passes as usize, orig.passes.len());
+                    }
+                }
+                for f in &v.frames {
+                    // Whatever happened, frames that decode have all their vertices and faces.
+                    if f.decodes { prop_assert!(f.passes <= f.total_passes.unwrap_or(0)); }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn demuxer_survives_arbitrary_bytes(tail in prop::collection::vec(any::<u8>(), 0..600)) {
+        let mut bytes = chunk::SIGNATURE.to_vec();
+        bytes.extend_from_slice(&tail);
+        let mut d = ZtmDemuxer::new(Cursor::new(bytes));
+        while let Ok(Some(_)) = d.next_frame() {}
+        let _ = container::demuxer(tail.clone()).map(|mut d| while let Ok(Some(_)) = d.next_frame() {});
+    }
+}
