@@ -5,8 +5,11 @@
 //! base-mesh units; small OBJ, PLY and GLB files; coefficient dumps.
 
 use std::path::Path;
+use ztmesh::bitstream::FrameParts;
 use ztmesh::bitstream::{BaseMesh, ByteReader, FrameHeader};
 use ztmesh::codec::info::coefficient_arrays;
+use ztmesh::codec::sequence::{SharedBuf, sequence_info};
+use ztmesh::container::ContainerFormat;
 use ztmesh::mesh::{self, MeshFormat, ply, synth};
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
@@ -41,6 +44,27 @@ fn main() {
             put("npz", &format!("{name}_{tag}"), &ztmesh::io::npz::write(&arrays));
             let _ = BaseMesh::read(unit, header.bitdepth).expect("own base unit");
         }
+    }
+    // Containers: a three-frame .ztm (with index), a truncated copy, and the GLB carriage.
+    let cfg = EncoderConfig { levels: 2, base: BaseTarget::Faces(40), ..Default::default() };
+    let parts: Vec<FrameParts> = (0..3)
+        .map(|i| {
+            FrameParts::split(&encode_frame(&synth::remeshed_blob(2, i), &cfg).expect("encode").bytes).expect("split")
+        })
+        .collect();
+    for (name, format) in [("seq.ztm", ContainerFormat::Ztm), ("seq.glb", ContainerFormat::Glb)] {
+        let out = SharedBuf::default();
+        let mut mux = format.muxer(out.clone(), &sequence_info(&cfg, 3, (30, 1))).expect("muxer");
+        for (i, p) in parts.iter().enumerate() {
+            mux.write_frame(i as u32, p).expect("write");
+        }
+        mux.finish().expect("finish");
+        drop(mux);
+        let bytes = out.take();
+        if format == ContainerFormat::Ztm {
+            put("demux", "seq_cut.ztm", &bytes[..bytes.len() * 2 / 3]);
+        }
+        put("demux", name, &bytes);
     }
     let small = synth::blob(1, 0.0);
     put("mesh_parsers", "obj", &[&[0u8][..], &mesh::to_bytes(&small, MeshFormat::Obj)].concat());

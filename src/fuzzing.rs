@@ -73,3 +73,24 @@ pub fn entropy_round_trip(data: &[u8]) {
     assert_eq!(rlgr::decode(&mut BitReader::new(&coded), values.len(), 1 << 16).expect("own RLGR decodes"), values);
     let _ = rlgr::decode(&mut BitReader::new(data), data.len() * 2, 1 << 24);
 }
+
+/// The container demuxers (.ztm, resumed mid-stream, GLB), and the frame decoder on whatever
+/// frames come out. Under `cfg(fuzzing)` chunk CRCs are not checked, so mutations reach the
+/// code behind them.
+pub fn demux(data: &[u8]) {
+    use crate::container::{self, Demuxer, ztm::ZtmDemuxer};
+    let drain = |d: &mut dyn Demuxer| {
+        let mut n = 0;
+        while let Ok(Some(f)) = d.next_frame() {
+            if let Some(b) = f.bitstream() {
+                let _ = decode_frame(&b, &DecodeOptions::default());
+            }
+            n += 1;
+            assert!(n <= data.len() + 1, "more frames than input bytes");
+        }
+    };
+    if let Ok(mut d) = container::demuxer(data.to_vec()) {
+        drain(d.as_mut());
+    }
+    drain(&mut ZtmDemuxer::resume(std::io::Cursor::new(data)));
+}

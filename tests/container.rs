@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use std::io::Cursor;
 use ztmesh::bitstream::FrameParts;
 use ztmesh::codec::sequence::{self, SharedBuf};
-use ztmesh::container::chunk::{self, ChunkType, Parsed};
+use ztmesh::container::chunk::{self, ChunkType};
 use ztmesh::container::truncate::{self, Budget};
 use ztmesh::container::ztm::{self, ZtmDemuxer, ZtmMuxer};
 use ztmesh::container::{self, ContainerFormat, Demuxer, Muxer};
@@ -38,18 +38,9 @@ fn mux(frames: &[FrameParts], format: ContainerFormat) -> Vec<u8> {
 
 /// (end offset, kind, frame, pass) of every chunk of an undamaged .ztm.
 fn layout(bytes: &[u8]) -> Vec<(usize, ChunkType, u32, u32)> {
-    let mut pos = chunk::SIGNATURE.len();
-    let mut out = Vec::new();
-    while pos < bytes.len() {
-        match chunk::parse(&bytes[pos..]) {
-            Parsed::Chunk { chunk, len } => {
-                pos += len;
-                out.push((pos, chunk.kind, chunk.frame, chunk.pass));
-            }
-            other => panic!("undamaged stream failed to parse at {pos}: {other:?}"),
-        }
-    }
-    out
+    let spans = ztm::chunk_layout(bytes);
+    assert_eq!(spans.last().map_or(0, |s| s.end), bytes.len(), "undamaged stream parses to its end");
+    spans.iter().map(|s| (s.end, s.kind, s.frame, s.pass)).collect()
 }
 
 #[test]

@@ -27,4 +27,5 @@ fn corpus_replays_without_panics() {
     assert!(replay("mesh_parsers", fuzzing::mesh_parsers) >= 4);
     assert!(replay("entropy", fuzzing::entropy_round_trip) >= 1);
     assert!(replay("npz", fuzzing::npz) >= 3);
+    assert!(replay("demux", fuzzing::demux) >= 3);
 }

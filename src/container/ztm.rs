@@ -188,6 +188,30 @@ pub fn read_index<R: Read + Seek>(r: &mut R) -> Result<Option<Vec<IndexEntry>>> 
     Ok(Some(out))
 }
 
+/// Where one chunk of a stream lies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChunkSpan {
+    pub start: usize,
+    pub end: usize,
+    pub kind: ChunkType,
+    pub frame: u32,
+    pub pass: u32,
+}
+
+/// The chunks of an in-memory `.ztm`, in order, up to the first damaged or incomplete one.
+pub fn chunk_layout(bytes: &[u8]) -> Vec<ChunkSpan> {
+    let mut out = Vec::new();
+    if !bytes.starts_with(&SIGNATURE) {
+        return out;
+    }
+    let mut pos = SIGNATURE.len();
+    while let Parsed::Chunk { chunk, len } = chunk::parse(&bytes[pos..]) {
+        out.push(ChunkSpan { start: pos, end: pos + len, kind: chunk.kind, frame: chunk.frame, pass: chunk.pass });
+        pos += len;
+    }
+    out
+}
+
 /// A frame being assembled from its chunks.
 struct Assembly {
     index: u32,
