@@ -1,0 +1,57 @@
+//! The `ztmesh` binary end to end: a numbered sequence in, a stream out, verify, truncate,
+//! decode to one file per frame, info, and clear failures.
+
+use std::path::Path;
+use std::process::Command;
+use ztmesh::mesh::{self, synth};
+
+fn ztmesh(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().expect("run ztmesh");
+    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+#[test]
+fn sequence_encode_verify_truncate_decode() {
+    let d = std::env::temp_dir().join(format!("ztmesh-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("in")).unwrap();
+    for i in 0..3u32 {
+        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/frame_{:04}.ply", i + 5))).unwrap();
+    }
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (ok, log) =
+        ztmesh(&["encode", &p("in/frame_%04d.ply"), "-o", &p("s.ztm"), "--levels", "2", "--base-faces", "120"]);
+    assert!(ok, "{log}");
+    assert!(log.contains("[3/3]"), "progress per frame: {log}");
+    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.glb"), "--levels", "2", "--base-faces", "120"]);
+    assert!(ok, "{log}");
+    let (ok, log) = ztmesh(&["verify", &p("s.ztm")]);
+    assert!(ok && log.contains("3 frames, 0 with damage"), "{log}");
+    let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("t.ztm"), "--passes", "2"]);
+    assert!(ok, "{log}");
+    let (ok, log) = ztmesh(&["info", &p("t.ztm"), "--json"]);
+    assert!(ok, "{log}");
+    let v: serde_json::Value = serde_json::from_str(&log).unwrap();
+    assert!(v["frames"].as_array().unwrap().iter().all(|f| f["passes"] == 2), "{v}");
+    for stream in ["t.ztm", "s.glb"] {
+        let (ok, log) = ztmesh(&["decode", &p(stream), "-o", &p("out_%02d.obj")]);
+        assert!(ok, "{log}");
+        for i in 0..3 {
+            let m = mesh::load(Path::new(&p(&format!("out_{i:02}.obj")))).unwrap();
+            assert!(m.faces.len() >= 120 * 16, "frame {i}: {} faces", m.faces.len());
+        }
+    }
+    // A sequence cannot go to one output file; a damaged stream fails verify.
+    let (ok, log) = ztmesh(&["decode", &p("s.ztm"), "-o", &p("one.ply")]);
+    assert!(!ok && log.contains("pattern"), "{log}");
+    let mut bytes = std::fs::read(p("s.ztm")).unwrap();
+    let n = bytes.len();
+    bytes[n / 2] ^= 0x40;
+    std::fs::write(p("bad.ztm"), &bytes).unwrap();
+    let (ok, log) = ztmesh(&["verify", &p("bad.ztm")]);
+    assert!(!ok && log.contains("CRC mismatch"), "{log}");
+    let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("bad_%02d.ply")]);
+    assert!(ok && log.contains("warning"), "a damaged stream still decodes what it can: {log}");
+    let (ok, log) = ztmesh(&["encode", &p("in/missing.ply"), "-o", &p("x.ztm")]);
+    assert!(!ok && log.contains("missing.ply"), "{log}");
+}
