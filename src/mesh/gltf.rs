@@ -20,8 +20,11 @@ pub fn parse(bytes: &[u8], base: Option<&Path>) -> Result<Mesh, ParseError> {
     // The gltf crate's own validation indexes arrays with unchecked indices and its wrappers
     // unwrap unvalidated enums (both found by fuzzing), so parse without it and check every
     // index and enum this reader touches first.
-    let doc = gltf::Gltf::from_slice_without_validation(json).map_err(|e| err(format!("gltf: {e}")))?;
-    check_document(doc.as_json())?;
+    // JSON only: gltf's own from_slice would take a JSON chunk starting "glTF" for a GLB again
+    // and reach the splitter that underflows.
+    let root: gltf::json::Root = gltf::json::deserialize::from_slice(json).map_err(|e| err(format!("gltf: {e}")))?;
+    check_document(&root)?;
+    let doc = gltf::Document::from_json_without_validation(root);
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for buf in doc.buffers() {
         let data = match buf.source() {

@@ -239,6 +239,11 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
         }
         let is_vertex = el.name == "vertex";
         let is_face = el.name == "face";
+        if el.props.is_empty() && !is_vertex && !is_face {
+            // Records without properties take no bytes: nothing to read, whatever the count says
+            // (a count of 4·10^16 used to loop for ever; found by fuzzing).
+            continue;
+        }
         let xyz: Vec<Option<usize>> = ["x", "y", "z"]
             .iter()
             .map(|n| el.props.iter().position(|p| matches!(p, Property::Scalar { name, .. } if name == n)))
@@ -382,6 +387,14 @@ mod tests {
         let bytes = b"ply\nformat binary_little_endian 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
         let e = parse(bytes).unwrap_err();
         assert!(e.what.contains("cannot fit"), "{e:?}");
+    }
+
+    #[test]
+    fn verify_huge_count_of_empty_records_is_instant() {
+        let bytes = b"ply\nformat binary_big_endian 1.0\nelement junk 42927795507988091\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+        assert_eq!(parse(bytes).unwrap(), Mesh::default());
+        let bytes = b"ply\nformat ascii 1.0\nelement vertex 99999999999\nend_header\n";
+        assert!(parse(bytes).is_err(), "a vertex element without x, y, z");
     }
 
     #[test]
