@@ -49,6 +49,7 @@ pub mod fuzzing;
 pub mod io;
 pub mod limits;
 pub mod mesh;
+pub mod metrics;
 pub mod quant;
 pub mod remesh;
 pub mod wavelet;

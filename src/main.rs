@@ -8,6 +8,7 @@ use ztmesh::codec::{info, sequence};
 use ztmesh::container::truncate::{self, Budget};
 use ztmesh::container::{self, ContainerFormat, DemuxedFrame, SequenceInfo};
 use ztmesh::io::frames;
+use ztmesh::metrics;
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
 use ztmesh::{DecodeOptions, EncoderConfig, Error, Result, decode_frame, mesh};
@@ -85,6 +86,25 @@ enum Command {
         frame: u32,
         #[command(flatten)]
         codec: CodecArgs,
+    },
+    /// D1/D2 PSNR and Hausdorff distance between a reference mesh and a distorted one.
+    Metrics {
+        reference: PathBuf,
+        distorted: PathBuf,
+        /// Grid steps over the largest bounding-box side (mpeg-pcc-mmetric sampling).
+        #[arg(long, default_value_t = 1024, conflicts_with = "vertices")]
+        grid: u32,
+        /// Sample the mesh vertices instead of the grid.
+        #[arg(long)]
+        vertices: bool,
+        /// Measure to the exact closest point of the other surface, not its nearest sample.
+        #[arg(long)]
+        exact: bool,
+        /// PSNR peak (default: the reference's largest bounding-box side).
+        #[arg(long)]
+        peak: Option<f64>,
+        #[arg(long)]
+        json: bool,
     },
     /// Encode and decode a generated animated surface, pass by pass, and write the results.
     Demo {
@@ -350,6 +370,36 @@ fn run(cli: Cli) -> Result<()> {
             };
             write(&output, &ztmesh::io::npz::write(&arrays))?;
             eprintln!("{}: {} arrays", output.display(), arrays.len());
+        }
+        Command::Metrics { reference, distorted, grid, vertices, exact, peak, json } => {
+            let cfg = metrics::MetricsConfig {
+                sampling: if vertices { metrics::Sampling::Vertices } else { metrics::Sampling::Grid(grid) },
+                target: if exact { metrics::Target::Surface } else { metrics::Target::NearestSample },
+                peak,
+            };
+            let r = metrics::compare(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg);
+            let v = serde_json::json!({
+                "d1_psnr": r.d1_psnr, "d2_psnr": r.d2_psnr, "d1_mse": r.d1_mse, "d2_mse": r.d2_mse,
+                "hausdorff": r.hausdorff, "peak": r.peak,
+                "a_to_b": {"samples": r.a_to_b.samples, "d1_mse": r.a_to_b.d1_mse, "d2_mse": r.a_to_b.d2_mse, "max": r.a_to_b.max_distance},
+                "b_to_a": {"samples": r.b_to_a.samples, "d1_mse": r.b_to_a.d1_mse, "d2_mse": r.b_to_a.d2_mse, "max": r.b_to_a.max_distance},
+            });
+            if json {
+                println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+            } else {
+                println!(
+                    "D1 PSNR {:.4} dB   D2 PSNR {:.4} dB   Hausdorff {:.6}   (peak {}, symmetric: worse direction)",
+                    r.d1_psnr, r.d2_psnr, r.hausdorff, r.peak
+                );
+                println!(
+                    "A->B: {} samples, D1 MSE {:.6e}, D2 MSE {:.6e}",
+                    r.a_to_b.samples, r.a_to_b.d1_mse, r.a_to_b.d2_mse
+                );
+                println!(
+                    "B->A: {} samples, D1 MSE {:.6e}, D2 MSE {:.6e}",
+                    r.b_to_a.samples, r.b_to_a.d1_mse, r.b_to_a.d2_mse
+                );
+            }
         }
         Command::Demo { output } => {
             let table = ztmesh::demo::run(&output)?;

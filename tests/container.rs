@@ -313,6 +313,14 @@ proptest! {
         }
     }
 
+    /// Any byte prefix decodes every frame it holds to the passes that arrived whole.
+    #[test]
+    fn any_prefix_decodes_as_specified(cut in any::<prop::sample::Index>()) {
+        let (bytes, frames) = sample_stream();
+        let lay = layout(&bytes);
+        check_prefix(&bytes, &frames, &lay, cut.index(bytes.len() + 1));
+    }
+
     #[test]
     fn demuxer_survives_arbitrary_bytes(tail in prop::collection::vec(any::<u8>(), 0..600)) {
         let mut bytes = chunk::SIGNATURE.to_vec();

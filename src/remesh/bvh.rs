@@ -26,6 +26,8 @@ struct Node {
 pub struct Bvh {
     nodes: Vec<Node>,
     tris: Vec<[DVec3; 3]>,
+    /// The input face index of each stored triangle.
+    order: Vec<u32>,
 }
 
 /// The result of a closest-point query.
@@ -33,6 +35,7 @@ pub struct Bvh {
 pub struct Closest {
     pub point: DVec3,
     pub dist2: f64,
+    /// The triangle's position in the BVH's storage order (see [`Bvh::triangle_order`]).
     pub triangle: u32,
 }
 
@@ -47,7 +50,12 @@ impl Bvh {
         }
         // Store triangles in leaf order so a leaf's triangles are contiguous.
         let tris = ids.iter().map(|&i| tris[i as usize]).collect();
-        Bvh { nodes, tris }
+        Bvh { nodes, tris, order: ids }
+    }
+
+    /// Maps [`Closest::triangle`] (the BVH's storage order) to the input face index.
+    pub fn triangle_order(&self) -> &[u32] {
+        &self.order
     }
 
     /// The closest point of the mesh to `p`; `None` for an empty mesh.

@@ -1,0 +1,164 @@
+//! Geometry metrics, MPEG style: D1 (point-to-point) and D2 (point-to-plane) PSNR and the
+//! Hausdorff distance between two meshes.
+//!
+//! Both meshes are sampled ([`sample`]); each direction A→B measures every sample of A against
+//! B, either against B's nearest *sample* (as mpeg-pcc-mmetric / pc_error do) or against the exact
+//! closest point of B's *surface*. D1 is the squared distance; D2 is the squared projection of
+//! the error on B's normal there. The symmetric MSE is the worse of the two directions, and
+//! `PSNR = 10·log10(3·p² / MSE)`, p the largest side of the reference's bounding box unless
+//! given, clipped at 99.99 dB as the CTC tools do.
+
+pub mod kdtree;
+pub mod sample;
+
+use crate::mesh::Mesh;
+use crate::remesh::bvh::Bvh;
+use glam::DVec3;
+use kdtree::KdTree;
+use sample::Samples;
+
+/// The PSNR reported for zero error (the CTC tools' clip).
+pub const PSNR_CLIP: f64 = 99.99;
+
+/// How the surfaces are sampled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampling {
+    /// mmetric's grid sampling with this many grid steps over the largest side. Default: 1024.
+    Grid(u32),
+    /// The mesh vertices themselves.
+    Vertices,
+}
+
+/// What each sample is measured against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// The other mesh's nearest sample (mmetric, pc_error). Default.
+    NearestSample,
+    /// The exact closest point of the other mesh's surface.
+    Surface,
+}
+
+/// Metric settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MetricsConfig {
+    pub sampling: Sampling,
+    pub target: Target,
+    /// The PSNR peak p; default: the largest side of the reference's bounding box.
+    pub peak: Option<f64>,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        MetricsConfig { sampling: Sampling::Grid(1024), target: Target::NearestSample, peak: None }
+    }
+}
+
+/// One direction's errors.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Directional {
+    pub samples: usize,
+    pub d1_mse: f64,
+    pub d2_mse: f64,
+    /// Largest point distance (the one-sided Hausdorff distance).
+    pub max_distance: f64,
+}
+
+/// The symmetric result of [`compare`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Metrics {
+    pub a_to_b: Directional,
+    pub b_to_a: Directional,
+    pub peak: f64,
+    pub d1_mse: f64,
+    pub d2_mse: f64,
+    pub d1_psnr: f64,
+    pub d2_psnr: f64,
+    pub hausdorff: f64,
+}
+
+/// `10·log10(3·p² / mse)`, clipped at [`PSNR_CLIP`].
+pub fn psnr(mse: f64, peak: f64) -> f64 {
+    if mse <= 0.0 {
+        return PSNR_CLIP;
+    }
+    (10.0 * (3.0 * peak * peak / mse).log10()).min(PSNR_CLIP)
+}
+
+fn samples(m: &Mesh, cfg: &MetricsConfig, origin: DVec3, step: f64) -> Samples {
+    match cfg.sampling {
+        Sampling::Grid(_) => sample::grid_sample(m, origin, step),
+        Sampling::Vertices => sample::vertex_samples(m),
+    }
+}
+
+fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Directional {
+    let mut d = Directional { samples: from.points.len(), ..Default::default() };
+    if from.points.is_empty() {
+        return d;
+    }
+    let (mut s1, mut s2) = (0.0, 0.0);
+    match target {
+        Target::NearestSample => {
+            let tree = KdTree::build(&to.points);
+            for p in &from.points {
+                let Some((j, d2)) = tree.nearest(*p) else { break };
+                let e = *p - to.points[j as usize];
+                s1 += d2;
+                s2 += e.dot(to.normals[j as usize]).powi(2);
+                d.max_distance = d.max_distance.max(d2.sqrt());
+            }
+        }
+        Target::Surface => {
+            let bvh = Bvh::build(to_mesh);
+            let tri_normals: Vec<DVec3> = to_mesh
+                .faces
+                .iter()
+                .map(|f| {
+                    let [a, b, c] = f.map(|v| to_mesh.positions[v as usize]);
+                    (b - a).cross(c - a).normalize_or_zero()
+                })
+                .collect();
+            let order = bvh.triangle_order();
+            for p in &from.points {
+                let Some(c) = bvh.closest(*p) else { break };
+                let e = *p - c.point;
+                s1 += c.dist2;
+                s2 += e.dot(tri_normals[order[c.triangle as usize] as usize]).powi(2);
+                d.max_distance = d.max_distance.max(c.dist2.sqrt());
+            }
+        }
+    }
+    d.d1_mse = s1 / from.points.len() as f64;
+    d.d2_mse = s2 / from.points.len() as f64;
+    d
+}
+
+/// Compares `b` (distorted) with `a` (reference), symmetrically.
+pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Metrics {
+    let (alo, ahi) = a.bounds().unwrap_or((DVec3::ZERO, DVec3::ZERO));
+    let (blo, bhi) = b.bounds().unwrap_or((alo, ahi));
+    let (lo, hi) = (alo.min(blo), ahi.max(bhi));
+    let range = (hi - lo).max_element().max(f64::MIN_POSITIVE);
+    let grid = match cfg.sampling {
+        Sampling::Grid(n) => n.max(2),
+        Sampling::Vertices => 1024,
+    };
+    let step = range / (grid - 1) as f64;
+    let sa = samples(a, cfg, lo, step);
+    let sb = samples(b, cfg, lo, step);
+    let a_to_b = direction(&sa, &sb, b, cfg.target);
+    let b_to_a = direction(&sb, &sa, a, cfg.target);
+    let peak = cfg.peak.unwrap_or_else(|| (ahi - alo).max_element());
+    let d1_mse = a_to_b.d1_mse.max(b_to_a.d1_mse);
+    let d2_mse = a_to_b.d2_mse.max(b_to_a.d2_mse);
+    Metrics {
+        a_to_b,
+        b_to_a,
+        peak,
+        d1_mse,
+        d2_mse,
+        d1_psnr: psnr(d1_mse, peak),
+        d2_psnr: psnr(d2_mse, peak),
+        hausdorff: a_to_b.max_distance.max(b_to_a.max_distance),
+    }
+}

@@ -1,0 +1,89 @@
+//! Surface sampling for the metrics.
+//!
+//! [`grid_sample`] follows mpeg-pcc-mmetric's grid sampling: a grid of `grid_size` steps over the
+//! largest side of the bounding box (`step = range / (grid_size − 1)`); every triangle casts rays
+//! along the coordinate axis closest to its normal through the grid points its projection
+//! covers, and each hit is a sample with the face normal. Duplicate points are dropped.
+
+use crate::mesh::Mesh;
+use glam::DVec3;
+use std::collections::HashSet;
+
+/// A sampled point cloud with per-point normals.
+#[derive(Clone, Debug, Default)]
+pub struct Samples {
+    pub points: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+}
+
+/// Grid sampling (see the module docs). `origin` and `step` fix the grid, so two meshes sampled
+/// with the same values share grid lines.
+pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
+    let mut out = Samples::default();
+    let mut seen: HashSet<[u64; 3]> = HashSet::new();
+    for f in &mesh.faces {
+        let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
+        let n = (b - a).cross(c - a);
+        let len = n.length();
+        if len <= 0.0 || !len.is_finite() {
+            continue;
+        }
+        let nn = n / len;
+        let an = n.abs();
+        // Ray axis k: the one closest to the normal; (u, v) the other two.
+        let k = if an.x >= an.y && an.x >= an.z {
+            0
+        } else if an.y >= an.z {
+            1
+        } else {
+            2
+        };
+        let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+        let p = [a, b, c].map(|q| ((q[u] - origin[u]) / step, (q[v] - origin[v]) / step));
+        let (umin, umax) = (
+            p.iter().map(|q| q.0).fold(f64::INFINITY, f64::min),
+            p.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (vmin, vmax) = (
+            p.iter().map(|q| q.1).fold(f64::INFINITY, f64::min),
+            p.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let area2 = (p[1].0 - p[0].0) * (p[2].1 - p[0].1) - (p[2].0 - p[0].0) * (p[1].1 - p[0].1);
+        if area2 == 0.0 {
+            continue;
+        }
+        for i in umin.ceil() as i64..=umax.floor() as i64 {
+            for j in vmin.ceil() as i64..=vmax.floor() as i64 {
+                let (x, y) = (i as f64, j as f64);
+                // Barycentric coordinates in the projection; inclusive edges.
+                let w0 = ((p[1].0 - x) * (p[2].1 - y) - (p[2].0 - x) * (p[1].1 - y)) / area2;
+                let w1 = ((p[2].0 - x) * (p[0].1 - y) - (p[0].0 - x) * (p[2].1 - y)) / area2;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < -1e-12 || w1 < -1e-12 || w2 < -1e-12 {
+                    continue;
+                }
+                let mut q = a * w0 + b * w1 + c * w2;
+                q[u] = origin[u] + x * step;
+                q[v] = origin[v] + y * step;
+                if seen.insert(q.to_array().map(f64::to_bits)) {
+                    out.points.push(q);
+                    out.normals.push(nn);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Every vertex as a sample, with area-weighted vertex normals (for meshes finer than the grid).
+pub fn vertex_samples(mesh: &Mesh) -> Samples {
+    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
+    for f in &mesh.faces {
+        let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
+        let n = (b - a).cross(c - a);
+        for &v in f {
+            normals[v as usize] += n;
+        }
+    }
+    Samples { points: mesh.positions.clone(), normals: normals.into_iter().map(|n| n.normalize_or_zero()).collect() }
+}

@@ -1,0 +1,102 @@
+//! The metrics on cases whose answer is known in closed form: identical meshes, a translated
+//! plane, a scaled sphere; in both grid / nearest-sample and exact-surface modes.
+
+use glam::DVec3;
+use ztmesh::Mesh;
+use ztmesh::mesh::synth;
+use ztmesh::metrics::{MetricsConfig, PSNR_CLIP, Sampling, Target, compare, psnr};
+
+/// A square grid of `n × n` quads over [0, 1]² at height z.
+fn plane(n: u32, z: f64) -> Mesh {
+    let mut m = Mesh::default();
+    for j in 0..=n {
+        for i in 0..=n {
+            m.positions.push(DVec3::new(i as f64 / n as f64, j as f64 / n as f64, z));
+        }
+    }
+    let id = |i: u32, j: u32| j * (n + 1) + i;
+    for j in 0..n {
+        for i in 0..n {
+            m.faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            m.faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    m
+}
+
+fn configs() -> [MetricsConfig; 3] {
+    [
+        MetricsConfig::default(),
+        MetricsConfig { target: Target::Surface, ..Default::default() },
+        MetricsConfig { sampling: Sampling::Vertices, target: Target::Surface, peak: None },
+    ]
+}
+
+#[test]
+fn identical_meshes_have_zero_error() {
+    let m = synth::blob(3, 0.4);
+    for cfg in configs() {
+        let r = compare(&m, &m, &cfg);
+        // Exact closest points carry rounding (~1e-33); grid samples coincide exactly.
+        assert!(r.d1_mse < 1e-24, "{cfg:?}: {}", r.d1_mse);
+        assert!(r.d2_mse < 1e-24);
+        assert!(r.hausdorff < 1e-12);
+        assert_eq!(r.d1_psnr, PSNR_CLIP);
+        assert!(r.a_to_b.samples > 500, "{cfg:?}: {} samples", r.a_to_b.samples);
+    }
+}
+
+#[test]
+fn translated_plane_has_the_translation_as_error() {
+    // Moved along its normal by d: every point is exactly d from the other surface, and grid
+    // samples of the two planes lie on the same rays, so the nearest sample is d away too.
+    let d = 0.0005;
+    let (a, b) = (plane(20, 0.0), plane(20, d));
+    for cfg in configs() {
+        let r = compare(&a, &b, &cfg);
+        let want = psnr(d * d, 1.0);
+        assert!((r.d1_mse - d * d).abs() < 1e-15, "{cfg:?}: {}", r.d1_mse);
+        assert!((r.d2_mse - d * d).abs() < 1e-15, "{cfg:?}: D2 {}", r.d2_mse);
+        assert!((r.d1_psnr - want).abs() < 1e-6, "{cfg:?}: {} vs {want}", r.d1_psnr);
+        assert!((r.hausdorff - d).abs() < 1e-12);
+        assert_eq!(r.peak, 1.0, "p is the reference's largest bounding-box side");
+    }
+    // Sideways within the plane the surfaces coincide: D2 (point-to-plane) sees no error.
+    let mut c = plane(20, 0.0);
+    for p in &mut c.positions {
+        p.x += 0.01;
+    }
+    let r = compare(&a, &c, &MetricsConfig { target: Target::Surface, ..Default::default() });
+    assert!(r.d2_mse < 1e-20, "{}", r.d2_mse);
+}
+
+#[test]
+fn scaled_sphere_error_is_the_radius_difference() {
+    // Unit sphere against the same sphere scaled by 1.01: distance 0.01 everywhere, up to the
+    // tessellation's sag (detail 6: about 5e-5, 0.5% of 0.01).
+    let a = synth::icosphere(6);
+    let mut b = a.clone();
+    for p in &mut b.positions {
+        *p *= 1.01;
+    }
+    let want = psnr(0.01f64.powi(2), 2.0);
+    for (cfg, tol) in [(configs()[1], 0.05), (configs()[2], 0.05), (configs()[0], 0.3)] {
+        let r = compare(&a, &b, &cfg);
+        assert!((r.d1_psnr - want).abs() < tol, "{cfg:?}: D1 {} vs {want}", r.d1_psnr);
+        assert!((r.d2_psnr - want).abs() < tol + 0.05, "{cfg:?}: D2 {} vs {want}", r.d2_psnr);
+        assert!((r.hausdorff - 0.01).abs() < 0.002, "{cfg:?}: {}", r.hausdorff);
+    }
+}
+
+#[test]
+fn worse_direction_wins() {
+    // B covers only half of A: B→A is exact, A→B sees the missing half.
+    let a = plane(20, 0.0);
+    let mut half = plane(20, 0.0);
+    half.faces.truncate(half.faces.len() / 2);
+    let r = compare(&a, &half, &MetricsConfig { target: Target::Surface, ..Default::default() });
+    assert!(r.b_to_a.d1_mse < 1e-20);
+    assert!(r.a_to_b.d1_mse > 1e-3);
+    assert_eq!(r.d1_mse, r.a_to_b.d1_mse);
+    assert!((r.hausdorff - 0.5).abs() < 0.03, "{}", r.hausdorff);
+}
