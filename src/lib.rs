@@ -41,6 +41,7 @@
 pub mod bitstream;
 pub mod codec;
 pub mod container;
+pub mod daemon;
 pub mod demo;
 pub mod entropy;
 pub mod error;

@@ -106,6 +106,46 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
+    Serve {
+        /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
+        #[arg(long)]
+        watch: Option<PathBuf>,
+        /// Accept length-prefixed frames (4-byte big-endian length, then a mesh file) on this address.
+        #[arg(long)]
+        tcp: Option<std::net::SocketAddr>,
+        /// Read length-prefixed frames from stdin.
+        #[arg(long)]
+        stdin: bool,
+        /// Where rolling .ztm segments are written.
+        #[arg(long)]
+        out: PathBuf,
+        /// HTTP address for /live, /segments and /metrics (port 0 picks one).
+        #[arg(long, default_value = "127.0.0.1:8930")]
+        listen: std::net::SocketAddr,
+        /// Close a segment after this many frames.
+        #[arg(long, default_value_t = 300)]
+        segment_frames: u32,
+        /// Close a segment after this many seconds.
+        #[arg(long)]
+        segment_seconds: Option<f64>,
+        /// Frames in flight per CPU stage (default: the number of cores).
+        #[arg(long)]
+        in_flight: Option<usize>,
+        /// Capacity of each queue between stages.
+        #[arg(long, default_value_t = 4)]
+        queue: usize,
+        /// A watched file must stay unchanged this long before it is taken.
+        #[arg(long, default_value_t = 200)]
+        settle_ms: u64,
+        /// Frames the relay keeps for slow clients.
+        #[arg(long, default_value_t = 32)]
+        relay_buffer: usize,
+        #[arg(long, default_value_t = 30)]
+        fps: u32,
+        #[command(flatten)]
+        codec: CodecArgs,
+    },
     /// Encode and decode a generated animated surface, pass by pass, and write the results.
     Demo {
         /// Where to write the demo's files.
@@ -401,6 +441,57 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
         }
+        Command::Serve {
+            watch,
+            tcp,
+            stdin,
+            out,
+            listen,
+            segment_frames,
+            segment_seconds,
+            in_flight,
+            queue,
+            settle_ms,
+            relay_buffer,
+            fps,
+            codec,
+        } => {
+            if watch.is_none() && tcp.is_none() && !stdin {
+                return Err(Error::Config("serve needs a source: --watch DIR, --tcp ADDR or --stdin".into()));
+            }
+            tracing_subscriber::fmt()
+                .with_env_filter(
+                    tracing_subscriber::EnvFilter::try_from_default_env()
+                        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                )
+                .with_writer(std::io::stderr)
+                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+                .init();
+            let mut cfg = ztmesh::daemon::ServeConfig::new(out, listen);
+            cfg.watch = watch;
+            cfg.tcp_ingest = tcp;
+            cfg.stdin = stdin;
+            cfg.segments.frames = segment_frames.max(1);
+            cfg.segments.max_age = segment_seconds.filter(|s| *s > 0.0).map(std::time::Duration::from_secs_f64);
+            cfg.in_flight = in_flight.unwrap_or(cfg.in_flight);
+            cfg.queue = queue;
+            cfg.settle = std::time::Duration::from_millis(settle_ms);
+            cfg.relay_buffer = relay_buffer;
+            cfg.fps = fps;
+            cfg.encoder = codec.config()?;
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .enable_all()
+                .build()
+                .map_err(|e| Error::io("tokio runtime", e))?;
+            let report = rt.block_on(ztmesh::daemon::run(cfg, shutdown_signal()))?;
+            eprintln!(
+                "ztmesh serve: {} frames in, {} coded, {} failed, {} segments",
+                report.frames_in,
+                report.frames_coded,
+                report.frames_failed,
+                report.segments.len()
+            );
+        }
         Command::Demo { output } => {
             let table = ztmesh::demo::run(&output)?;
             println!("{table}");
@@ -487,6 +578,21 @@ fn print_frame(v: &serde_json::Value) {
             );
         }
     }
+}
+
+/// Resolves on SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        let mut term =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = tokio::signal::ctrl_c().await;
 }
 
 fn main() -> ExitCode {

@@ -1,0 +1,315 @@
+//! `ztmesh serve`: the streaming transcoder daemon and its pass-level relay.
+//!
+//! ```text
+//! ingest ──▶ [queue] ──▶ front end ──▶ [queue] ──▶ zerotree ──▶ [queue] ──▶ mux ──▶ segments
+//! (dir, TCP,            (parse, clean,            (all passes,            (reorder,   (atomic)
+//!  stdin)                decimate, subdivide,      all components)         frame order)
+//!                        displace, lift,                                      │
+//!                        quantize)                                            ▼
+//!                                                                 relay broadcast ──▶ clients
+//! ```
+//!
+//! Stages are tokio tasks joined by bounded channels, so when coding falls behind the queues
+//! fill and ingest waits: backpressure reaches the source. The CPU stages run on the blocking
+//! pool, each with [`ServeConfig::in_flight`] frames at once. Frames carry a sequence number
+//! and the mux puts them back in order. A malformed frame is logged with its name and the
+//! reason, counted, and skipped. On shutdown (SIGINT or SIGTERM in the CLI) ingest stops, the
+//! frames in flight drain, the open segment closes, and [`run`] returns.
+
+pub mod ingest;
+pub mod relay;
+pub mod segment;
+pub mod stats;
+
+use crate::bitstream::FrameParts;
+use crate::codec::encode::{analyze, encode_analysis};
+use crate::codec::sequence::sequence_info;
+use crate::error::{Error, Result};
+use crate::{EncoderConfig, mesh};
+use ingest::RawFrame;
+use segment::{SegmentPolicy, SegmentWriter};
+use stats::Stats;
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::{Semaphore, broadcast, mpsc, watch};
+
+/// Daemon settings.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// Watch this directory for numbered frame files.
+    pub watch: Option<PathBuf>,
+    /// Accept length-prefixed frames on this TCP address.
+    pub tcp_ingest: Option<SocketAddr>,
+    /// Read length-prefixed frames from stdin.
+    pub stdin: bool,
+    /// Where segments go.
+    pub out_dir: PathBuf,
+    pub segments: SegmentPolicy,
+    /// HTTP address of the relay, `/metrics` and `/segments`.
+    pub listen: SocketAddr,
+    pub encoder: EncoderConfig,
+    /// Frames in flight per CPU stage. Default: the number of cores.
+    pub in_flight: usize,
+    /// Capacity of each inter-stage queue. Default: 4.
+    pub queue: usize,
+    /// How long a watched file must stay unchanged before it is taken. Default: 200 ms.
+    pub settle: Duration,
+    /// Frames the relay keeps for slow clients. Default: 32.
+    pub relay_buffer: usize,
+    /// Frame rate recorded in the segments' sequence headers. Default: 30.
+    pub fps: u32,
+}
+
+impl ServeConfig {
+    pub fn new(out_dir: PathBuf, listen: SocketAddr) -> Self {
+        ServeConfig {
+            watch: None,
+            tcp_ingest: None,
+            stdin: false,
+            out_dir,
+            segments: SegmentPolicy { frames: 300, max_age: None },
+            listen,
+            encoder: EncoderConfig::default(),
+            in_flight: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            queue: 4,
+            settle: Duration::from_millis(200),
+            relay_buffer: 32,
+            fps: 30,
+        }
+    }
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default)]
+pub struct ServeReport {
+    pub frames_in: u64,
+    pub frames_coded: u64,
+    pub frames_failed: u64,
+    pub segments: Vec<PathBuf>,
+}
+
+/// Where a frame came from, carried with it through the stages.
+#[derive(Clone, Debug)]
+struct Meta {
+    seq: u64,
+    name: String,
+    arrived: Instant,
+}
+
+type Item<T> = (Meta, std::result::Result<T, String>);
+
+/// One CPU stage: up to `width` items at once on the blocking pool; errors pass through.
+fn spawn_stage<T, U>(
+    mut rx: mpsc::Receiver<Item<T>>,
+    tx: mpsc::Sender<Item<U>>,
+    width: usize,
+    stage: usize,
+    stats: Arc<Stats>,
+    f: impl Fn(T) -> std::result::Result<U, String> + Send + Sync + 'static,
+) -> tokio::task::JoinHandle<()>
+where
+    T: Send + 'static,
+    U: Send + 'static,
+{
+    let f = Arc::new(f);
+    tokio::spawn(async move {
+        let sem = Arc::new(Semaphore::new(width));
+        while let Some((meta, item)) = rx.recv().await {
+            let permit = sem.clone().acquire_owned().await.expect("semaphore open");
+            let (tx, f, stats) = (tx.clone(), f.clone(), stats.clone());
+            tokio::spawn(async move {
+                let name = meta.name.clone();
+                let out = match item {
+                    Ok(v) => tokio::task::spawn_blocking(move || {
+                        let span =
+                            tracing::info_span!("frame", seq = meta.seq, name = %name, stage = stats::STAGES[stage]);
+                        let _g = span.enter();
+                        let t = Instant::now();
+                        let r = f(v);
+                        stats.stage(stage, t.elapsed());
+                        tracing::debug!(ms = t.elapsed().as_secs_f64() * 1e3, "stage done");
+                        r
+                    })
+                    .await
+                    .unwrap_or_else(|e| Err(format!("internal error: {e}"))),
+                    Err(e) => Err(e),
+                };
+                let _ = tx.send((meta, out)).await;
+                drop(permit);
+            });
+        }
+        let _ = sem.acquire_many(width as u32).await;
+    })
+}
+
+/// A coded frame as the relay hands it to clients.
+#[derive(Debug)]
+pub struct LiveFrame {
+    pub index: u32,
+    pub parts: FrameParts,
+    pub arrived: Instant,
+}
+
+/// Runs the daemon until `shutdown` resolves and the pipeline has drained.
+pub async fn run(
+    cfg: ServeConfig,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<ServeReport> {
+    cfg.encoder.validate()?;
+    let stats = Arc::new(Stats::default());
+    let seq_info = sequence_info(&cfg.encoder, 0, (cfg.fps, 1));
+    let listener =
+        tokio::net::TcpListener::bind(cfg.listen).await.map_err(|e| Error::io(format!("listen {}", cfg.listen), e))?;
+    let addr = listener.local_addr().map_err(|e| Error::io("listen", e))?;
+    // Tools and tests read this line to find the port.
+    println!("ztmesh serve: listening on http://{addr}");
+    tracing::info!(%addr, out = %cfg.out_dir.display(), "serving");
+    let (live_tx, _) = broadcast::channel::<Arc<LiveFrame>>(cfg.relay_buffer.max(1));
+    let state = relay::RelayState {
+        live: live_tx.clone(),
+        stats: stats.clone(),
+        seq: seq_info.clone(),
+        segments: cfg.out_dir.clone(),
+    };
+    let (server_stop_tx, server_stop_rx) = watch::channel(false);
+    let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
+
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (raw_tx, mut raw_rx) = mpsc::channel::<RawFrame>(cfg.queue.max(1));
+    let mut sources = Vec::new();
+    if let Some(dir) = &cfg.watch {
+        sources.push(tokio::spawn(ingest::watch_dir(dir.clone(), cfg.settle, raw_tx.clone(), stop_rx.clone())));
+    }
+    if cfg.stdin {
+        sources.push(tokio::spawn(ingest::read_framed(
+            tokio::io::stdin(),
+            "stdin".into(),
+            raw_tx.clone(),
+            stop_rx.clone(),
+        )));
+    }
+    if let Some(a) = cfg.tcp_ingest {
+        let l = tokio::net::TcpListener::bind(a).await.map_err(|e| Error::io(format!("ingest {a}"), e))?;
+        let (tx, mut stop) = (raw_tx.clone(), stop_rx.clone());
+        tracing::info!(addr = %l.local_addr().map_err(|e| Error::io("ingest", e))?, "TCP ingest");
+        sources.push(tokio::spawn(async move {
+            loop {
+                tokio::select! {
+                    Ok((sock, peer)) = l.accept() => {
+                        tokio::spawn(ingest::read_framed(sock, format!("tcp:{peer}"), tx.clone(), stop.clone()));
+                    }
+                    _ = stop.changed() => return,
+                }
+            }
+        }));
+    }
+    drop(raw_tx);
+    tokio::spawn(async move {
+        shutdown.await;
+        tracing::info!("shutdown requested: draining the frames in flight");
+        let _ = stop_tx.send(true);
+    });
+
+    // Number the frames as they arrive.
+    let (parse_tx, parse_rx) = mpsc::channel::<Item<RawFrame>>(cfg.queue.max(1));
+    let st = stats.clone();
+    let numbering = tokio::spawn(async move {
+        let mut seq = 0u64;
+        while let Some(raw) = raw_rx.recv().await {
+            st.frames_in.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            st.queue_ingest.store(
+                parse_tx.max_capacity() as u64 - parse_tx.capacity() as u64,
+                std::sync::atomic::Ordering::Relaxed,
+            );
+            tracing::info!(seq, name = %raw.name, bytes = raw.bytes.len(), "frame in");
+            let meta = Meta { seq, name: raw.name.clone(), arrived: raw.arrived };
+            seq += 1;
+            if parse_tx.send((meta, Ok(raw))).await.is_err() {
+                return;
+            }
+        }
+    });
+    let (fe_tx, fe_rx) = mpsc::channel(cfg.queue.max(1));
+    let (zt_tx, mut zt_rx) = mpsc::channel::<Item<crate::EncodedFrame>>(cfg.queue.max(1));
+    let enc_cfg = Arc::new(cfg.encoder.clone());
+    let c1 = enc_cfg.clone();
+    let front = spawn_stage(parse_rx, fe_tx, cfg.in_flight.max(1), 0, stats.clone(), move |raw: RawFrame| {
+        let m = mesh::parse(&raw.bytes, raw.format).map_err(|e| format!("{}: {}", e.at, e.what))?;
+        analyze(&m, &c1).map_err(|e| e.to_string())
+    });
+    let zt = spawn_stage(fe_rx, zt_tx, cfg.in_flight.max(1), 1, stats.clone(), move |a| {
+        encode_analysis(a, enc_cfg.max_passes).map_err(|e| e.to_string())
+    });
+
+    // Mux: back into frame order, then segments and the relay.
+    let mut segments = SegmentWriter::new(&cfg.out_dir, seq_info, cfg.segments)?;
+    let mut pending: BTreeMap<u64, Item<crate::EncodedFrame>> = BTreeMap::new();
+    let mut next = 0u64;
+    let mut index = 0u32;
+    let mut first_error: Option<Error> = None;
+    while let Some((meta, out)) = zt_rx.recv().await {
+        pending.insert(meta.seq, (meta, out));
+        stats.queue_mux.store(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
+        while let Some((meta, out)) = pending.remove(&next) {
+            next += 1;
+            match out {
+                Ok(enc) => {
+                    let t = Instant::now();
+                    let parts = match FrameParts::split(&enc.bytes) {
+                        Ok(p) => p,
+                        Err(e) => {
+                            tracing::error!(name = %meta.name, error = %e, "internal: cannot split a coded frame");
+                            continue;
+                        }
+                    };
+                    if let Err(e) = tokio::task::block_in_place(|| segments.write(index, &parts)) {
+                        tracing::error!(error = %e, "segment write failed; stopping");
+                        first_error.get_or_insert(e);
+                        break;
+                    }
+                    stats.stage(2, t.elapsed());
+                    stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
+                    stats.frames_coded.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    stats.latency(meta.arrived.elapsed());
+                    tracing::info!(seq = meta.seq, index, name = %meta.name, bytes = enc.bytes.len(), passes = parts.passes.len(), "frame coded");
+                    let _ = live_tx.send(Arc::new(LiveFrame { index, parts, arrived: meta.arrived }));
+                    index += 1;
+                }
+                Err(reason) => {
+                    stats.frames_failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    tracing::warn!(name = %meta.name, reason = %reason, "malformed frame skipped");
+                }
+            }
+        }
+        if first_error.is_some() {
+            break;
+        }
+    }
+    if let Err(e) = tokio::task::block_in_place(|| segments.close()) {
+        first_error.get_or_insert(e);
+    }
+    stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
+    for s in sources {
+        let _ = s.await;
+    }
+    let _ = numbering.await;
+    let _ = front.await;
+    let _ = zt.await;
+    drop(live_tx);
+    let _ = server_stop_tx.send(true);
+    let _ = server.await;
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    let load = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed);
+    tracing::info!(frames = load(&stats.frames_coded), failed = load(&stats.frames_failed), "drained; exiting");
+    Ok(ServeReport {
+        frames_in: load(&stats.frames_in),
+        frames_coded: load(&stats.frames_coded),
+        frames_failed: load(&stats.frames_failed),
+        segments: segments.closed.clone(),
+    })
+}

@@ -1,0 +1,234 @@
+//! The relay: the live stream with a pass budget per client, finished segments with HTTP Range,
+//! and `/metrics`.
+//!
+//! | route | what |
+//! |---|---|
+//! | `GET /live?passes=K` | the live `.ztm` stream, each frame cut to K passes |
+//! | `GET /live?bytes=B` | each frame cut to the whole passes that fit B bytes |
+//! | `GET /live?kbps=R&fps=F` | each frame cut to what fits R kbit/s at F frames/s |
+//! | `GET /live` | every pass |
+//! | `GET /segments` | the closed segments, one name per line |
+//! | `GET /segments/NAME` | a closed segment, with `Range: bytes=…` support |
+//! | `GET /metrics` | Prometheus text |
+//!
+//! **Slow clients** (the documented policy): every client reads frames from one bounded
+//! broadcast buffer of [`super::ServeConfig::relay_buffer`] frames. The coder never waits for a
+//! client. A client that falls more than that many frames behind skips the frames it missed,
+//! whole: it never gets a partial frame, the pipeline never stalls, and memory stays bounded by
+//! the buffer whatever the number of clients. Skipped frames count in `frames_dropped_total`.
+//! A live stream starts with the signature and the sequence header, then whole frames from the
+//! next frame on: a valid `.ztm` stream at any join time.
+
+use super::LiveFrame;
+use super::stats::Stats;
+use crate::container::SequenceInfo;
+use crate::container::chunk::{self, ChunkType, SIGNATURE};
+use crate::container::truncate::{self, Budget};
+use crate::container::ztm::{ZtmMuxer, sequence_payload};
+use axum::Router;
+use axum::body::Body;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode, Uri, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use bytes::Bytes;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+use tokio::sync::{broadcast, watch};
+
+/// What the HTTP handlers share.
+#[derive(Clone)]
+pub struct RelayState {
+    pub live: broadcast::Sender<Arc<LiveFrame>>,
+    pub stats: Arc<Stats>,
+    pub seq: SequenceInfo,
+    pub segments: PathBuf,
+}
+
+#[derive(Clone)]
+struct AppState {
+    relay: RelayState,
+    stop: watch::Receiver<bool>,
+}
+
+/// Serves until `stop` turns true; live streams end then too.
+pub async fn serve(listener: tokio::net::TcpListener, relay: RelayState, stop: watch::Receiver<bool>) {
+    let app = Router::new()
+        .route("/live", get(live))
+        .route("/metrics", get(metrics))
+        .route("/segments", get(list_segments))
+        .route("/segments/{name}", get(segment))
+        .with_state(AppState { relay, stop: stop.clone() });
+    let mut s = stop;
+    let _ = axum::serve(listener, app)
+        .with_graceful_shutdown(async move {
+            while !*s.borrow() {
+                if s.changed().await.is_err() {
+                    return;
+                }
+            }
+        })
+        .await;
+}
+
+/// A client's budget from its query string.
+pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
+    let mut passes = None;
+    let mut bytes = None;
+    let (mut kbps, mut fps) = (None, None);
+    for kv in query.unwrap_or("").split('&').filter(|s| !s.is_empty()) {
+        let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
+        let num = |v: &str| {
+            v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0).ok_or(format!("bad value for {k}: {v:?}"))
+        };
+        match k {
+            "passes" if v == "all" => {}
+            "passes" => passes = Some(num(v)? as u32),
+            "bytes" => bytes = Some(num(v)? as u64),
+            "kbps" => kbps = Some(num(v)?),
+            "fps" => fps = Some(num(v)?),
+            _ => return Err(format!("unknown parameter {k:?}")),
+        }
+    }
+    Ok(match (passes, bytes, kbps) {
+        (Some(k), _, _) => Some(Budget::Passes(k)),
+        (_, Some(b), _) => Some(Budget::BytesPerFrame(b)),
+        (_, _, Some(r)) => Some(Budget::from_rate(r, fps.filter(|f| *f > 0.0).ok_or("kbps needs fps > 0")?)),
+        _ => None,
+    })
+}
+
+/// Decrements the client gauge when a live stream ends, however it ends.
+struct ClientGuard(Arc<Stats>);
+
+impl Drop for ClientGuard {
+    fn drop(&mut self) {
+        self.0.clients.fetch_sub(1, Relaxed);
+    }
+}
+
+async fn live(State(app): State<AppState>, uri: Uri) -> Response {
+    let budget = match parse_budget(uri.query()) {
+        Ok(b) => b,
+        Err(e) => return (StatusCode::BAD_REQUEST, e).into_response(),
+    };
+    let mut rx = app.relay.live.subscribe();
+    let stats = app.relay.stats.clone();
+    let mut stop = app.stop.clone();
+    let mut head = SIGNATURE.to_vec();
+    chunk::write(&mut head, ChunkType::SequenceHeader, 0, 0, &sequence_payload(&app.relay.seq));
+    stats.clients.fetch_add(1, Relaxed);
+    tracing::info!(?budget, "live client joined");
+    let body = async_stream::stream! {
+        let _guard = ClientGuard(stats.clone());
+        yield Ok::<Bytes, std::io::Error>(Bytes::from(head));
+        loop {
+            let next = tokio::select! {
+                r = rx.recv() => r,
+                _ = stop.changed() => break,
+            };
+            match next {
+                Ok(f) => {
+                    let k = budget.map_or(f.parts.passes.len(), |b| truncate::passes_to_keep(f.index, &f.parts, b));
+                    let mut out = Vec::new();
+                    ZtmMuxer::<Vec<u8>>::frame_chunks(f.index, &truncate::cut(&f.parts, k), &mut out);
+                    stats.bytes_out.fetch_add(out.len() as u64, Relaxed);
+                    yield Ok(Bytes::from(out));
+                }
+                Err(broadcast::error::RecvError::Lagged(n)) => {
+                    stats.frames_dropped.fetch_add(n, Relaxed);
+                    tracing::warn!(skipped = n, "slow live client: frames dropped");
+                }
+                Err(broadcast::error::RecvError::Closed) => break,
+            }
+        }
+    };
+    ([(header::CONTENT_TYPE, "application/vnd.ztmesh")], Body::from_stream(body)).into_response()
+}
+
+async fn metrics(State(app): State<AppState>) -> Response {
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], app.relay.stats.render()).into_response()
+}
+
+async fn list_segments(State(app): State<AppState>) -> Response {
+    let mut names: Vec<String> = std::fs::read_dir(&app.relay.segments)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok()?.file_name().into_string().ok())
+                .filter(|n| n.starts_with("segment_") && n.ends_with(".ztm"))
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names.join("\n").into_response()
+}
+
+/// Parses `bytes=a-b`, `bytes=a-`, `bytes=-n` against a length: the inclusive range, or `None`
+/// when unsatisfiable. Multiple ranges are not supported (the first is used).
+pub fn parse_range(h: &str, len: u64) -> Option<(u64, u64)> {
+    let spec = h.strip_prefix("bytes=")?.split(',').next()?.trim();
+    let (a, b) = spec.split_once('-')?;
+    let (start, end) = match (a.trim(), b.trim()) {
+        ("", n) => {
+            let n: u64 = n.parse().ok()?;
+            if n == 0 {
+                return None;
+            }
+            (len.saturating_sub(n), len.checked_sub(1)?)
+        }
+        (s, "") => (s.parse().ok()?, len.checked_sub(1)?),
+        (s, e) => (s.parse().ok()?, e.parse::<u64>().ok()?.min(len.checked_sub(1)?)),
+    };
+    (start <= end && start < len).then_some((start, end))
+}
+
+async fn segment(State(app): State<AppState>, Path(name): Path<String>, headers: HeaderMap) -> Response {
+    if !(name.starts_with("segment_") && name.ends_with(".ztm")) || name.contains('/') || name.contains("..") {
+        return (StatusCode::NOT_FOUND, "no such segment").into_response();
+    }
+    let Ok(bytes) = tokio::fs::read(app.relay.segments.join(&name)).await else {
+        return (StatusCode::NOT_FOUND, "no such segment").into_response();
+    };
+    let len = bytes.len() as u64;
+    match headers.get(header::RANGE).and_then(|v| v.to_str().ok()) {
+        None => ([(header::ACCEPT_RANGES, "bytes".to_string())], bytes).into_response(),
+        Some(r) => match parse_range(r, len) {
+            Some((s, e)) => (
+                StatusCode::PARTIAL_CONTENT,
+                [(header::CONTENT_RANGE, format!("bytes {s}-{e}/{len}")), (header::ACCEPT_RANGES, "bytes".to_string())],
+                bytes[s as usize..=e as usize].to_vec(),
+            )
+                .into_response(),
+            None => {
+                (StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))]).into_response()
+            }
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_ranges() {
+        assert_eq!(parse_range("bytes=0-9", 100), Some((0, 9)));
+        assert_eq!(parse_range("bytes=90-", 100), Some((90, 99)));
+        assert_eq!(parse_range("bytes=-10", 100), Some((90, 99)));
+        assert_eq!(parse_range("bytes=50-500", 100), Some((50, 99)));
+        assert_eq!(parse_range("bytes=100-", 100), None);
+        assert_eq!(parse_range("bytes=5-2", 100), None);
+        assert_eq!(parse_range("items=0-1", 100), None);
+    }
+
+    #[test]
+    fn verify_budgets() {
+        assert_eq!(parse_budget(Some("passes=1")), Ok(Some(Budget::Passes(1))));
+        assert_eq!(parse_budget(Some("passes=all")), Ok(None));
+        assert_eq!(parse_budget(None), Ok(None));
+        assert_eq!(parse_budget(Some("bytes=5000")), Ok(Some(Budget::BytesPerFrame(5000))));
+        assert_eq!(parse_budget(Some("kbps=800&fps=10")), Ok(Some(Budget::BytesPerFrame(10000))));
+        assert!(parse_budget(Some("kbps=800")).is_err());
+        assert!(parse_budget(Some("bogus=1")).is_err());
+    }
+}

@@ -1,0 +1,88 @@
+//! Rolling `.ztm` segments, written atomically.
+//!
+//! A segment is written under a hidden temporary name (`.segment_000003.ztm.partial`), and when
+//! it closes (N frames, T seconds, or shutdown) its index is written, the file is fsynced,
+//! renamed to `segment_000003.ztm`, and the directory is fsynced. A crash therefore leaves either
+//! a complete segment under its final name or a `.partial` file: never a segment that lies about
+//! its contents. (A `.partial` left by a crash is itself a readable stream prefix.)
+
+use crate::bitstream::FrameParts;
+use crate::container::ztm::ZtmMuxer;
+use crate::container::{Muxer, SequenceInfo};
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// When a segment closes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentPolicy {
+    /// Close after this many frames. Default: 300 (10 s at 30 frames/s).
+    pub frames: u32,
+    /// Close once the segment is this old, if set.
+    pub max_age: Option<Duration>,
+}
+
+struct Open {
+    mux: ZtmMuxer<BufWriter<File>>,
+    tmp: PathBuf,
+    path: PathBuf,
+    frames: u32,
+    opened: Instant,
+}
+
+/// Writes frames into rolling segments.
+pub struct SegmentWriter {
+    dir: PathBuf,
+    seq: SequenceInfo,
+    policy: SegmentPolicy,
+    next: u32,
+    open: Option<Open>,
+    /// Final paths of the closed segments.
+    pub closed: Vec<PathBuf>,
+}
+
+impl SegmentWriter {
+    pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next: 0, open: None, closed: Vec::new() })
+    }
+
+    /// Appends a frame, opening a segment if none is open and closing it when full or old.
+    pub fn write(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+        if self.open.as_ref().is_some_and(|o| self.policy.max_age.is_some_and(|a| o.opened.elapsed() >= a)) {
+            self.close()?;
+        }
+        if self.open.is_none() {
+            let name = format!("segment_{:06}.ztm", self.next);
+            self.next += 1;
+            let tmp = self.dir.join(format!(".{name}.partial"));
+            let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            let mux = ZtmMuxer::new(BufWriter::new(file), &self.seq, true)?;
+            self.open = Some(Open { mux, tmp, path: self.dir.join(name), frames: 0, opened: Instant::now() });
+        }
+        let o = self.open.as_mut().expect("opened above");
+        o.mux.write_frame(index, frame)?;
+        o.frames += 1;
+        if o.frames >= self.policy.frames {
+            self.close()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the open segment, if any: index, fsync, rename, fsync the directory.
+    pub fn close(&mut self) -> Result<Option<PathBuf>> {
+        let Some(mut o) = self.open.take() else { return Ok(None) };
+        o.mux.finish()?;
+        let file = o.mux.into_inner().into_inner().map_err(|e| Error::io(&o.tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&o.tmp, e))?;
+        drop(file);
+        std::fs::rename(&o.tmp, &o.path).map_err(|e| Error::io(&o.path, e))?;
+        if let Ok(d) = File::open(&self.dir) {
+            let _ = d.sync_all();
+        }
+        self.closed.push(o.path.clone());
+        Ok(Some(o.path))
+    }
+}

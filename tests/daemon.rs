@@ -1,0 +1,224 @@
+//! `ztmesh serve` end to end on loopback: the frames of basketball_player and mitch with
+//! malformed files mixed in, a file written slowly, two relay clients (1 pass and all passes),
+//! SIGTERM at the end and SIGTERM mid-stream.
+
+mod common;
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use ztmesh::container;
+
+struct Daemon {
+    child: Child,
+    addr: String,
+    stderr: std::sync::Arc<std::sync::Mutex<String>>,
+}
+
+fn start(watch: &Path, out: &Path, extra: &[&str]) -> Daemon {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--watch", watch.to_str().unwrap(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
+        .args(["--levels", "2", "--settle-ms", "150", "--segment-frames", "4"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start ztmesh serve");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let addr = line.trim().rsplit("http://").next().unwrap().to_string();
+    let stderr = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let (mut e, log) = (child.stderr.take().unwrap(), stderr.clone());
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = e.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            log.lock().unwrap().push_str(&String::from_utf8_lossy(&buf[..n]));
+        }
+    });
+    Daemon { child, addr, stderr }
+}
+
+/// A plain HTTP/1.1 GET; returns the de-chunked body (reads until the server closes).
+fn http_get(addr: &str, path: &str) -> Vec<u8> {
+    let mut s = TcpStream::connect(addr).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
+    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
+    let body = &raw[split..];
+    if !head.contains("transfer-encoding: chunked") {
+        return body.to_vec();
+    }
+    let mut out = Vec::new();
+    let mut pos = 0;
+    while let Some(eol) = body[pos..].windows(2).position(|w| w == b"\r\n") {
+        let n = usize::from_str_radix(std::str::from_utf8(&body[pos..pos + eol]).unwrap().trim(), 16).unwrap_or(0);
+        pos += eol + 2;
+        if n == 0 || pos + n > body.len() {
+            break;
+        }
+        out.extend_from_slice(&body[pos..pos + n]);
+        pos += n + 2;
+    }
+    out
+}
+
+fn metric(addr: &str, name: &str) -> u64 {
+    let text = String::from_utf8(http_get(addr, "/metrics")).unwrap();
+    text.lines().find_map(|l| l.strip_prefix(&format!("ztmesh_{name} "))).and_then(|v| v.parse().ok()).unwrap_or(0)
+}
+
+fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !f() {
+        assert!(t.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn sigterm(d: &mut Daemon) {
+    let ok = Command::new("kill").args(["-TERM", &d.child.id().to_string()]).status().unwrap().success();
+    assert!(ok);
+    let t = Instant::now();
+    loop {
+        if let Some(status) = d.child.try_wait().unwrap() {
+            assert!(status.success(), "the daemon exits 0 after SIGTERM: {status}\n{}", d.stderr.lock().unwrap());
+            return;
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "daemon did not exit after SIGTERM");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Every frame in the closed segments, in order, as (index, passes).
+fn segment_frames(out: &Path) -> Vec<(u32, usize)> {
+    let mut names: Vec<PathBuf> = std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).collect();
+    names.sort();
+    assert!(names.iter().all(|p| !p.to_str().unwrap().ends_with(".partial")), "no partial segment left: {names:?}");
+    let mut frames = Vec::new();
+    for p in names {
+        let (_, fs, issues) = container::read_all(std::fs::read(&p).unwrap()).unwrap();
+        assert!(issues.is_empty(), "{}: {issues:?}", p.display());
+        for f in fs {
+            let dec = ztmesh::codec::sequence::decode_demuxed(&f, &Default::default()).unwrap().expect("decodes");
+            assert_eq!(dec.passes, dec.total_passes);
+            frames.push((f.index, dec.passes as usize));
+        }
+    }
+    frames
+}
+
+fn frames_of(root: &Path, seq: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root.join("dynamic").join(seq))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn dirs(tag: &str) -> (PathBuf, PathBuf) {
+    let d = std::env::temp_dir().join(format!("ztmesh-daemon-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("watch")).unwrap();
+    (d.join("watch"), d.join("out"))
+}
+
+#[test]
+fn serve_codes_every_good_frame_reports_bad_ones_and_relays_budgets() {
+    let Some(root) = common::shared_data() else { return };
+    let (watch, out) = dirs("full");
+    let mut d = start(&watch, &out, &[]);
+    let addr = d.addr.clone();
+    let (a1, a2) = (addr.clone(), addr.clone());
+    let one = std::thread::spawn(move || http_get(&a1, "/live?passes=1"));
+    let all = std::thread::spawn(move || http_get(&a2, "/live?passes=all"));
+    wait_for("two relay clients", Duration::from_secs(10), || metric(&addr, "relay_clients") == 2);
+
+    let good: Vec<PathBuf> =
+        frames_of(&root, "basketball_player").into_iter().chain(frames_of(&root, "mitch")).collect();
+    let truncated = std::fs::read(&good[0]).unwrap();
+    let bad: Vec<(&str, Vec<u8>)> = vec![
+        ("truncated", truncated[..truncated.len() / 2].to_vec()),
+        ("garbage", b"\x00\x17 this is not a mesh \xff\xfe".to_vec()),
+        ("empty", Vec::new()),
+        ("nan", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\nnan 1 0\n0 1 0\n3 0 1 2\n".to_vec()),
+    ];
+    let mut n = 0;
+    let mut expected_bad = Vec::new();
+    for (i, src) in good.iter().enumerate() {
+        if i % 5 == 2 && !bad.is_empty() && expected_bad.len() < bad.len() {
+            let (kind, bytes) = &bad[expected_bad.len()];
+            let name = format!("bad_{kind}_{n:04}.ply");
+            std::fs::write(watch.join(&name), bytes).unwrap();
+            expected_bad.push(name);
+            n += 1;
+        }
+        let name = format!("frame_{n:04}.ply");
+        if i == 7 {
+            // Written slowly, in pieces: it must not be taken half-written.
+            let bytes = std::fs::read(src).unwrap();
+            let mut f = std::fs::File::create(watch.join(&name)).unwrap();
+            for piece in bytes.chunks(bytes.len() / 8 + 1) {
+                f.write_all(piece).unwrap();
+                f.flush().unwrap();
+                std::thread::sleep(Duration::from_millis(40));
+            }
+        } else {
+            std::fs::copy(src, watch.join(&name)).unwrap();
+        }
+        n += 1;
+    }
+    let total = good.len() + expected_bad.len();
+    wait_for("every frame coded or failed", Duration::from_secs(120), || {
+        metric(&addr, "frames_coded_total") + metric(&addr, "frames_failed_total") >= total as u64
+    });
+    assert_eq!(metric(&addr, "frames_failed_total"), expected_bad.len() as u64);
+    sigterm(&mut d);
+
+    let frames = segment_frames(&out);
+    assert_eq!(frames.len(), good.len(), "every good frame comes out");
+    assert!(frames.iter().enumerate().all(|(i, f)| f.0 == i as u32), "in order: {frames:?}");
+    let log = d.stderr.lock().unwrap().clone();
+    for name in &expected_bad {
+        assert!(
+            log.lines().any(|l| l.contains(name.as_str()) && l.contains("malformed")),
+            "{name} is reported:\n{log}"
+        );
+    }
+    for (client, want) in [(one.join().unwrap(), Some(1usize)), (all.join().unwrap(), None)] {
+        let (_, got, issues) = container::read_all(client).unwrap();
+        assert!(issues.is_empty());
+        assert_eq!(got.len(), good.len(), "a live client sees every frame");
+        for (f, &(index, passes)) in got.iter().zip(&frames) {
+            assert_eq!(f.index, index);
+            let p = f.parts.as_ref().unwrap().passes.len();
+            assert_eq!(p, want.unwrap_or(passes).min(passes), "frame {index}: the client's budget");
+        }
+    }
+}
+
+#[test]
+fn sigterm_mid_stream_loses_no_frame_taken() {
+    let Some(root) = common::shared_data() else { return };
+    let (watch, out) = dirs("term");
+    let mut d = start(&watch, &out, &["--in-flight", "2"]);
+    for (i, src) in frames_of(&root, "mitch").iter().enumerate() {
+        std::fs::copy(src, watch.join(format!("m_{i:04}.ply"))).unwrap();
+    }
+    let addr = d.addr.clone();
+    wait_for("a few frames coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") >= 2);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    let taken = log.lines().filter(|l| l.contains("frame in")).count();
+    let frames = segment_frames(&out);
+    assert!(taken >= 2);
+    assert_eq!(frames.len(), taken, "every frame taken before SIGTERM is in a closed segment:\n{log}");
+}
