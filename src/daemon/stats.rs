@@ -27,6 +27,16 @@ pub struct Stats {
     pub latency_us: AtomicU64,
     pub latency_n: AtomicU64,
     pub latency_max_us: AtomicU64,
+    /// Ingest-to-relay latency histogram: bucket k counts latencies ≤ [`bucket_bound_us`]`(k)`.
+    pub latency_buckets: [AtomicU64; BUCKETS],
+}
+
+/// Latency histogram buckets: 2 per octave from 1 ms (to about 46 s), the last one open-ended.
+pub const BUCKETS: usize = 32;
+
+/// Upper bound of latency bucket `k`, in microseconds: 1000 · 2^(k/2).
+pub fn bucket_bound_us(k: usize) -> f64 {
+    1000.0 * 2f64.powf(k as f64 / 2.0)
 }
 
 impl Stats {
@@ -40,6 +50,26 @@ impl Stats {
         self.latency_us.fetch_add(us, Relaxed);
         self.latency_n.fetch_add(1, Relaxed);
         self.latency_max_us.fetch_max(us, Relaxed);
+        let k = (0..BUCKETS - 1).find(|&k| us as f64 <= bucket_bound_us(k)).unwrap_or(BUCKETS - 1);
+        self.latency_buckets[k].fetch_add(1, Relaxed);
+    }
+
+    /// The latency quantile q (0..1) from the histogram: the bound of the bucket holding it.
+    pub fn latency_quantile_us(&self, q: f64) -> Option<f64> {
+        let counts: Vec<u64> = self.latency_buckets.iter().map(|b| b.load(Relaxed)).collect();
+        let total: u64 = counts.iter().sum();
+        if total == 0 {
+            return None;
+        }
+        let want = (q * total as f64).ceil().max(1.0) as u64;
+        let mut acc = 0;
+        for (k, c) in counts.iter().enumerate() {
+            acc += c;
+            if acc >= want {
+                return Some(bucket_bound_us(k));
+            }
+        }
+        None
     }
 
     /// Prometheus text exposition format (version 0.0.4).
@@ -92,18 +122,41 @@ impl Stats {
             );
             let _ = writeln!(s, "ztmesh_stage_seconds_count{{stage=\"{name}\"}} {}", self.stage_n[i].load(Relaxed));
         }
-        let _ = writeln!(
-            s,
-            "# HELP ztmesh_latency_seconds Ingest to relay, per frame.\n# TYPE ztmesh_latency_seconds summary"
-        );
+        let _ = writeln!(s, "# HELP ztmesh_latency_seconds Ingest to relay, per frame.");
+        let _ = writeln!(s, "# TYPE ztmesh_latency_seconds histogram");
+        let mut acc = 0;
+        for (k, b) in self.latency_buckets.iter().enumerate() {
+            acc += b.load(Relaxed);
+            let le = if k == BUCKETS - 1 { "+Inf".to_string() } else { format!("{}", bucket_bound_us(k) / 1e6) };
+            let _ = writeln!(s, "ztmesh_latency_seconds_bucket{{le=\"{le}\"}} {acc}");
+        }
         let _ = writeln!(s, "ztmesh_latency_seconds_sum {}", self.latency_us.load(Relaxed) as f64 / 1e6);
         let _ = writeln!(s, "ztmesh_latency_seconds_count {}", self.latency_n.load(Relaxed));
-        gauge(
-            &mut s,
-            "latency_max_microseconds",
-            "Largest ingest-to-relay latency seen.",
-            self.latency_max_us.load(Relaxed),
-        );
+        let max = self.latency_max_us.load(Relaxed);
+        gauge(&mut s, "latency_max_microseconds", "Largest ingest-to-relay latency seen.", max);
+        for (q, name) in [(0.5, "p50"), (0.99, "p99")] {
+            let v = self.latency_quantile_us(q).unwrap_or(0.0) as u64;
+            gauge(&mut s, &format!("latency_{name}_microseconds"), "Latency quantile (histogram bucket bound).", v);
+        }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_latency_quantiles_and_render() {
+        let st = Stats::default();
+        for ms in [1u64, 2, 3, 4, 5, 6, 7, 8, 9, 500] {
+            st.latency(std::time::Duration::from_millis(ms));
+        }
+        // The median (5th of 10, 5 ms) sits in the bucket bounded by 1000·2^(5/2) µs ≈ 5.66 ms.
+        assert_eq!(st.latency_quantile_us(0.5).unwrap().round(), bucket_bound_us(5).round());
+        assert!(st.latency_quantile_us(0.99).unwrap() >= 500_000.0);
+        let text = st.render();
+        assert!(text.contains("ztmesh_latency_seconds_bucket{le=\"+Inf\"} 10"), "{text}");
+        assert!(text.contains("ztmesh_latency_p50_microseconds 5656"), "{text}");
     }
 }
