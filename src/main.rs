@@ -117,9 +117,9 @@ enum Command {
         /// Read length-prefixed frames from stdin.
         #[arg(long)]
         stdin: bool,
-        /// Where rolling .ztm segments are written.
+        /// Where rolling .ztm segments are written (required, here or in --config).
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// HTTP address for /live, /segments and /metrics (port 0 picks one).
         #[arg(long, default_value = "127.0.0.1:8930")]
         listen: std::net::SocketAddr,
@@ -143,6 +143,10 @@ enum Command {
         relay_buffer: usize,
         #[arg(long, default_value_t = 30)]
         fps: u32,
+        /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
+        /// command line override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
         #[command(flatten)]
         codec: CodecArgs,
     },
@@ -249,7 +253,8 @@ fn output_format(output: &Path) -> Result<ContainerFormat> {
         .ok_or_else(|| Error::Config(format!("{}: the output must be .ztm or .glb", output.display())))
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
+    let matches = matches.and_then(|m| m.subcommand_matches("serve").cloned());
     match cli.command {
         Command::Encode { input, output, fps, codec } => {
             let cfg = codec.config()?;
@@ -454,8 +459,71 @@ fn run(cli: Cli) -> Result<()> {
             settle_ms,
             relay_buffer,
             fps,
+            config,
             codec,
         } => {
+            let (mut watch, mut tcp, mut stdin, mut out, mut listen) = (watch, tcp, stdin, out, listen);
+            let (mut segment_frames, mut segment_seconds, mut in_flight, mut queue) =
+                (segment_frames, segment_seconds, in_flight, queue);
+            let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
+            if let Some(path) = &config {
+                let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+                let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
+                let explicit = |id: &str| {
+                    matches.as_ref().is_some_and(|m| m.value_source(id) == Some(clap::parser::ValueSource::CommandLine))
+                };
+                let bad =
+                    |k: &str, v: &toml::Value| Error::Config(format!("{}: bad value for {k}: {v}", path.display()));
+                for (key, v) in &table {
+                    let k = key.replace('-', "_");
+                    if explicit(&k) {
+                        continue;
+                    }
+                    let s = || v.as_str().map(str::to_string).ok_or_else(|| bad(&k, v));
+                    let n = || v.as_integer().filter(|n| *n >= 0).ok_or_else(|| bad(&k, v));
+                    let f = || v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(&k, v));
+                    match k.as_str() {
+                        "watch" => watch = Some(PathBuf::from(s()?)),
+                        "tcp" => tcp = Some(s()?.parse().map_err(|_| bad(&k, v))?),
+                        "stdin" => stdin = v.as_bool().ok_or_else(|| bad(&k, v))?,
+                        "out" => out = Some(PathBuf::from(s()?)),
+                        "listen" => listen = s()?.parse().map_err(|_| bad(&k, v))?,
+                        "segment_frames" => segment_frames = n()? as u32,
+                        "segment_seconds" => segment_seconds = Some(f()?),
+                        "in_flight" => in_flight = Some(n()? as usize),
+                        "queue" => queue = n()? as usize,
+                        "settle_ms" => settle_ms = n()? as u64,
+                        "relay_buffer" => relay_buffer = n()? as usize,
+                        "fps" => fps = n()? as u32,
+                        "levels" => codec.levels = n()? as u8,
+                        "bitdepth" => codec.bitdepth = n()? as u8,
+                        "qp" => {
+                            codec.qp = match v {
+                                toml::Value::Array(a) => a
+                                    .iter()
+                                    .map(|q| q.as_integer().map(|q| q as i32).ok_or_else(|| bad(&k, v)))
+                                    .collect::<Result<_>>()?,
+                                _ => vec![n()? as i32],
+                            }
+                        }
+                        "base_ratio" => codec.base_ratio = Some(f()?),
+                        "base_faces" => codec.base_faces = Some(n()? as usize),
+                        "passes" => codec.passes = Some(n()? as u32),
+                        "update_weight" => codec.update_weight = f()? as f32,
+                        "frame" => {
+                            codec.frame = match s()?.as_str() {
+                                "global" => FrameArg::Global,
+                                "local" => FrameArg::Local,
+                                "normal" => FrameArg::Normal,
+                                _ => return Err(bad(&k, v)),
+                            }
+                        }
+                        _ => return Err(Error::Config(format!("{}: unknown setting {key:?}", path.display()))),
+                    }
+                }
+            }
+            let out =
+                out.ok_or_else(|| Error::Config("serve needs --out DIR (or out = \"DIR\" in --config)".into()))?;
             if watch.is_none() && tcp.is_none() && !stdin {
                 return Err(Error::Config("serve needs a source: --watch DIR, --tcp ADDR or --stdin".into()));
             }
@@ -596,7 +664,12 @@ async fn shutdown_signal() {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let matches = <Cli as clap::CommandFactory>::command().get_matches();
+    let cli = match <Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    match run(cli, Some(matches)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("ztmesh: {e}");

@@ -222,3 +222,71 @@ fn sigterm_mid_stream_loses_no_frame_taken() {
     assert!(taken >= 2);
     assert_eq!(frames.len(), taken, "every frame taken before SIGTERM is in a closed segment:\n{log}");
 }
+
+#[test]
+fn tcp_ingest_takes_length_prefixed_frames() {
+    let (watch, out) = dirs("tcp");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
+    let mut s = (0..50)
+        .find_map(|_| {
+            std::thread::sleep(Duration::from_millis(50));
+            TcpStream::connect(port).ok()
+        })
+        .expect("ingest socket");
+    for i in 0..3u32 {
+        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(3, i), ztmesh::mesh::MeshFormat::Ply);
+        s.write_all(&(bytes.len() as u32).to_be_bytes()).unwrap();
+        s.write_all(&bytes).unwrap();
+    }
+    // A garbage frame and then a lying length that closes the connection.
+    s.write_all(&5u32.to_be_bytes()).unwrap();
+    s.write_all(b"junk!").unwrap();
+    s.write_all(&u32::MAX.to_be_bytes()).unwrap();
+    drop(s);
+    let addr = d.addr.clone();
+    wait_for("three frames coded", Duration::from_secs(60), || {
+        metric(&addr, "frames_coded_total") == 3 && metric(&addr, "frames_failed_total") == 1
+    });
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 3);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(log.contains("above the limit"), "{log}");
+}
+
+#[test]
+fn config_file_is_read_and_flags_override_it() {
+    let (watch, out) = dirs("cfg");
+    let cfg = watch.parent().unwrap().join("serve.toml");
+    std::fs::write(
+        &cfg,
+        format!("watch = {:?}\nout = {:?}\nsegment-frames = 2\nlevels = 1\nlisten = \"127.0.0.1:1\"\n", watch, out),
+    )
+    .unwrap();
+    // The file's listen address (port 1) would fail; the flag wins.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--config", cfg.to_str().unwrap(), "--listen", "127.0.0.1:0", "--settle-ms", "50"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    assert!(line.contains("listening"), "{line}");
+    for i in 0..3u32 {
+        ztmesh::mesh::save(&ztmesh::mesh::synth::remeshed_blob(2, i), &watch.join(format!("f_{i:03}.ply"))).unwrap();
+    }
+    let addr = line.trim().rsplit("http://").next().unwrap().to_string();
+    wait_for("three frames", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 3);
+    let mut d = Daemon { child, addr, stderr: Default::default() };
+    sigterm(&mut d);
+    let frames = segment_frames(&out);
+    assert_eq!(frames.len(), 3);
+    let segments = std::fs::read_dir(&out).unwrap().count();
+    assert_eq!(segments, 2, "segment-frames = 2 from the file");
+    // An unknown key is an error that names it.
+    std::fs::write(&cfg, "bogus = 1\nout = \"x\"\n").unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("bogus"));
+}

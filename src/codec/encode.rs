@@ -113,10 +113,23 @@ impl EncodedFrame {
     }
 }
 
-/// Runs the front end: clean, decimate, quantize the base, subdivide, displace, lift, quantize.
-pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
+/// The remesh stage's result: the base mesh, its hierarchy and the raw displacements.
+#[derive(Clone, Debug)]
+pub struct Remeshed {
+    pub grid: GridTransform,
+    pub base: BaseMesh,
+    pub geometry: Geometry,
+    /// Displacements to the input surface, global coordinates, grid units, one per vertex.
+    pub displacements: Vec<glam::DVec3>,
+    pub report: EncodeReport,
+    started: Instant,
+}
+
+/// The remesh stage: clean, fit the grid, decimate, quantize the base (and continue from it as
+/// the decoder decodes it), subdivide, displace to the input surface.
+pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     cfg.validate()?;
-    let t0 = Instant::now();
+    let started = Instant::now();
     let (input, clean_report) = clean(mesh, true)?;
     if input.faces.is_empty() {
         return Err(crate::Error::Mesh("no faces left after cleaning".into()));
@@ -133,15 +146,31 @@ pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
     base.write(cfg.bitdepth, &mut unit);
     let base = BaseMesh::read(&unit, cfg.bitdepth)?;
     let geometry = Geometry::build(&base, cfg.levels, cfg.frame)?;
-    let h = &geometry.hierarchy;
     let surface = grid.mesh_to_grid(&input);
-    let mut d = displace::closest_point_displacements(&surface, &geometry.positions);
+    let displacements = displace::closest_point_displacements(&surface, &geometry.positions);
+    let report = EncodeReport {
+        clean: clean_report,
+        input_vertices: input.positions.len(),
+        input_faces: input.faces.len(),
+        base_vertices: base.positions.len(),
+        base_faces: base.faces.len(),
+        subdivided_vertices: geometry.hierarchy.total_vertices(),
+        front_end_ms: 0.0,
+        zerotree_ms: 0.0,
+    };
+    Ok(Remeshed { grid, base, geometry, displacements, report, started })
+}
+
+/// The wavelet stage: displacement frame, forward lifting, quantization.
+pub fn wavelet_stage(r: Remeshed, cfg: &EncoderConfig) -> Result<Analysis> {
+    let Remeshed { grid, base, geometry, mut displacements, mut report, started } = r;
+    let h = &geometry.hierarchy;
     if let Some(f) = &geometry.frames {
-        f.to_local(cfg.frame, &mut d);
+        f.to_local(cfg.frame, &mut displacements);
     }
-    lifting::forward(h, &mut d, cfg.update_weight as f64);
+    lifting::forward(h, &mut displacements, cfg.update_weight as f64);
     let ncomp = cfg.frame.components();
-    let coefficients = quantize(h, &d, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
+    let coefficients = quantize(h, &displacements, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
     let plans = crate::zerotree::plan(&coefficients, h.base_vertices());
     let header = FrameHeader {
         profile: cfg.profile,
@@ -154,17 +183,13 @@ pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
         qp: cfg.qp[..ncomp].to_vec(),
         plans,
     };
-    let report = EncodeReport {
-        clean: clean_report,
-        input_vertices: input.positions.len(),
-        input_faces: input.faces.len(),
-        base_vertices: base.positions.len(),
-        base_faces: base.faces.len(),
-        subdivided_vertices: h.total_vertices(),
-        front_end_ms: t0.elapsed().as_secs_f64() * 1e3,
-        zerotree_ms: 0.0,
-    };
+    report.front_end_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(Analysis { header, base, geometry, coefficients, report })
+}
+
+/// Runs the front end: [`remesh_stage`] then [`wavelet_stage`].
+pub fn analyze(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Analysis> {
+    wavelet_stage(remesh_stage(mesh, cfg)?, cfg)
 }
 
 /// Encodes one frame (spec §7.1).

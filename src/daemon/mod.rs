@@ -1,12 +1,12 @@
 //! `ztmesh serve`: the streaming transcoder daemon and its pass-level relay.
 //!
 //! ```text
-//! ingest ──▶ [queue] ──▶ front end ──▶ [queue] ──▶ zerotree ──▶ [queue] ──▶ mux ──▶ segments
-//! (dir, TCP,            (parse, clean,            (all passes,            (reorder,   (atomic)
-//!  stdin)                decimate, subdivide,      all components)         frame order)
-//!                        displace, lift,                                      │
-//!                        quantize)                                            ▼
-//!                                                                 relay broadcast ──▶ clients
+//! ingest ─▶ [q] ─▶ remesh ─▶ [q] ─▶ wavelet ─▶ [q] ─▶ zerotree ─▶ [q] ─▶ mux ─▶ segments
+//! (dir, TCP,       (parse, clean,    (frame, lift,      (all passes,       (frame     (atomic)
+//!  stdin)           decimate,         quantize)          all components)    order)
+//!                   subdivide,                                               │
+//!                   displace)                                                ▼
+//!                                                           relay broadcast ──▶ clients
 //! ```
 //!
 //! Stages are tokio tasks joined by bounded channels, so when coding falls behind the queues
@@ -22,7 +22,7 @@ pub mod segment;
 pub mod stats;
 
 use crate::bitstream::FrameParts;
-use crate::codec::encode::{analyze, encode_analysis};
+use crate::codec::encode::{encode_analysis, remesh_stage, wavelet_stage};
 use crate::codec::sequence::sequence_info;
 use crate::error::{Error, Result};
 use crate::{EncoderConfig, mesh};
@@ -232,15 +232,19 @@ pub async fn run(
             }
         }
     });
-    let (fe_tx, fe_rx) = mpsc::channel(cfg.queue.max(1));
+    let (rm_tx, rm_rx) = mpsc::channel(cfg.queue.max(1));
+    let (wv_tx, wv_rx) = mpsc::channel(cfg.queue.max(1));
     let (zt_tx, mut zt_rx) = mpsc::channel::<Item<crate::EncodedFrame>>(cfg.queue.max(1));
     let enc_cfg = Arc::new(cfg.encoder.clone());
-    let c1 = enc_cfg.clone();
-    let front = spawn_stage(parse_rx, fe_tx, cfg.in_flight.max(1), 0, stats.clone(), move |raw: RawFrame| {
+    let (c1, c2) = (enc_cfg.clone(), enc_cfg.clone());
+    let width = cfg.in_flight.max(1);
+    let remesh = spawn_stage(parse_rx, rm_tx, width, 0, stats.clone(), move |raw: RawFrame| {
         let m = mesh::parse(&raw.bytes, raw.format).map_err(|e| format!("{}: {}", e.at, e.what))?;
-        analyze(&m, &c1).map_err(|e| e.to_string())
+        remesh_stage(&m, &c1).map_err(|e| e.to_string())
     });
-    let zt = spawn_stage(fe_rx, zt_tx, cfg.in_flight.max(1), 1, stats.clone(), move |a| {
+    let wavelet =
+        spawn_stage(rm_rx, wv_tx, width, 1, stats.clone(), move |r| wavelet_stage(r, &c2).map_err(|e| e.to_string()));
+    let zt = spawn_stage(wv_rx, zt_tx, width, 2, stats.clone(), move |a| {
         encode_analysis(a, enc_cfg.max_passes).map_err(|e| e.to_string())
     });
 
@@ -270,7 +274,7 @@ pub async fn run(
                         first_error.get_or_insert(e);
                         break;
                     }
-                    stats.stage(2, t.elapsed());
+                    stats.stage(3, t.elapsed());
                     stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
                     stats.frames_coded.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     stats.latency(meta.arrived.elapsed());
@@ -296,7 +300,8 @@ pub async fn run(
         let _ = s.await;
     }
     let _ = numbering.await;
-    let _ = front.await;
+    let _ = remesh.await;
+    let _ = wavelet.await;
     let _ = zt.await;
     drop(live_tx);
     let _ = server_stop_tx.send(true);

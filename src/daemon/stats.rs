@@ -4,7 +4,7 @@ use std::fmt::Write;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// Pipeline stages with latency counters.
-pub const STAGES: [&str; 3] = ["front_end", "zerotree", "mux"];
+pub const STAGES: [&str; 4] = ["remesh", "wavelet", "zerotree", "mux"];
 
 /// Shared counters; every field is safe to bump from any task.
 #[derive(Debug, Default)]
@@ -18,8 +18,8 @@ pub struct Stats {
     pub clients: AtomicU64,
     pub bytes_out: AtomicU64,
     /// Per stage: total microseconds and count.
-    pub stage_us: [AtomicU64; 3],
-    pub stage_n: [AtomicU64; 3],
+    pub stage_us: [AtomicU64; 4],
+    pub stage_n: [AtomicU64; 4],
     /// Frames waiting between stages (ingest → coding, coding → mux).
     pub queue_ingest: AtomicU64,
     pub queue_mux: AtomicU64,
