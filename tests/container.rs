@@ -330,3 +330,33 @@ proptest! {
         let _ = container::demuxer(tail.clone()).map(|mut d| while let Ok(Some(_)) = d.next_frame() {});
     }
 }
+
+#[test]
+fn parallel_encode_files_keeps_frame_order() {
+    let d = std::env::temp_dir().join(format!("ztmesh-order-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    // Frames of very different sizes, so workers finish out of order.
+    let meshes: Vec<Mesh> = (0..6u32).map(|i| synth::remeshed_blob(if i % 2 == 0 { 4 } else { 2 }, i)).collect();
+    let files: Vec<std::path::PathBuf> = meshes
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let p = d.join(format!("f_{i}.ply"));
+            ztmesh::mesh::save(m, &p).unwrap();
+            p
+        })
+        .collect();
+    let out = SharedBuf::default();
+    let mut mux = ContainerFormat::Ztm.muxer(out.clone(), &Default::default()).unwrap();
+    let mut seen = Vec::new();
+    sequence::encode_files(&files, &small_cfg(), mux.as_mut(), |i, _, _| seen.push(i)).unwrap();
+    drop(mux);
+    assert_eq!(seen, (0..6).collect::<Vec<_>>(), "progress in frame order");
+    let (_, got, _) = container::read_all(out.take()).unwrap();
+    for (i, f) in got.iter().enumerate() {
+        let m = ztmesh::mesh::load(&files[i]).unwrap();
+        let want = FrameParts::split(&encode_frame(&m, &small_cfg()).unwrap().bytes).unwrap();
+        assert_eq!(f.index, i as u32);
+        assert_eq!(f.parts.as_ref().unwrap(), &want, "frame {i} is the frame of file {i}");
+    }
+}

@@ -22,18 +22,47 @@ pub fn sequence_info(cfg: &EncoderConfig, frame_count: u32, fps: (u32, u32)) -> 
 }
 
 /// Encodes mesh files as frames 0, 1, … into a muxer; `progress` sees each encoded frame.
+///
+/// Frames are independent, so they are encoded on one worker thread per core (at most one per
+/// file); the muxer still receives them in order. The first error stops the run.
 pub fn encode_files(
     files: &[PathBuf],
     cfg: &EncoderConfig,
     mux: &mut dyn Muxer,
     mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame),
 ) -> Result<()> {
-    for (i, path) in files.iter().enumerate() {
-        let m = mesh::load(path)?;
-        let enc = encode_frame(&m, cfg)?;
-        mux.write_frame(i as u32, &FrameParts::split(&enc.bytes)?)?;
-        progress(i, path, &enc);
-    }
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, files.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| -> Result<()> {
+        // Bounded, so finished frames wait for the muxer instead of piling up.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Result<EncodedFrame>)>(workers);
+        for _ in 0..workers {
+            let (tx, next) = (tx.clone(), &next);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(path) = files.get(i) else { return };
+                    let r = mesh::load(path).and_then(|m| encode_frame(&m, cfg));
+                    if tx.send((i, r)).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut pending = std::collections::BTreeMap::new();
+        let mut want = 0;
+        for (i, r) in rx {
+            pending.insert(i, r);
+            while let Some(r) = pending.remove(&want) {
+                let enc = r?;
+                mux.write_frame(want as u32, &FrameParts::split(&enc.bytes)?)?;
+                progress(want, &files[want], &enc);
+                want += 1;
+            }
+        }
+        Ok(())
+    })?;
     mux.finish()
 }
 
