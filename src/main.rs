@@ -106,6 +106,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Bjøntegaard delta rate and PSNR of TEST against ANCHOR (CSV files with a rate column
+    /// and d1_psnr / d2_psnr / psnr columns).
+    Bdrate {
+        anchor: PathBuf,
+        test: PathBuf,
+        /// Curve fit: the original cubic (4+ points) or piecewise cubic Hermite (2+ points).
+        #[arg(long, value_enum, default_value = "pchip")]
+        fit: FitArg,
+    },
     /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
     Serve {
         /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
@@ -156,6 +165,12 @@ enum Command {
         #[arg(short, long, default_value = "ztmesh-demo")]
         output: PathBuf,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FitArg {
+    Cubic,
+    Pchip,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -559,6 +574,29 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 report.frames_failed,
                 report.segments.len()
             );
+        }
+        Command::Bdrate { anchor, test, fit } => {
+            use ztmesh::metrics::bdrate::{self, Fit};
+            let fit = match fit {
+                FitArg::Cubic => Fit::Cubic,
+                FitArg::Pchip => Fit::Pchip,
+            };
+            let load = |p: &PathBuf| -> Result<bdrate::Curve> {
+                let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+                bdrate::read_curve(&text).map_err(|e| Error::Config(format!("{}: {e}", p.display())))
+            };
+            let (a, t) = (load(&anchor)?, load(&test)?);
+            let mut any = false;
+            for (name, ap) in &a.psnr {
+                let Some((_, tp)) = t.psnr.iter().find(|(n, _)| n == name) else { continue };
+                any = true;
+                let rate = bdrate::bd_rate(&a.rate, ap, &t.rate, tp, fit).map_err(|e| Error::Config(e.to_string()))?;
+                let psnr = bdrate::bd_psnr(&a.rate, ap, &t.rate, tp, fit).map_err(|e| Error::Config(e.to_string()))?;
+                println!("{name}: BD-rate {:+.2}%, BD-PSNR {psnr:+.3} dB", 100.0 * rate);
+            }
+            if !any {
+                return Err(Error::Config("bdrate: the two CSV files share no PSNR column".into()));
+            }
         }
         Command::Demo { output } => {
             let table = ztmesh::demo::run(&output)?;

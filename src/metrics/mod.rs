@@ -8,6 +8,7 @@
 //! `PSNR = 10·log10(3·p² / MSE)`, p the largest side of the reference's bounding box unless
 //! given, clipped at 99.99 dB as the CTC tools do.
 
+pub mod bdrate;
 pub mod kdtree;
 pub mod sample;
 

@@ -1,0 +1,307 @@
+//! Bjøntegaard delta rate and PSNR between two rate-distortion curves.
+//!
+//! BD-rate: fit log10(rate) as a function of PSNR for each curve, integrate both fits over the
+//! PSNR range the curves share, and report `10^(mean difference) − 1` (negative: the test curve
+//! needs less rate for the same quality). BD-PSNR swaps the roles: PSNR as a function of
+//! log10(rate), over the shared rate range. Two fits are offered:
+//! - [`Fit::Cubic`]: the original least-squares cubic polynomial (VCEG-M33), which needs at
+//!   least 4 points per curve;
+//! - [`Fit::Pchip`]: piecewise cubic Hermite interpolation (the variant in JCTVC/JVET tools),
+//!   monotone and exact through every point, which needs at least 2.
+//!
+//! This work is based on: G. Bjøntegaard, "Calculation of average PSNR differences between
+//! RD-curves", VCEG-M33, 2001; F. N. Fritsch, J. Butland, "A method for constructing local
+//! monotone piecewise cubic interpolants", 1984.
+
+/// Which curve fit to integrate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fit {
+    Cubic,
+    Pchip,
+}
+
+/// Why a BD figure could not be computed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BdError {
+    TooFewPoints { need: usize, have: usize },
+    NoOverlap,
+    NotFinite,
+}
+
+impl std::fmt::Display for BdError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BdError::TooFewPoints { need, have } => {
+                write!(f, "bdrate: a curve has {have} points, the fit needs {need}")
+            }
+            BdError::NoOverlap => write!(f, "bdrate: the curves share no range"),
+            BdError::NotFinite => write!(f, "bdrate: a rate or PSNR is not finite and positive"),
+        }
+    }
+}
+
+/// Least-squares polynomial of degree 3: coefficients c0..c3 of y = Σ c_k x^k.
+fn polyfit3(x: &[f64], y: &[f64]) -> [f64; 4] {
+    // Normal equations on centred, scaled x for conditioning.
+    let (mut a, mut b) = ([[0.0f64; 4]; 4], [0.0f64; 4]);
+    for (&xi, &yi) in x.iter().zip(y) {
+        let p = [1.0, xi, xi * xi, xi * xi * xi];
+        for r in 0..4 {
+            for c in 0..4 {
+                a[r][c] += p[r] * p[c];
+            }
+            b[r] += p[r] * yi;
+        }
+    }
+    // Gaussian elimination with partial pivoting.
+    for col in 0..4 {
+        let piv = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
+        a.swap(col, piv);
+        b.swap(col, piv);
+        let d = a[col][col];
+        if d == 0.0 {
+            continue;
+        }
+        let pivot_row = a[col];
+        for r in col + 1..4 {
+            let f = a[r][col] / d;
+            for (x, p) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut c = [0.0; 4];
+    for r in (0..4).rev() {
+        let s: f64 = (r + 1..4).map(|k| a[r][k] * c[k]).sum();
+        c[r] = if a[r][r] != 0.0 { (b[r] - s) / a[r][r] } else { 0.0 };
+    }
+    c
+}
+
+fn poly_integral(c: &[f64; 4], lo: f64, hi: f64) -> f64 {
+    let f = |x: f64| c[0] * x + c[1] * x * x / 2.0 + c[2] * x.powi(3) / 3.0 + c[3] * x.powi(4) / 4.0;
+    f(hi) - f(lo)
+}
+
+/// Integral over [lo, hi] of the PCHIP interpolant through (x, y), x strictly increasing.
+fn pchip_integral(x: &[f64], y: &[f64], lo: f64, hi: f64) -> f64 {
+    let n = x.len();
+    let h: Vec<f64> = (0..n - 1).map(|i| x[i + 1] - x[i]).collect();
+    let delta: Vec<f64> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / h[i]).collect();
+    let mut d = vec![0.0; n];
+    if n == 2 {
+        d = vec![delta[0]; 2];
+    } else {
+        for i in 1..n - 1 {
+            if delta[i - 1] * delta[i] > 0.0 {
+                let (w1, w2) = (2.0 * h[i] + h[i - 1], h[i] + 2.0 * h[i - 1]);
+                d[i] = (w1 + w2) / (w1 / delta[i - 1] + w2 / delta[i]);
+            }
+        }
+        let end = |h0: f64, h1: f64, d0: f64, d1: f64| {
+            let e = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1);
+            if e.signum() != d0.signum() {
+                0.0
+            } else if d0.signum() != d1.signum() && e.abs() > 3.0 * d0.abs() {
+                3.0 * d0
+            } else {
+                e
+            }
+        };
+        d[0] = end(h[0], h[1], delta[0], delta[1]);
+        d[n - 1] = end(h[n - 2], h[n - 3], delta[n - 2], delta[n - 3]);
+    }
+    // Integrate each Hermite segment over its part of [lo, hi] (Simpson is exact for cubics).
+    let mut total = 0.0;
+    for i in 0..n - 1 {
+        let (a, b) = (x[i].max(lo), x[i + 1].min(hi));
+        if a >= b {
+            continue;
+        }
+        let eval = |t: f64| {
+            let s = (t - x[i]) / h[i];
+            let (h00, h10, h01, h11) = (
+                2.0 * s.powi(3) - 3.0 * s * s + 1.0,
+                s.powi(3) - 2.0 * s * s + s,
+                -2.0 * s.powi(3) + 3.0 * s * s,
+                s.powi(3) - s * s,
+            );
+            h00 * y[i] + h10 * h[i] * d[i] + h01 * y[i + 1] + h11 * h[i] * d[i + 1]
+        };
+        total += (b - a) / 6.0 * (eval(a) + 4.0 * eval((a + b) / 2.0) + eval(b));
+    }
+    total
+}
+
+/// Mean over [lo, hi] of curve y(x) under the fit. Points are sorted by x first.
+fn mean_over(x: &[f64], y: &[f64], lo: f64, hi: f64, fit: Fit) -> f64 {
+    let mut pts: Vec<(f64, f64)> = x.iter().copied().zip(y.iter().copied()).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts.dedup_by(|a, b| a.0 == b.0);
+    let (xs, ys): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
+    let integral = match fit {
+        Fit::Cubic => poly_integral(&polyfit3(&xs, &ys), lo, hi),
+        Fit::Pchip => pchip_integral(&xs, &ys, lo, hi),
+    };
+    integral / (hi - lo)
+}
+
+fn check(rate: &[f64], psnr: &[f64], fit: Fit) -> Result<(), BdError> {
+    let need = if fit == Fit::Cubic { 4 } else { 2 };
+    if rate.len() < need || psnr.len() != rate.len() {
+        return Err(BdError::TooFewPoints { need, have: rate.len().min(psnr.len()) });
+    }
+    if rate.iter().chain(psnr).any(|v| !v.is_finite()) || rate.iter().any(|&r| r <= 0.0) {
+        return Err(BdError::NotFinite);
+    }
+    Ok(())
+}
+
+fn overlap(a: &[f64], b: &[f64]) -> Result<(f64, f64), BdError> {
+    let lo = a.iter().copied().fold(f64::INFINITY, f64::min).max(b.iter().copied().fold(f64::INFINITY, f64::min));
+    let hi =
+        a.iter().copied().fold(f64::NEG_INFINITY, f64::max).min(b.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    if hi > lo { Ok((lo, hi)) } else { Err(BdError::NoOverlap) }
+}
+
+/// BD-rate of `test` against `anchor`, as a fraction (−0.10 = 10% less rate).
+pub fn bd_rate(
+    anchor_rate: &[f64],
+    anchor_psnr: &[f64],
+    test_rate: &[f64],
+    test_psnr: &[f64],
+    fit: Fit,
+) -> Result<f64, BdError> {
+    check(anchor_rate, anchor_psnr, fit)?;
+    check(test_rate, test_psnr, fit)?;
+    let (lo, hi) = overlap(anchor_psnr, test_psnr)?;
+    let la: Vec<f64> = anchor_rate.iter().map(|r| r.log10()).collect();
+    let lt: Vec<f64> = test_rate.iter().map(|r| r.log10()).collect();
+    let diff = mean_over(test_psnr, &lt, lo, hi, fit) - mean_over(anchor_psnr, &la, lo, hi, fit);
+    Ok(10f64.powf(diff) - 1.0)
+}
+
+/// BD-PSNR of `test` against `anchor`, in dB (positive: better quality at the same rate).
+pub fn bd_psnr(
+    anchor_rate: &[f64],
+    anchor_psnr: &[f64],
+    test_rate: &[f64],
+    test_psnr: &[f64],
+    fit: Fit,
+) -> Result<f64, BdError> {
+    check(anchor_rate, anchor_psnr, fit)?;
+    check(test_rate, test_psnr, fit)?;
+    let la: Vec<f64> = anchor_rate.iter().map(|r| r.log10()).collect();
+    let lt: Vec<f64> = test_rate.iter().map(|r| r.log10()).collect();
+    let (lo, hi) = overlap(&la, &lt)?;
+    Ok(mean_over(&lt, test_psnr, lo, hi, fit) - mean_over(&la, anchor_psnr, lo, hi, fit))
+}
+
+/// An RD curve read from CSV: rates and one or more named PSNR series.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    pub rate_column: String,
+    pub rate: Vec<f64>,
+    pub psnr: Vec<(String, Vec<f64>)>,
+}
+
+/// Reads a simple CSV: a header row, then one RD point per row. The rate is the first column
+/// named `total_bits`, `bits`, `rate`, `kbps` or `bytes`; every column named `d1_psnr`,
+/// `d2_psnr` or `psnr` is a PSNR series. Other columns are ignored.
+pub fn read_curve(text: &str) -> Result<Curve, String> {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<String> =
+        lines.next().ok_or("bdrate: empty CSV")?.split(',').map(|h| h.trim().to_ascii_lowercase()).collect();
+    let rate_col = ["total_bits", "bits", "rate", "kbps", "bytes"]
+        .iter()
+        .find_map(|n| header.iter().position(|h| h == n))
+        .ok_or("bdrate: no rate column (total_bits, bits, rate, kbps or bytes)")?;
+    let psnr_cols: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| ["d1_psnr", "d2_psnr", "psnr"].contains(&h.as_str()))
+        .map(|(i, _)| i)
+        .collect();
+    if psnr_cols.is_empty() {
+        return Err("bdrate: no PSNR column (d1_psnr, d2_psnr or psnr)".into());
+    }
+    let mut rate = Vec::new();
+    let mut psnr: Vec<(String, Vec<f64>)> = psnr_cols.iter().map(|&i| (header[i].clone(), Vec::new())).collect();
+    for (n, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |i: usize| {
+            cells.get(i).and_then(|c| c.parse::<f64>().ok()).ok_or(format!(
+                "bdrate: row {}: bad number in column {}",
+                n + 2,
+                header[i]
+            ))
+        };
+        rate.push(num(rate_col)?);
+        for (k, &i) in psnr_cols.iter().enumerate() {
+            psnr[k].1.push(num(i)?);
+        }
+    }
+    Ok(Curve { rate_column: header[rate_col].clone(), rate, psnr })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve() -> (Vec<f64>, Vec<f64>) {
+        (vec![100.0, 180.0, 330.0, 610.0, 1150.0], vec![30.1, 33.0, 35.8, 38.2, 40.9])
+    }
+
+    #[test]
+    fn verify_self_is_zero() {
+        let (r, p) = curve();
+        for fit in [Fit::Cubic, Fit::Pchip] {
+            assert!(bd_rate(&r, &p, &r, &p, fit).unwrap().abs() < 1e-12, "{fit:?}");
+            assert!(bd_psnr(&r, &p, &r, &p, fit).unwrap().abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn verify_scaled_rates_give_minus_ten_percent() {
+        let (r, p) = curve();
+        let r9: Vec<f64> = r.iter().map(|x| x * 0.9).collect();
+        for fit in [Fit::Cubic, Fit::Pchip] {
+            let bd = bd_rate(&r, &p, &r9, &p, fit).unwrap();
+            assert!((bd + 0.10).abs() < 1e-9, "{fit:?}: {bd}");
+            // And the other way round: +11.1%.
+            let back = bd_rate(&r9, &p, &r, &p, fit).unwrap();
+            assert!((back - 1.0 / 0.9 + 1.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn verify_psnr_shift_is_bd_psnr() {
+        let (r, p) = curve();
+        let p1: Vec<f64> = p.iter().map(|x| x + 0.5).collect();
+        for fit in [Fit::Cubic, Fit::Pchip] {
+            assert!((bd_psnr(&r, &p, &r, &p1, fit).unwrap() - 0.5).abs() < 1e-9, "{fit:?}");
+            assert!(bd_rate(&r, &p, &r, &p1, fit).unwrap() < 0.0, "better quality at the same rate saves rate");
+        }
+    }
+
+    #[test]
+    fn verify_csv() {
+        let c = read_curve("qp,pass,total_bits,d1_psnr,d2_psnr\n22,1,1000,60.5,62.0\n22,2,2000,64.0,65.5\n").unwrap();
+        assert_eq!(c.rate_column, "total_bits");
+        assert_eq!(c.rate, vec![1000.0, 2000.0]);
+        assert_eq!(c.psnr[1], ("d2_psnr".to_string(), vec![62.0, 65.5]));
+        assert!(read_curve("a,b\n1,2\n").is_err());
+        assert!(read_curve("bits,psnr\n1,x\n").unwrap_err().contains("row 2"));
+    }
+
+    #[test]
+    fn verify_errors() {
+        let (r, p) = curve();
+        assert_eq!(bd_rate(&r[..3], &p[..3], &r, &p, Fit::Cubic), Err(BdError::TooFewPoints { need: 4, have: 3 }));
+        assert!(bd_rate(&r[..3], &p[..3], &r, &p, Fit::Pchip).is_ok());
+        let far: Vec<f64> = p.iter().map(|x| x + 100.0).collect();
+        assert_eq!(bd_rate(&r, &p, &r, &far, Fit::Pchip), Err(BdError::NoOverlap));
+        assert_eq!(bd_rate(&[0.0, 1.0], &[1.0, 2.0], &r, &p, Fit::Pchip), Err(BdError::NotFinite));
+    }
+}
