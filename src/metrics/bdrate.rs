@@ -165,6 +165,20 @@ fn overlap(a: &[f64], b: &[f64]) -> Result<(f64, f64), BdError> {
     if hi > lo { Ok((lo, hi)) } else { Err(BdError::NoOverlap) }
 }
 
+/// Checks both curves and returns their log10 rates.
+fn log_rates(
+    anchor_rate: &[f64],
+    anchor_psnr: &[f64],
+    test_rate: &[f64],
+    test_psnr: &[f64],
+    fit: Fit,
+) -> Result<(Vec<f64>, Vec<f64>), BdError> {
+    check(anchor_rate, anchor_psnr, fit)?;
+    check(test_rate, test_psnr, fit)?;
+    let log = |r: &[f64]| r.iter().map(|x| x.log10()).collect::<Vec<f64>>();
+    Ok((log(anchor_rate), log(test_rate)))
+}
+
 /// BD-rate of `test` against `anchor`, as a fraction (−0.10 = 10% less rate).
 pub fn bd_rate(
     anchor_rate: &[f64],
@@ -173,11 +187,8 @@ pub fn bd_rate(
     test_psnr: &[f64],
     fit: Fit,
 ) -> Result<f64, BdError> {
-    check(anchor_rate, anchor_psnr, fit)?;
-    check(test_rate, test_psnr, fit)?;
+    let (la, lt) = log_rates(anchor_rate, anchor_psnr, test_rate, test_psnr, fit)?;
     let (lo, hi) = overlap(anchor_psnr, test_psnr)?;
-    let la: Vec<f64> = anchor_rate.iter().map(|r| r.log10()).collect();
-    let lt: Vec<f64> = test_rate.iter().map(|r| r.log10()).collect();
     let diff = mean_over(test_psnr, &lt, lo, hi, fit) - mean_over(anchor_psnr, &la, lo, hi, fit);
     Ok(10f64.powf(diff) - 1.0)
 }
@@ -190,10 +201,7 @@ pub fn bd_psnr(
     test_psnr: &[f64],
     fit: Fit,
 ) -> Result<f64, BdError> {
-    check(anchor_rate, anchor_psnr, fit)?;
-    check(test_rate, test_psnr, fit)?;
-    let la: Vec<f64> = anchor_rate.iter().map(|r| r.log10()).collect();
-    let lt: Vec<f64> = test_rate.iter().map(|r| r.log10()).collect();
+    let (la, lt) = log_rates(anchor_rate, anchor_psnr, test_rate, test_psnr, fit)?;
     let (lo, hi) = overlap(&la, &lt)?;
     Ok(mean_over(&lt, test_psnr, lo, hi, fit) - mean_over(&la, anchor_psnr, lo, hi, fit))
 }
