@@ -17,6 +17,10 @@
 //! | entropy | [`entropy`] | range coder, RLGR, bit packing |
 //! | bitstream | [`bitstream`] | frame header, base-mesh unit, pass units (spec §7) |
 //! | codec | [`codec`] | whole-frame encode and decode |
+//! | container | [`container`] | `.ztm` chunks and the GLB carriage (spec §11–12) |
+//!
+//! Around the pipeline: [`daemon`] (`ztmesh serve`), [`metrics`] (D1/D2 PSNR, BD-rate) and
+//! [`eval`] (rate-distortion runs, plots, renders), all calling the same stage functions.
 //!
 //! The bitstream is specified in `spec/bitstream.md`; section numbers (§) in the code refer to it.
 //!
@@ -45,12 +49,14 @@ pub mod daemon;
 pub mod demo;
 pub mod entropy;
 pub mod error;
+pub mod eval;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod io;
 pub mod limits;
 pub mod mesh;
 pub mod metrics;
+pub mod parallel;
 pub mod quant;
 pub mod remesh;
 pub mod wavelet;

@@ -1,5 +1,7 @@
 //! The `ztmesh` command line: parses arguments and calls the library.
 
+mod cli;
+
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -115,6 +117,13 @@ enum Command {
         #[arg(long, value_enum, default_value = "pchip")]
         fit: FitArg,
     },
+    /// Rate-distortion evaluation: encode every frame at each rate point, decode after every
+    /// pass, measure D1/D2 PSNR; writes rd.csv, rd.json, rd.svg and rd.png.
+    Eval(cli::eval::EvalArgs),
+    /// Draw RD curves (SVG or PNG) from rd.csv files or other codecs' CSV.
+    Plot(cli::eval::PlotArgs),
+    /// Render a decoded frame after several pass counts, plus a contact sheet (headless).
+    Render(cli::eval::RenderArgs),
     /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
     Serve {
         /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
@@ -598,6 +607,9 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 return Err(Error::Config("bdrate: the two CSV files share no PSNR column".into()));
             }
         }
+        Command::Eval(a) => cli::eval::run_eval(a)?,
+        Command::Plot(a) => cli::eval::run_plot(a)?,
+        Command::Render(a) => cli::eval::run_render(a)?,
         Command::Demo { output } => {
             let table = ztmesh::demo::run(&output)?;
             println!("{table}");

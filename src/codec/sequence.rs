@@ -4,6 +4,7 @@ use crate::bitstream::FrameParts;
 use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, SequenceInfo, truncate};
 use crate::error::Result;
 use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 
 /// The sequence header an encoder configuration implies.
@@ -31,38 +32,31 @@ pub fn encode_files(
     mux: &mut dyn Muxer,
     mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame),
 ) -> Result<()> {
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, files.len().max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| -> Result<()> {
-        // Bounded, so finished frames wait for the muxer instead of piling up.
-        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Result<EncodedFrame>)>(workers);
-        for _ in 0..workers {
-            let (tx, next) = (tx.clone(), &next);
-            scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(path) = files.get(i) else { return };
-                    let r = mesh::load(path).and_then(|m| encode_frame(&m, cfg));
-                    if tx.send((i, r)).is_err() {
-                        return;
-                    }
-                }
-            });
-        }
-        drop(tx);
-        let mut pending = std::collections::BTreeMap::new();
-        let mut want = 0;
-        for (i, r) in rx {
+    let mut pending = std::collections::BTreeMap::new();
+    let mut want = 0;
+    let mut result = Ok(());
+    crate::parallel::run_jobs(
+        files.len(),
+        crate::parallel::default_workers(files.len()),
+        |i| mesh::load(&files[i]).and_then(|m| encode_frame(&m, cfg)),
+        |i, r| {
             pending.insert(i, r);
             while let Some(r) = pending.remove(&want) {
-                let enc = r?;
-                mux.write_frame(want as u32, &FrameParts::split(&enc.bytes)?)?;
-                progress(want, &files[want], &enc);
+                let step = r.and_then(|enc| {
+                    mux.write_frame(want as u32, &FrameParts::split(&enc.bytes)?)?;
+                    progress(want, &files[want], &enc);
+                    Ok(())
+                });
+                if let Err(e) = step {
+                    result = Err(e);
+                    return ControlFlow::Break(());
+                }
                 want += 1;
             }
-        }
-        Ok(())
-    })?;
+            ControlFlow::Continue(())
+        },
+    );
+    result?;
     mux.finish()
 }
 

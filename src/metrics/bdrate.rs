@@ -216,7 +216,9 @@ pub struct Curve {
 
 /// Reads a simple CSV: a header row, then one RD point per row. The rate is the first column
 /// named `total_bits`, `bits`, `rate`, `kbps` or `bytes`; every column named `d1_psnr`,
-/// `d2_psnr` or `psnr` is a PSNR series. Other columns are ignored.
+/// `d2_psnr` or `psnr` is a PSNR series. Other columns are ignored, except `last`: where it
+/// is present (`ztmesh eval`'s rd.csv, one row per pass), only the rows with `last` = 1, each
+/// rate point's all-passes point, are read.
 pub fn read_curve(text: &str) -> Result<Curve, String> {
     let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
     let header: Vec<String> =
@@ -234,10 +236,16 @@ pub fn read_curve(text: &str) -> Result<Curve, String> {
     if psnr_cols.is_empty() {
         return Err("bdrate: no PSNR column (d1_psnr, d2_psnr or psnr)".into());
     }
+    let last_col = header.iter().position(|h| h == "last");
     let mut rate = Vec::new();
     let mut psnr: Vec<(String, Vec<f64>)> = psnr_cols.iter().map(|&i| (header[i].clone(), Vec::new())).collect();
     for (n, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if let Some(l) = last_col {
+            if !matches!(cells.get(l), Some(&"1") | Some(&"true")) {
+                continue;
+            }
+        }
         let num = |i: usize| {
             cells.get(i).and_then(|c| c.parse::<f64>().ok()).ok_or(format!(
                 "bdrate: row {}: bad number in column {}",
@@ -301,6 +309,10 @@ mod tests {
         assert_eq!(c.psnr[1], ("d2_psnr".to_string(), vec![62.0, 65.5]));
         assert!(read_curve("a,b\n1,2\n").is_err());
         assert!(read_curve("bits,psnr\n1,x\n").unwrap_err().contains("row 2"));
+        // rd.csv: only each rate point's last pass counts.
+        let rd =
+            read_curve("rate_point,pass,last,total_bits,d1_psnr\nr1,1,0,10,40\nr1,2,1,20,50\nr2,1,1,30,55\n").unwrap();
+        assert_eq!((rd.rate, rd.psnr[0].1.clone()), (vec![20.0, 30.0], vec![50.0, 55.0]));
     }
 
     #[test]
