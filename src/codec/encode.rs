@@ -1,6 +1,7 @@
 //! The encoder: mesh → clean → base → subdivide → displace → frame → lift → quantize → passes.
 
 use super::{Geometry, reconstruct};
+use crate::bitstream::base::BaseCoding;
 use crate::bitstream::{BaseMesh, FrameHeader, pass, put_uv};
 use crate::error::{Result, config_error};
 use crate::mesh::{CleanReport, Mesh, clean};
@@ -71,6 +72,9 @@ pub struct EncodeReport {
     pub input_faces: usize,
     pub base_vertices: usize,
     pub base_faces: usize,
+    /// How the base-mesh unit was coded (raw is the fallback for meshes the cut-border coder
+    /// does not take).
+    pub base_coding: Option<BaseCoding>,
     pub subdivided_vertices: usize,
     /// Milliseconds in the front end (clean, decimate, subdivide, displace, lift, quantize).
     pub front_end_ms: f64,
@@ -83,6 +87,8 @@ pub struct EncodeReport {
 pub struct Analysis {
     pub header: FrameHeader,
     pub base: BaseMesh,
+    /// The coded base-mesh unit that decodes to `base`.
+    pub base_unit: Vec<u8>,
     pub geometry: Geometry,
     pub coefficients: Coefficients,
     pub report: EncodeReport,
@@ -118,6 +124,8 @@ impl EncodedFrame {
 pub struct Remeshed {
     pub grid: GridTransform,
     pub base: BaseMesh,
+    /// The coded base-mesh unit that decodes to `base`.
+    pub base_unit: Vec<u8>,
     pub geometry: Geometry,
     /// Displacements to the input surface, global coordinates, grid units, one per vertex.
     pub displacements: Vec<glam::DVec3>,
@@ -140,11 +148,11 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
         positions: base_float.positions.iter().map(|&p| grid.quantize(p)).collect(),
         faces: base_float.faces.clone(),
     };
-    // The decoder's base mesh is the canonical one (spec §9.1); the simple unit keeps the order,
-    // but round-tripping it keeps the encoder honest if a coder that reorders replaces it.
-    let mut unit = Vec::new();
-    base.write(cfg.bitdepth, &mut unit);
-    let base = BaseMesh::read(&unit, cfg.bitdepth)?;
+    // The decoder's base mesh is canonical (spec §7.3, §9.1): the cut-border coder renumbers
+    // vertices and faces, so everything after this point works on the decoded base.
+    let mut base_unit = Vec::new();
+    let base_coding = base.write(cfg.bitdepth, &mut base_unit);
+    let base = BaseMesh::read(&base_unit, cfg.bitdepth)?;
     let geometry = Geometry::build(&base, cfg.levels, cfg.frame)?;
     let surface = grid.mesh_to_grid(&input);
     let displacements = displace::closest_point_displacements(&surface, &geometry.positions);
@@ -154,16 +162,17 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
         input_faces: input.faces.len(),
         base_vertices: base.positions.len(),
         base_faces: base.faces.len(),
+        base_coding: Some(base_coding),
         subdivided_vertices: geometry.hierarchy.total_vertices(),
         front_end_ms: 0.0,
         zerotree_ms: 0.0,
     };
-    Ok(Remeshed { grid, base, geometry, displacements, report, started })
+    Ok(Remeshed { grid, base, base_unit, geometry, displacements, report, started })
 }
 
 /// The wavelet stage: displacement frame, forward lifting, quantization.
 pub fn wavelet_stage(r: Remeshed, cfg: &EncoderConfig) -> Result<Analysis> {
-    let Remeshed { grid, base, geometry, mut displacements, mut report, started } = r;
+    let Remeshed { grid, base, base_unit, geometry, mut displacements, mut report, started } = r;
     let h = &geometry.hierarchy;
     if let Some(f) = &geometry.frames {
         f.to_local(cfg.frame, &mut displacements);
@@ -184,7 +193,7 @@ pub fn wavelet_stage(r: Remeshed, cfg: &EncoderConfig) -> Result<Analysis> {
         plans,
     };
     report.front_end_ms = started.elapsed().as_secs_f64() * 1e3;
-    Ok(Analysis { header, base, geometry, coefficients, report })
+    Ok(Analysis { header, base, base_unit, geometry, coefficients, report })
 }
 
 /// Runs the front end: [`remesh_stage`] then [`wavelet_stage`].
@@ -200,12 +209,10 @@ pub fn encode_frame(mesh: &Mesh, cfg: &EncoderConfig) -> Result<EncodedFrame> {
 
 /// Codes an [`Analysis`] into a frame, up to `max_passes` passes.
 pub fn encode_analysis(a: Analysis, max_passes: Option<u32>) -> Result<EncodedFrame> {
-    let Analysis { header, base, geometry, coefficients, mut report } = a;
+    let Analysis { header, base, base_unit: unit, geometry, coefficients, mut report } = a;
     let t0 = Instant::now();
     let mut bytes = Vec::new();
     header.write(&mut bytes);
-    let mut unit = Vec::new();
-    base.write(header.bitdepth, &mut unit);
     put_uv(&mut bytes, unit.len() as u64);
     bytes.extend_from_slice(&unit);
     let mut pass_ends = vec![bytes.len()];

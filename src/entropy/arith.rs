@@ -124,6 +124,15 @@ impl RangeEncoder {
         self.low = (self.low & 0x00FF_FFFF) << 8;
     }
 
+    /// Codes the low `n` bits of `v` (n ≤ 16) at one bit each, with no model (bypass).
+    #[inline]
+    pub fn put_bits(&mut self, v: u32, n: u32) {
+        debug_assert!(n <= 16 && (n == 16 || v < 1 << n));
+        if n > 0 {
+            self.encode(v & ((1 << n) - 1), 1, 1 << n);
+        }
+    }
+
     /// Terminates the stream and returns its bytes.
     pub fn finish(mut self) -> Vec<u8> {
         let end = self.low + self.range as u64;
@@ -193,6 +202,32 @@ impl<'a> RangeDecoder<'a> {
         b
     }
 
+    /// Decodes `n` bypass bits (n ≤ 16), the inverse of [`RangeEncoder::put_bits`].
+    #[inline]
+    pub fn get_bits(&mut self, n: u32) -> Result<u32> {
+        if n == 0 {
+            return Ok(0);
+        }
+        let r = self.range >> n;
+        let v = self.code / r;
+        if v >> n != 0 {
+            return decode_error("arith: bypass value out of range (corrupt data)");
+        }
+        self.code -= r * v;
+        self.range = r;
+        while self.range < TOP {
+            self.code = (self.code << 8) | self.next_byte() as u32;
+            self.range <<= 8;
+        }
+        Ok(v)
+    }
+
+    /// Bytes read past the end of the data (zeros supplied by the decoder). A little is normal
+    /// (the encoder drops trailing zeros); much more means the data ended early.
+    pub fn overrun(&self) -> usize {
+        self.pos.saturating_sub(self.data.len())
+    }
+
     /// Decodes one symbol with `model` and adapts the model.
     #[inline]
     pub fn get<const N: usize>(&mut self, model: &mut AdaptiveModel<N>) -> Result<usize> {
@@ -241,6 +276,27 @@ mod tests {
         for &x in &seq {
             assert_eq!(dec.get(&mut m).unwrap(), x);
         }
+    }
+
+    #[test]
+    fn verify_bypass_bits_interleave_with_models() {
+        let mut enc = RangeEncoder::new();
+        let mut m = AdaptiveModel::<3>::new();
+        for i in 0..3000u32 {
+            enc.put(&mut m, (i % 3) as usize);
+            enc.put_bits(i.wrapping_mul(2654435761) >> 16, 16);
+            enc.put_bits(i % 5, 3);
+        }
+        let bytes = enc.finish();
+        assert!(bytes.len() > 3000 * 19 / 8, "bypass bits cost one bit each");
+        let mut dec = RangeDecoder::new(&bytes);
+        let mut m = AdaptiveModel::<3>::new();
+        for i in 0..3000u32 {
+            assert_eq!(dec.get(&mut m).unwrap(), (i % 3) as usize);
+            assert_eq!(dec.get_bits(16).unwrap(), i.wrapping_mul(2654435761) >> 16);
+            assert_eq!(dec.get_bits(3).unwrap(), i % 5);
+        }
+        assert!(dec.overrun() <= 8);
     }
 
     #[test]

@@ -1,0 +1,89 @@
+//! Base-mesh coder measurements: bits per vertex (connectivity, geometry, total) and speed of
+//! the cut-border coder against the raw unit, on the static meshes and on the base meshes the
+//! front end makes from basketball_player and mitch.
+//!
+//! `cargo run --release --example base_report [-- --frames N]`
+
+use std::path::Path;
+use std::time::Instant;
+use ztmesh::bitstream::base::{BaseMesh, cutborder};
+use ztmesh::mesh::{self, clean};
+use ztmesh::remesh::{BaseTarget, GridTransform, decimate};
+
+fn quantized(m: &ztmesh::Mesh, bitdepth: u8) -> BaseMesh {
+    let grid = GridTransform::fit(m, bitdepth).expect("grid");
+    BaseMesh { positions: m.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: m.faces.clone() }
+}
+
+fn row(name: &str, setting: &str, base: &BaseMesh, bitdepth: u8) {
+    let (nv, nf) = (base.positions.len(), base.faces.len());
+    let mut raw = Vec::new();
+    base.write_raw(bitdepth, &mut raw);
+    let t = Instant::now();
+    let Some((body, stats)) = cutborder::encode_with_stats(base, bitdepth) else {
+        println!(
+            "| {name} | {setting} | {nv} | {nf} | raw (fallback) | | | {:.2} | {:.2} | | |",
+            raw.len() as f64 * 8.0 / nv as f64,
+            raw.len() as f64 * 8.0 / nv as f64
+        );
+        return;
+    };
+    let enc_ms = t.elapsed().as_secs_f64() * 1e3;
+    let reps = (200_000 / nv.max(1)).clamp(1, 50);
+    let t = Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(cutborder::decode(&body, nv, nf, bitdepth).expect("decodes"));
+    }
+    let dec_s = t.elapsed().as_secs_f64() / reps as f64;
+    let bpv = |b: f64| b / nv as f64;
+    println!(
+        "| {name} | {setting} | {nv} | {nf} | cut-border | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} |",
+        bpv(stats.connectivity_bits),
+        bpv(stats.geometry_bits),
+        bpv(body.len() as f64 * 8.0),
+        bpv(raw.len() as f64 * 8.0),
+        enc_ms,
+        nv as f64 / dec_s / 1e6
+    );
+}
+
+fn main() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    let frames: usize =
+        std::env::args().skip_while(|a| a != "--frames").nth(1).and_then(|v| v.parse().ok()).unwrap_or(10);
+    println!(
+        "| mesh | setting | V | F | coding | conn bpv | geom bpv | total bpv | raw bpv | encode ms | decode Mv/s |"
+    );
+    println!("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|");
+    let mut statics: Vec<_> =
+        std::fs::read_dir(data.join("static")).expect("../shared/data/static").flatten().map(|e| e.path()).collect();
+    statics.sort();
+    for p in statics.iter().filter(|p| p.extension().is_some_and(|e| e == "ply")) {
+        let m = mesh::load(p).expect("load");
+        let (c, _) = clean(&m, true).expect("clean");
+        let name = p.file_stem().unwrap().to_string_lossy();
+        for bd in [10u8, 11, 12, 14] {
+            row(&name, &format!("{bd} bits"), &quantized(&c, bd), bd);
+        }
+    }
+    for seq in ["basketball_player", "mitch"] {
+        let mut files: Vec<_> = std::fs::read_dir(data.join("dynamic").join(seq))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+            .collect();
+        files.sort();
+        for f in files.iter().take(frames) {
+            let m = mesh::load(f).expect("load");
+            let (c, _) = clean(&m, true).expect("clean");
+            for ratio in [0.03, 0.06, 0.12] {
+                let base = decimate(&c, BaseTarget::Ratio(ratio)).expect("decimate");
+                for bd in [10u8, 11, 12, 14] {
+                    let name = f.file_stem().unwrap().to_string_lossy();
+                    row(&name, &format!("{ratio}, {bd} bits"), &quantized(&base, bd), bd);
+                }
+            }
+        }
+    }
+}

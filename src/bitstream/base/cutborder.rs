@@ -1,0 +1,859 @@
+//! The cut-border base-mesh coder (spec §7.3.2).
+//!
+//! Connectivity is coded by a cut-border traversal in the manner of Gumhold and Straßer's
+//! cut-border machine (and Rossignac's EdgeBreaker). A stack of *cut borders*, cyclic lists of
+//! directed edges between the coded and the uncoded part of the mesh, grows one triangle at a
+//! time, always across the *gate* edge of the top border. Each step is one operation:
+//!
+//! | op | the triangle across the gate (a, b) has third vertex t … | border update |
+//! |---|---|---|
+//! | `C` | a new vertex (its position follows) | a → t → b |
+//! | `L` | the vertex after b, and the edge b → t is open | b leaves the border |
+//! | `R` | the vertex before a, and the edge t → a is open | a leaves the border |
+//! | `E` | both, on a border of three edges | the border closes |
+//! | `S(d)` | the vertex d steps after b on this border | the border splits in two |
+//! | `M(k, j)` | vertex j of the border k below the top | the two borders merge (a handle) |
+//! | `B` | there is no triangle: the gate is a mesh boundary | the edge is closed |
+//!
+//! A border with no open edge is finished. When the stack is empty a new component starts
+//! with its first triangle's three vertices. Coding stops as soon as every face is coded:
+//! the edges still open are then boundaries, with no `B` needed.
+//!
+//! Positions are predicted by the parallelogram rule, `a + b − o` with o the vertex opposite
+//! the gate, and the residuals are range coded: a magnitude class with context (axis, the
+//! previous axis's class), a sign, and the remaining bits bypass coded.
+//!
+//! The decoder's work is linear in the unit: borders are linked lists, so every operation is
+//! O(1) except the walks of `S`, `M` and `B`, whose total is bounded by spec §7.3.2
+//! ([`work_limit`]); the encoder falls back to raw coding for a mesh that would exceed it.
+//!
+//! This work is based on: S. Gumhold and W. Straßer, "Real time compression of triangle mesh
+//! connectivity", SIGGRAPH 1998; J. Rossignac, "Edgebreaker: connectivity compression for
+//! triangle meshes", IEEE TVCG 1999; C. Touma and C. Gotsman, "Triangle mesh compression",
+//! Graphics Interface 1998 (parallelogram prediction).
+
+use super::BaseMesh;
+use crate::entropy::{AdaptiveModel, RangeDecoder, RangeEncoder, SymbolWriter};
+use crate::error::{Result, decode_error};
+use std::collections::HashMap;
+
+/// The operations, in symbol order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Op {
+    C = 0,
+    L = 1,
+    R = 2,
+    E = 3,
+    S = 4,
+    M = 5,
+    B = 6,
+}
+
+const OPS: [Op; 7] = [Op::C, Op::L, Op::R, Op::E, Op::S, Op::M, Op::B];
+
+/// The most border-walk steps a unit may need: 16 per face plus 4096 (spec §7.3.2).
+pub fn work_limit(num_faces: usize) -> u64 {
+    16 * num_faces as u64 + 4096
+}
+
+/// Bytes the range decoder may read past the body before the data counts as truncated.
+const OVERRUN_SLACK: usize = 8;
+
+const NONE: u32 = u32::MAX;
+
+/// One directed border edge, `from` → the next node's `from`, with the vertex opposite it in
+/// its coded triangle.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    from: u32,
+    opp: u32,
+    closed: bool,
+    next: u32,
+    prev: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Border {
+    gate: u32,
+    len: u32,
+    open: u32,
+}
+
+/// The traversal state shared, step for step, by the encoder and the decoder.
+#[derive(Default)]
+struct Machine {
+    nodes: Vec<Node>,
+    stack: Vec<Border>,
+    faces: Vec<[u32; 3]>,
+    work: u64,
+}
+
+impl Machine {
+    fn node(&mut self, from: u32, opp: u32) -> u32 {
+        self.nodes.push(Node { from, opp, closed: false, next: NONE, prev: NONE });
+        (self.nodes.len() - 1) as u32
+    }
+
+    fn link(&mut self, a: u32, b: u32) {
+        self.nodes[a as usize].next = b;
+        self.nodes[b as usize].prev = a;
+    }
+
+    fn next(&self, n: u32) -> u32 {
+        self.nodes[n as usize].next
+    }
+
+    fn prev(&self, n: u32) -> u32 {
+        self.nodes[n as usize].prev
+    }
+
+    fn from(&self, n: u32) -> u32 {
+        self.nodes[n as usize].from
+    }
+
+    fn top(&self) -> Border {
+        *self.stack.last().expect("an active border")
+    }
+
+    fn top_mut(&mut self) -> &mut Border {
+        self.stack.last_mut().expect("an active border")
+    }
+
+    /// The gate's (a, b, opposite vertex).
+    fn gate(&self) -> (u32, u32, u32) {
+        let g = self.top().gate;
+        (self.from(g), self.from(self.next(g)), self.nodes[g as usize].opp)
+    }
+
+    fn seed(&mut self, v: [u32; 3]) {
+        let n: Vec<u32> = (0..3).map(|i| self.node(v[i], v[(i + 2) % 3])).collect();
+        for i in 0..3 {
+            self.link(n[i], n[(i + 1) % 3]);
+        }
+        self.stack.push(Border { gate: n[0], len: 3, open: 3 });
+        self.faces.push(v);
+    }
+
+    fn face(&mut self, b: u32, a: u32, t: u32) -> Result<()> {
+        if t == a || t == b {
+            return decode_error("base: cut-border triangle repeats a vertex");
+        }
+        self.faces.push([b, a, t]);
+        Ok(())
+    }
+
+    /// `C`: t is new.
+    fn new_vertex(&mut self, t: u32) -> Result<()> {
+        let (a, b, _) = self.gate();
+        self.face(b, a, t)?;
+        let g = self.top().gate;
+        let h = self.next(g);
+        let x = self.node(t, a);
+        self.nodes[g as usize].opp = b;
+        self.link(g, x);
+        self.link(x, h);
+        let top = self.top_mut();
+        top.len += 1;
+        top.open += 1;
+        top.gate = x;
+        Ok(())
+    }
+
+    /// Whether `L` applies: t is the vertex after b over an open edge.
+    fn can_connect_forward(&self, t: u32) -> bool {
+        let top = self.top();
+        let h = self.next(top.gate);
+        top.len >= 3 && !self.nodes[h as usize].closed && self.from(self.next(h)) == t
+    }
+
+    /// Whether `R` applies: t is the vertex before a over an open edge.
+    fn can_connect_backward(&self, t: u32) -> bool {
+        let top = self.top();
+        let p = self.prev(top.gate);
+        top.len >= 3 && !self.nodes[p as usize].closed && self.from(p) == t
+    }
+
+    /// `L`.
+    fn connect_forward(&mut self) -> Result<()> {
+        let g = self.top().gate;
+        let h = self.next(g);
+        let t = self.from(self.next(h));
+        if !self.can_connect_forward(t) {
+            return decode_error("base: L without an open edge after the gate");
+        }
+        let (a, b, _) = self.gate();
+        self.face(b, a, t)?;
+        self.nodes[g as usize].opp = b;
+        let i = self.next(h);
+        self.link(g, i);
+        let top = self.top_mut();
+        top.len -= 1;
+        top.open -= 1;
+        self.settle();
+        Ok(())
+    }
+
+    /// `R`.
+    fn connect_backward(&mut self) -> Result<()> {
+        let g = self.top().gate;
+        let p = self.prev(g);
+        let t = self.from(p);
+        if !self.can_connect_backward(t) {
+            return decode_error("base: R without an open edge before the gate");
+        }
+        let (a, b, _) = self.gate();
+        self.face(b, a, t)?;
+        self.nodes[p as usize].opp = a;
+        let h = self.next(g);
+        self.link(p, h);
+        let top = self.top_mut();
+        top.len -= 1;
+        top.open -= 1;
+        top.gate = p;
+        self.settle();
+        Ok(())
+    }
+
+    /// `E`.
+    fn close(&mut self) -> Result<()> {
+        let top = self.top();
+        let t = self.from(self.prev(top.gate));
+        if top.len != 3 || !self.can_connect_forward(t) || !self.can_connect_backward(t) {
+            return decode_error("base: E on a border that is not an open triangle");
+        }
+        let (a, b, _) = self.gate();
+        self.face(b, a, t)?;
+        self.stack.pop();
+        Ok(())
+    }
+
+    /// `S(d)`: t is d steps after b, 1 ≤ d ≤ len − 2.
+    fn split(&mut self, d: u64) -> Result<()> {
+        let top = self.top();
+        if d == 0 || d + 2 > top.len as u64 {
+            return decode_error(format!("base: split offset {d} outside [1, {}]", top.len.saturating_sub(2)));
+        }
+        self.work += d;
+        let g = top.gate;
+        let h = self.next(g);
+        let (mut j, mut open_b) = (h, 0u32);
+        for _ in 0..d {
+            open_b += !self.nodes[j as usize].closed as u32;
+            j = self.next(j);
+        }
+        let (a, b, _) = self.gate();
+        let t = self.from(j);
+        self.face(b, a, t)?;
+        let pj = self.prev(j);
+        let z = self.node(t, a);
+        self.nodes[g as usize].opp = b;
+        self.link(g, j);
+        self.link(pj, z);
+        self.link(z, h);
+        let len_b = d as u32 + 1;
+        let top = self.top_mut();
+        *top = Border { gate: g, len: top.len + 1 - len_b, open: top.open - open_b };
+        self.stack.push(Border { gate: z, len: len_b, open: open_b + 1 });
+        self.settle_below();
+        self.settle();
+        Ok(())
+    }
+
+    /// `M(k, j)`: t is vertex j (steps from its gate) of the border k places below the top.
+    fn merge(&mut self, k: u64, j: u64) -> Result<()> {
+        let depth = self.stack.len() as u64;
+        if k + 2 > depth {
+            return decode_error(format!("base: merge border {k} with only {} below", depth - 1));
+        }
+        let mi = (depth - 2 - k) as usize;
+        let m = self.stack[mi];
+        if j >= m.len as u64 {
+            return decode_error(format!("base: merge vertex {j} on a border of {}", m.len));
+        }
+        self.work += j;
+        let mut jn = m.gate;
+        for _ in 0..j {
+            jn = self.next(jn);
+        }
+        let (a, b, _) = self.gate();
+        let t = self.from(jn);
+        self.face(b, a, t)?;
+        let top = self.top();
+        let g = top.gate;
+        let h = self.next(g);
+        let pj = self.prev(jn);
+        let z = self.node(t, a);
+        self.nodes[g as usize].opp = b;
+        self.link(g, jn);
+        self.link(pj, z);
+        self.link(z, h);
+        self.stack.remove(mi);
+        let top = self.top_mut();
+        top.len += m.len + 1;
+        top.open += m.open + 1;
+        Ok(())
+    }
+
+    /// `B`: the gate is a boundary edge.
+    fn border(&mut self) {
+        let top = self.top();
+        self.nodes[top.gate as usize].closed = true;
+        self.top_mut().open -= 1;
+        if self.top().open == 0 {
+            self.stack.pop();
+            return;
+        }
+        let mut g = self.next(top.gate);
+        self.work += 1;
+        while self.nodes[g as usize].closed {
+            g = self.next(g);
+            self.work += 1;
+        }
+        self.top_mut().gate = g;
+    }
+
+    /// Pops finished borders.
+    fn settle(&mut self) {
+        while self.stack.last().is_some_and(|b| b.open == 0) {
+            self.stack.pop();
+        }
+    }
+
+    /// A split can leave the lower part with no open edge: drop it.
+    fn settle_below(&mut self) {
+        let n = self.stack.len();
+        if n >= 2 && self.stack[n - 2].open == 0 {
+            self.stack.remove(n - 2);
+        }
+    }
+
+    /// The gate of a border that continues after `settle` pointed at a closed edge? Never:
+    /// every operation leaves the top gate on an open edge. Checked in debug builds.
+    fn check(&self) {
+        if let Some(top) = self.stack.last() {
+            debug_assert!(!self.nodes[top.gate as usize].closed, "gate on a closed edge");
+        }
+    }
+}
+
+/// What the encoder spent, estimated from the models' probabilities as it coded (bypass bits
+/// exact).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    pub connectivity_bits: f64,
+    pub geometry_bits: f64,
+    /// Operation counts, in `C L R E S M B` order.
+    pub ops: [u32; 7],
+    /// Border-walk steps (spec §7.3.2's work).
+    pub work: u64,
+}
+
+/// The range-coder models.
+struct Models {
+    ops: [AdaptiveModel<7>; 7],
+    class: Vec<AdaptiveModel<17>>,
+    sign: [AdaptiveModel<2>; 3],
+    split: AdaptiveModel<33>,
+    merge_k: AdaptiveModel<33>,
+    merge_j: AdaptiveModel<33>,
+}
+
+impl Models {
+    fn new() -> Models {
+        Models {
+            ops: Default::default(),
+            class: vec![AdaptiveModel::new(); 2 * 3 * 4],
+            sign: Default::default(),
+            split: AdaptiveModel::new(),
+            merge_k: AdaptiveModel::new(),
+            merge_j: AdaptiveModel::new(),
+        }
+    }
+}
+
+fn class_of(m: u64) -> usize {
+    (64 - m.leading_zeros()) as usize
+}
+
+fn bucket(class: usize) -> usize {
+    match class {
+        0 => 0,
+        1..=2 => 1,
+        3..=4 => 2,
+        _ => 3,
+    }
+}
+
+fn put_mantissa(enc: &mut RangeEncoder, v: u64, bits: u32) {
+    let mut left = bits;
+    while left > 0 {
+        let n = left.min(16);
+        left -= n;
+        enc.put_bits(((v >> left) & ((1 << n) - 1)) as u32, n);
+    }
+}
+
+fn get_mantissa(dec: &mut RangeDecoder<'_>, bits: u32) -> Result<u64> {
+    let (mut v, mut left) = (0u64, bits);
+    while left > 0 {
+        let n = left.min(16);
+        left -= n;
+        v = (v << n) | dec.get_bits(n)? as u64;
+    }
+    Ok(v)
+}
+
+/// An unsigned value ≥ 0: the class of v + 1, then its bits below the leading one.
+fn put_count(enc: &mut RangeEncoder, model: &mut AdaptiveModel<33>, v: u64) -> f64 {
+    let c = class_of(v + 1);
+    let bits = model.cost(c) + (c - 1) as f64;
+    enc.put(model, c);
+    put_mantissa(enc, v + 1 - (1 << (c - 1)), c as u32 - 1);
+    bits
+}
+
+fn get_count(dec: &mut RangeDecoder<'_>, model: &mut AdaptiveModel<33>) -> Result<u64> {
+    let c = dec.get(model)?;
+    if c == 0 {
+        return decode_error("base: count class 0");
+    }
+    Ok((1u64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? - 1)
+}
+
+/// Parallelogram (`kind` 1) or seed (`kind` 0) prediction, clamped to the grid.
+fn predict(kind: usize, p: [[u32; 3]; 3], max: u32) -> [u32; 3] {
+    std::array::from_fn(|ax| {
+        let v = match kind {
+            1 => p[0][ax] as i64 + p[1][ax] as i64 - p[2][ax] as i64,
+            _ => (p[0][ax] as i64 + p[1][ax] as i64) / 2,
+        };
+        v.clamp(0, max as i64) as u32
+    })
+}
+
+fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
+    let mut prev_class = 0;
+    let mut bits = 0.0;
+    for ax in 0..3 {
+        let r = pos[ax] as i64 - pred[ax] as i64;
+        let c = class_of(r.unsigned_abs());
+        let model = &mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)];
+        bits += model.cost(c);
+        enc.put(model, c);
+        if c > 0 {
+            bits += m.sign[ax].cost((r < 0) as usize) + (c - 1) as f64;
+            enc.put(&mut m.sign[ax], (r < 0) as usize);
+            put_mantissa(enc, r.unsigned_abs() - (1 << (c - 1)), c as u32 - 1);
+        }
+        prev_class = c;
+    }
+    bits
+}
+
+fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [u32; 3], max: u32) -> Result<[u32; 3]> {
+    let mut out = [0u32; 3];
+    let mut prev_class = 0;
+    for ax in 0..3 {
+        let c = dec.get(&mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)])?;
+        let mut r = 0i64;
+        if c > 0 {
+            let neg = dec.get(&mut m.sign[ax])? == 1;
+            let mag = (1i64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? as i64;
+            r = if neg { -mag } else { mag };
+        }
+        let v = pred[ax] as i64 + r;
+        if !(0..=max as i64).contains(&v) {
+            return decode_error(format!("base: position {v} outside the {max} grid"));
+        }
+        out[ax] = v as u32;
+        prev_class = c;
+    }
+    Ok(out)
+}
+
+fn seed_predictions(prev: Option<[u32; 3]>, v: &[[u32; 3]], max: u32) -> [u32; 3] {
+    match v.len() {
+        0 => prev.unwrap_or([max.div_ceil(2); 3]),
+        1 => v[0],
+        _ => predict(0, [v[0], v[1], v[0]], max),
+    }
+}
+
+/// Encodes a mesh, or returns `None` when it is not one the cut-border coder takes (the caller
+/// then codes it raw): not an oriented edge-manifold, a vertex shared by separate fans, an
+/// unreferenced vertex, over the work limit, or (a defect) a body that does not decode back.
+pub fn encode(m: &BaseMesh, bitdepth: u8) -> Option<Vec<u8>> {
+    encode_with_stats(m, bitdepth).map(|(b, _)| b)
+}
+
+/// [`encode`], with what the bits went to.
+pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)> {
+    let (nv, nf) = (m.positions.len(), m.faces.len());
+    if nf == 0 || nv > u32::MAX as usize / 2 {
+        return None;
+    }
+    let max = (1u32 << bitdepth) - 1;
+    if m.positions.iter().flatten().any(|&c| c > max) {
+        return None;
+    }
+    let mut across: HashMap<(u32, u32), u32> = HashMap::with_capacity(nf * 3);
+    let mut referenced = vec![false; nv];
+    for (i, f) in m.faces.iter().enumerate() {
+        if f.iter().any(|&v| v as usize >= nv) || f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+            return None;
+        }
+        for k in 0..3 {
+            referenced[f[k] as usize] = true;
+            if across.insert((f[k], f[(k + 1) % 3]), i as u32).is_some() {
+                return None; // a directed edge twice: unoriented or non-manifold
+            }
+        }
+    }
+    if referenced.iter().any(|r| !r) {
+        return None;
+    }
+    let mut new_id = vec![NONE; nv];
+    let mut order: Vec<u32> = Vec::with_capacity(nv);
+    let mut visited = vec![false; nf];
+    let mut mach = Machine::default();
+    let mut models = Models::new();
+    let mut enc = RangeEncoder::new();
+    let mut prev_op = Op::C;
+    let mut stats = Stats::default();
+    let put_op = |enc: &mut RangeEncoder, models: &mut Models, prev: Op, op: Op, stats: &mut Stats| {
+        let model = &mut models.ops[prev as usize];
+        stats.connectivity_bits += model.cost(op as usize);
+        stats.ops[op as usize] += 1;
+        enc.put(model, op as usize);
+    };
+    let mut next_seed = 0;
+    let mut add_vertex = |v: u32, new_id: &mut Vec<u32>| {
+        new_id[v as usize] = order.len() as u32;
+        order.push(v);
+    };
+    let pos = |v: u32| m.positions[v as usize];
+    let mut last_pos: Option<[u32; 3]> = None;
+    while mach.faces.len() < nf {
+        if mach.stack.is_empty() {
+            while visited[next_seed] {
+                next_seed += 1;
+            }
+            let f = m.faces[next_seed];
+            if f.iter().any(|&v| new_id[v as usize] != NONE) {
+                return None; // a vertex shared with a finished part: non-manifold vertex
+            }
+            let mut coded = Vec::new();
+            for &v in &f {
+                let pred = seed_predictions(last_pos, &coded, max);
+                stats.geometry_bits += put_position(&mut enc, &mut models, 0, pred, pos(v));
+                coded.push(pos(v));
+                add_vertex(v, &mut new_id);
+            }
+            last_pos = Some(pos(f[2]));
+            visited[next_seed] = true;
+            mach.seed(f);
+            continue;
+        }
+        let (a, b, o) = mach.gate();
+        let op = match across.get(&(b, a)) {
+            None => {
+                mach.border();
+                Op::B
+            }
+            Some(&fi) => {
+                if visited[fi as usize] {
+                    return None;
+                }
+                visited[fi as usize] = true;
+                let f = m.faces[fi as usize];
+                let t = f.into_iter().find(|&v| v != a && v != b)?;
+                if new_id[t as usize] == NONE {
+                    put_op(&mut enc, &mut models, prev_op, Op::C, &mut stats);
+                    let pred = predict(1, [pos(a), pos(b), pos(o)], max);
+                    stats.geometry_bits += put_position(&mut enc, &mut models, 1, pred, pos(t));
+                    last_pos = Some(pos(t));
+                    add_vertex(t, &mut new_id);
+                    mach.new_vertex(t).ok()?;
+                    prev_op = Op::C;
+                    mach.check();
+                    continue;
+                }
+                let (l, r) = (mach.can_connect_forward(t), mach.can_connect_backward(t));
+                if l && r && mach.top().len == 3 {
+                    mach.close().ok()?;
+                    Op::E
+                } else if l {
+                    mach.connect_forward().ok()?;
+                    Op::L
+                } else if r {
+                    mach.connect_backward().ok()?;
+                    Op::R
+                } else if let Some(d) = find_on_top(&mach, t) {
+                    put_op(&mut enc, &mut models, prev_op, Op::S, &mut stats);
+                    stats.connectivity_bits += put_count(&mut enc, &mut models.split, d - 1);
+                    mach.split(d).ok()?;
+                    prev_op = Op::S;
+                    mach.check();
+                    continue;
+                } else if let Some((k, j)) = find_below(&mach, t) {
+                    put_op(&mut enc, &mut models, prev_op, Op::M, &mut stats);
+                    stats.connectivity_bits += put_count(&mut enc, &mut models.merge_k, k);
+                    stats.connectivity_bits += put_count(&mut enc, &mut models.merge_j, j);
+                    mach.merge(k, j).ok()?;
+                    prev_op = Op::M;
+                    mach.check();
+                    continue;
+                } else {
+                    return None; // t is on no border: a non-manifold vertex
+                }
+            }
+        };
+        put_op(&mut enc, &mut models, prev_op, op, &mut stats);
+        prev_op = op;
+        mach.check();
+        if mach.work > work_limit(nf) {
+            return None;
+        }
+    }
+    if order.len() != nv || mach.work > work_limit(nf) {
+        return None;
+    }
+    let body = enc.finish();
+    // The decoder's mesh, in its canonical order, must be the input renumbered.
+    let expect = BaseMesh {
+        positions: order.iter().map(|&v| m.positions[v as usize]).collect(),
+        faces: mach.faces.iter().map(|f| f.map(|v| new_id[v as usize])).collect(),
+    };
+    stats.work = mach.work;
+    match decode(&body, nv, nf, bitdepth) {
+        Ok(d) if d == expect => Some((body, stats)),
+        _ => None,
+    }
+}
+
+/// The split offset of t on the top border, the first match after b.
+fn find_on_top(mach: &Machine, t: u32) -> Option<u64> {
+    let top = mach.top();
+    let mut n = mach.next(mach.next(top.gate));
+    for d in 1..top.len.saturating_sub(1) as u64 {
+        if mach.from(n) == t {
+            return Some(d);
+        }
+        n = mach.next(n);
+    }
+    None
+}
+
+/// The border below the top holding t, and t's position from that border's gate.
+fn find_below(mach: &Machine, t: u32) -> Option<(u64, u64)> {
+    for (k, b) in mach.stack.iter().rev().skip(1).enumerate() {
+        let mut n = b.gate;
+        for j in 0..b.len as u64 {
+            if mach.from(n) == t {
+                return Some((k as u64, j));
+            }
+            n = mach.next(n);
+        }
+    }
+    None
+}
+
+/// Decodes a cut-border body into a mesh of `nv` vertices and `nf` faces, in canonical order.
+pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMesh> {
+    let max = (1u32 << bitdepth) - 1;
+    let mut dec = RangeDecoder::new(data);
+    let mut models = Models::new();
+    let mut mach = Machine::default();
+    let mut positions: Vec<[u32; 3]> = Vec::new();
+    let mut prev_op = Op::C;
+    let limit = work_limit(nf);
+    while mach.faces.len() < nf {
+        if dec.overrun() > OVERRUN_SLACK {
+            return decode_error("base: cut-border data ends early");
+        }
+        if mach.work > limit {
+            return decode_error(format!("base: cut-border traversal exceeds its work limit {limit}"));
+        }
+        if mach.stack.is_empty() {
+            if positions.len() + 3 > nv {
+                return decode_error(format!("base: a new component needs 3 vertices, {nv} declared"));
+            }
+            let n0 = positions.len() as u32;
+            let mut coded = Vec::new();
+            for _ in 0..3 {
+                let pred = seed_predictions(positions.last().copied(), &coded, max);
+                let p = get_position(&mut dec, &mut models, 0, pred, max)?;
+                coded.push(p);
+                positions.push(p);
+            }
+            mach.seed([n0, n0 + 1, n0 + 2]);
+            continue;
+        }
+        let op = OPS[dec.get(&mut models.ops[prev_op as usize])?];
+        match op {
+            Op::C => {
+                if positions.len() >= nv {
+                    return decode_error(format!("base: more than the {nv} declared vertices"));
+                }
+                let (a, b, o) = mach.gate();
+                let pred = predict(1, [positions[a as usize], positions[b as usize], positions[o as usize]], max);
+                positions.push(get_position(&mut dec, &mut models, 1, pred, max)?);
+                mach.new_vertex((positions.len() - 1) as u32)?;
+            }
+            Op::L => mach.connect_forward()?,
+            Op::R => mach.connect_backward()?,
+            Op::E => mach.close()?,
+            Op::S => {
+                let d = get_count(&mut dec, &mut models.split)? + 1;
+                mach.split(d)?;
+            }
+            Op::M => {
+                let k = get_count(&mut dec, &mut models.merge_k)?;
+                let j = get_count(&mut dec, &mut models.merge_j)?;
+                mach.merge(k, j)?;
+            }
+            Op::B => mach.border(),
+        }
+        prev_op = op;
+    }
+    if positions.len() != nv {
+        return decode_error(format!("base: decoded {} vertices, {nv} declared", positions.len()));
+    }
+    if dec.overrun() > OVERRUN_SLACK {
+        return decode_error("base: cut-border data ends early");
+    }
+    Ok(BaseMesh { positions, faces: mach.faces })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A w × h grid of quads split into triangles, optionally with quads removed (holes).
+    fn grid(w: u32, h: u32, hole: impl Fn(u32, u32) -> bool) -> BaseMesh {
+        let positions = (0..=h).flat_map(|y| (0..=w).map(move |x| [x * 7, y * 5, (x * y) % 13])).collect();
+        let id = |x: u32, y: u32| y * (w + 1) + x;
+        let mut faces = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if !hole(x, y) {
+                    faces.push([id(x, y), id(x + 1, y), id(x + 1, y + 1)]);
+                    faces.push([id(x, y), id(x + 1, y + 1), id(x, y + 1)]);
+                }
+            }
+        }
+        let mut m = BaseMesh { positions, faces };
+        drop_unreferenced(&mut m);
+        m
+    }
+
+    fn drop_unreferenced(m: &mut BaseMesh) {
+        let mut map = vec![NONE; m.positions.len()];
+        let mut pos = Vec::new();
+        for f in &mut m.faces {
+            for v in f.iter_mut() {
+                if map[*v as usize] == NONE {
+                    map[*v as usize] = pos.len() as u32;
+                    pos.push(m.positions[*v as usize]);
+                }
+                *v = map[*v as usize];
+            }
+        }
+        m.positions = pos;
+    }
+
+    /// The same mesh up to vertex renumbering and face rotation, face order ignored.
+    fn same_mesh(a: &BaseMesh, b: &BaseMesh) -> bool {
+        let canon = |m: &BaseMesh| {
+            let mut fs: Vec<[[u32; 3]; 3]> = m
+                .faces
+                .iter()
+                .map(|f| {
+                    let p = f.map(|v| m.positions[v as usize]);
+                    let k = (0..3).min_by_key(|&k| p[k]).unwrap();
+                    [p[k], p[(k + 1) % 3], p[(k + 2) % 3]]
+                })
+                .collect();
+            fs.sort();
+            fs
+        };
+        a.positions.len() == b.positions.len() && canon(a) == canon(b)
+    }
+
+    fn round_trip(m: &BaseMesh) -> BaseMesh {
+        let body = encode(m, 12).expect("cut-border takes this mesh");
+        let d = decode(&body, m.positions.len(), m.faces.len(), 12).unwrap();
+        assert!(same_mesh(m, &d));
+        d
+    }
+
+    #[test]
+    fn grids_with_and_without_holes() {
+        round_trip(&grid(6, 4, |_, _| false));
+        round_trip(&grid(9, 9, |x, y| (x, y) == (4, 4) || (x == 2 && y > 5)));
+        // Two components.
+        let d = round_trip(&grid(8, 3, |x, _| x == 4));
+        assert_eq!(d.faces.len(), 2 * 7 * 3);
+    }
+
+    #[test]
+    fn closed_surfaces_of_genus_zero_and_one() {
+        round_trip(&BaseMesh {
+            positions: vec![[0, 0, 0], [9, 0, 0], [0, 9, 0], [0, 0, 9]],
+            faces: vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]],
+        });
+        // A torus: a periodic grid.
+        let (w, h) = (7u32, 5u32);
+        let id = |x: u32, y: u32| (y % h) * w + (x % w);
+        let positions = (0..h).flat_map(|y| (0..w).map(move |x| [x * 11 + y, y * 13, x * y])).collect();
+        let mut faces = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                faces.push([id(x, y), id(x + 1, y), id(x + 1, y + 1)]);
+                faces.push([id(x, y), id(x + 1, y + 1), id(x, y + 1)]);
+            }
+        }
+        round_trip(&BaseMesh { positions, faces });
+    }
+
+    #[test]
+    fn re_encoding_the_decoded_mesh_is_idempotent() {
+        let m = grid(9, 9, |x, y| (x, y) == (4, 4));
+        let d = round_trip(&m);
+        let body = encode(&d, 12).unwrap();
+        assert_eq!(decode(&body, d.positions.len(), d.faces.len(), 12).unwrap(), d);
+    }
+
+    #[test]
+    fn refuses_what_it_cannot_code() {
+        let mut m = grid(3, 3, |_, _| false);
+        m.faces[0].swap(1, 2); // one face flipped: unoriented
+        assert!(encode(&m, 12).is_none());
+        let mut m = grid(3, 3, |_, _| false);
+        m.positions.push([1, 1, 1]); // unreferenced
+        assert!(encode(&m, 12).is_none());
+        // Two fans sharing one vertex (a bow-tie).
+        let bow = BaseMesh {
+            positions: vec![[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 2, 0], [3, 2, 0]],
+            faces: vec![[0, 1, 2], [0, 3, 4]],
+        };
+        assert!(encode(&bow, 12).is_none());
+    }
+
+    #[test]
+    fn hostile_bodies_fail_cleanly() {
+        let m = grid(6, 6, |x, y| (x, y) == (2, 3) || (x, y) == (4, 1));
+        let body = encode(&m, 12).unwrap();
+        let (nv, nf) = (m.positions.len(), m.faces.len());
+        for cut in 0..body.len() {
+            let _ = decode(&body[..cut], nv, nf, 12);
+        }
+        for i in 0..body.len() * 8 {
+            let mut b = body.clone();
+            b[i / 8] ^= 1 << (i % 8);
+            let _ = decode(&b, nv, nf, 12);
+        }
+        assert!(decode(&body, nv + 1, nf, 12).is_err());
+        assert!(decode(&[], 1 << 20, 1 << 21, 12).is_err(), "zeros cannot fill a huge mesh");
+    }
+}
