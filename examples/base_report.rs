@@ -15,6 +15,49 @@ fn quantized(m: &ztmesh::Mesh, bitdepth: u8) -> BaseMesh {
     BaseMesh { positions: m.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: m.faces.clone() }
 }
 
+/// Draco on the same quantized mesh: positions as floats equal to the grid integers, quantized
+/// by Draco to the same bit depth, at compression levels 10 and 6 (speed 0 and 4; the crate
+/// finds speed 4 smallest on many meshes), keeping the smaller. Returns (bytes, decode Mv/s).
+fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
+    use draco_core::{DataType, DecoderBuffer, EncoderBuffer, EncoderOptions, FaceIndex, GeometryAttributeType};
+    let nv = base.positions.len();
+    let mut mesh = draco_core::Mesh::new();
+    let mut pos = draco_core::PointAttribute::new();
+    pos.init(GeometryAttributeType::Position, 3, DataType::Float32, false, nv);
+    for (i, p) in base.positions.iter().enumerate() {
+        let bytes: Vec<u8> = p.iter().flat_map(|&c| (c as f32).to_le_bytes()).collect();
+        pos.buffer_mut().write(i * 12, &bytes);
+    }
+    mesh.add_attribute(pos);
+    mesh.set_num_faces(base.faces.len());
+    for (i, f) in base.faces.iter().enumerate() {
+        mesh.set_face(FaceIndex(i as u32), f.map(|v| v.into()));
+    }
+    let mut best: Option<Vec<u8>> = None;
+    for level in [10, 6] {
+        let mut enc = draco_core::MeshEncoder::new();
+        enc.set_mesh(mesh.clone());
+        let mut options = EncoderOptions::new();
+        options.set_compression_level(level);
+        options.set_attribute_int(0, "quantization_bits", bitdepth as i32);
+        let mut out = EncoderBuffer::new();
+        if enc.encode(&options, &mut out).is_ok() && best.as_ref().is_none_or(|b| out.data().len() < b.len()) {
+            best = Some(out.data().to_vec());
+        }
+    }
+    let best = best?;
+    let reps = (200_000 / nv.max(1)).clamp(1, 50);
+    let t = Instant::now();
+    for _ in 0..reps {
+        let mut buffer = DecoderBuffer::new(&best);
+        let mut m = draco_core::Mesh::new();
+        draco_core::MeshDecoder::new().decode(&mut buffer, &mut m).ok()?;
+        std::hint::black_box(m);
+    }
+    let dec_s = t.elapsed().as_secs_f64() / reps as f64;
+    Some((best.len(), nv as f64 / dec_s / 1e6))
+}
+
 fn row(name: &str, setting: &str, base: &BaseMesh, bitdepth: u8) {
     let (nv, nf) = (base.positions.len(), base.faces.len());
     let mut raw = Vec::new();
@@ -36,14 +79,21 @@ fn row(name: &str, setting: &str, base: &BaseMesh, bitdepth: u8) {
     }
     let dec_s = t.elapsed().as_secs_f64() / reps as f64;
     let bpv = |b: f64| b / nv as f64;
+    let (dbytes, dspeed) = draco(base, bitdepth).unwrap_or((0, 0.0));
+    // The unit: counts and the coding byte, then the body.
+    let mut unit = Vec::new();
+    base.write(bitdepth, &mut unit);
     println!(
-        "| {name} | {setting} | {nv} | {nf} | cut-border | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} |",
+        "| {name} | {setting} | {nv} | {nf} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} |",
         bpv(stats.connectivity_bits),
         bpv(stats.geometry_bits),
-        bpv(body.len() as f64 * 8.0),
+        bpv(unit.len() as f64 * 8.0),
         bpv(raw.len() as f64 * 8.0),
+        bpv(dbytes as f64 * 8.0),
+        unit.len() as f64 / dbytes as f64,
         enc_ms,
-        nv as f64 / dec_s / 1e6
+        nv as f64 / dec_s / 1e6,
+        dspeed
     );
 }
 

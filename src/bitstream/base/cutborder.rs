@@ -85,6 +85,9 @@ struct Machine {
     nodes: Vec<Node>,
     stack: Vec<Border>,
     faces: Vec<[u32; 3]>,
+    /// Every interior edge once, as (x, y, p, q): the edge {x, y} and the third vertices p, q of
+    /// its two faces. The parallelograms of §7.3.2's position prediction.
+    pairs: Vec<[u32; 4]>,
     work: u64,
 }
 
@@ -138,6 +141,8 @@ impl Machine {
         if t == a || t == b {
             return decode_error("base: cut-border triangle repeats a vertex");
         }
+        let opp = self.nodes[self.top().gate as usize].opp;
+        self.pairs.push([a, b, t, opp]);
         self.faces.push([b, a, t]);
         Ok(())
     }
@@ -183,6 +188,7 @@ impl Machine {
         }
         let (a, b, _) = self.gate();
         self.face(b, a, t)?;
+        self.pairs.push([b, t, a, self.nodes[h as usize].opp]);
         self.nodes[g as usize].opp = b;
         let i = self.next(h);
         self.link(g, i);
@@ -203,6 +209,7 @@ impl Machine {
         }
         let (a, b, _) = self.gate();
         self.face(b, a, t)?;
+        self.pairs.push([t, a, b, self.nodes[p as usize].opp]);
         self.nodes[p as usize].opp = a;
         let h = self.next(g);
         self.link(p, h);
@@ -223,6 +230,9 @@ impl Machine {
         }
         let (a, b, _) = self.gate();
         self.face(b, a, t)?;
+        let (h, p) = (self.next(top.gate), self.prev(top.gate));
+        self.pairs.push([b, t, a, self.nodes[h as usize].opp]);
+        self.pairs.push([t, a, b, self.nodes[p as usize].opp]);
         self.stack.pop();
         Ok(())
     }
@@ -362,7 +372,7 @@ impl Models {
     fn new() -> Models {
         Models {
             ops: Default::default(),
-            class: vec![AdaptiveModel::new(); 2 * 3 * 4],
+            class: vec![AdaptiveModel::new(); 4 * 3 * 4],
             sign: Default::default(),
             split: AdaptiveModel::new(),
             merge_k: AdaptiveModel::new(),
@@ -420,15 +430,78 @@ fn get_count(dec: &mut RangeDecoder<'_>, model: &mut AdaptiveModel<33>) -> Resul
     Ok((1u64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? - 1)
 }
 
-/// Parallelogram (`kind` 1) or seed (`kind` 0) prediction, clamped to the grid.
-fn predict(kind: usize, p: [[u32; 3]; 3], max: u32) -> [u32; 3] {
-    std::array::from_fn(|ax| {
-        let v = match kind {
-            1 => p[0][ax] as i64 + p[1][ax] as i64 - p[2][ax] as i64,
-            _ => (p[0][ax] as i64 + p[1][ax] as i64) / 2,
+/// What each vertex's position is predicted from, once the connectivity is known (§7.3.2):
+/// the parallelograms whose three other vertices come earlier in the decoding order, else the
+/// earlier vertices of the first face that holds it, else the previous vertex.
+struct Predictions {
+    start: Vec<u32>,
+    quads: Vec<[u32; 3]>,
+    first_face: Vec<u32>,
+}
+
+impl Predictions {
+    fn new(nv: usize, faces: &[[u32; 3]], pairs: &[[u32; 4]]) -> Predictions {
+        let usable = |[x, y, p, q]: [u32; 4]| {
+            let a = (x.max(y).max(q) < p).then_some((p, [x, y, q]));
+            let b = (x.max(y).max(p) < q).then_some((q, [x, y, p]));
+            [a, b]
         };
-        v.clamp(0, max as i64) as u32
-    })
+        let mut start = vec![0u32; nv + 1];
+        for &pr in pairs {
+            for (v, _) in usable(pr).into_iter().flatten() {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..nv {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut quads = vec![[0u32; 3]; start[nv] as usize];
+        for &pr in pairs {
+            for (v, q) in usable(pr).into_iter().flatten() {
+                quads[fill[v as usize] as usize] = q;
+                fill[v as usize] += 1;
+            }
+        }
+        let mut first_face = vec![NONE; nv];
+        for (i, f) in faces.iter().enumerate() {
+            for &v in f {
+                if first_face[v as usize] == NONE {
+                    first_face[v as usize] = i as u32;
+                }
+            }
+        }
+        Predictions { start, quads, first_face }
+    }
+
+    /// The prediction of vertex v and its context kind: 3 for two or more parallelograms, 2 for
+    /// one, 1 for a face mean, 0 for the previous vertex.
+    fn predict(&self, v: usize, faces: &[[u32; 3]], pos: &[[u32; 3]], max: u32) -> (usize, [u32; 3]) {
+        let quads = &self.quads[self.start[v] as usize..self.start[v + 1] as usize];
+        let mean = |sum: [i64; 3], n: i64| sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32);
+        if !quads.is_empty() {
+            let mut sum = [0i64; 3];
+            for &[x, y, o] in quads {
+                for ax in 0..3 {
+                    sum[ax] += pos[x as usize][ax] as i64 + pos[y as usize][ax] as i64 - pos[o as usize][ax] as i64;
+                }
+            }
+            return (if quads.len() >= 2 { 3 } else { 2 }, mean(sum, quads.len() as i64));
+        }
+        if let Some(f) = faces.get(self.first_face[v] as usize) {
+            let (mut sum, mut n) = ([0i64; 3], 0);
+            for &u in f.iter().filter(|&&u| (u as usize) < v) {
+                n += 1;
+                for ax in 0..3 {
+                    sum[ax] += pos[u as usize][ax] as i64;
+                }
+            }
+            if n > 0 {
+                return (1, mean(sum, n));
+            }
+        }
+        (0, if v == 0 { [max.div_ceil(2); 3] } else { pos[v - 1] })
+    }
 }
 
 fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
@@ -469,14 +542,6 @@ fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [
         prev_class = c;
     }
     Ok(out)
-}
-
-fn seed_predictions(prev: Option<[u32; 3]>, v: &[[u32; 3]], max: u32) -> [u32; 3] {
-    match v.len() {
-        0 => prev.unwrap_or([max.div_ceil(2); 3]),
-        1 => v[0],
-        _ => predict(0, [v[0], v[1], v[0]], max),
-    }
 }
 
 /// Encodes a mesh, or returns `None` when it is not one the cut-border coder takes (the caller
@@ -531,8 +596,6 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
         new_id[v as usize] = order.len() as u32;
         order.push(v);
     };
-    let pos = |v: u32| m.positions[v as usize];
-    let mut last_pos: Option<[u32; 3]> = None;
     while mach.faces.len() < nf {
         if mach.stack.is_empty() {
             while visited[next_seed] {
@@ -542,19 +605,14 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
             if f.iter().any(|&v| new_id[v as usize] != NONE) {
                 return None; // a vertex shared with a finished part: non-manifold vertex
             }
-            let mut coded = Vec::new();
             for &v in &f {
-                let pred = seed_predictions(last_pos, &coded, max);
-                stats.geometry_bits += put_position(&mut enc, &mut models, 0, pred, pos(v));
-                coded.push(pos(v));
                 add_vertex(v, &mut new_id);
             }
-            last_pos = Some(pos(f[2]));
             visited[next_seed] = true;
             mach.seed(f);
             continue;
         }
-        let (a, b, o) = mach.gate();
+        let (a, b, _) = mach.gate();
         let op = match across.get(&(b, a)) {
             None => {
                 mach.border();
@@ -569,9 +627,6 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                 let t = f.into_iter().find(|&v| v != a && v != b)?;
                 if new_id[t as usize] == NONE {
                     put_op(&mut enc, &mut models, prev_op, Op::C, &mut stats);
-                    let pred = predict(1, [pos(a), pos(b), pos(o)], max);
-                    stats.geometry_bits += put_position(&mut enc, &mut models, 1, pred, pos(t));
-                    last_pos = Some(pos(t));
                     add_vertex(t, &mut new_id);
                     mach.new_vertex(t).ok()?;
                     prev_op = Op::C;
@@ -618,12 +673,19 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
     if order.len() != nv || mach.work > work_limit(nf) {
         return None;
     }
-    let body = enc.finish();
-    // The decoder's mesh, in its canonical order, must be the input renumbered.
+    // Positions, in decoding order, once the whole connectivity is known.
+    let renumber = |v: u32| new_id[v as usize];
     let expect = BaseMesh {
         positions: order.iter().map(|&v| m.positions[v as usize]).collect(),
-        faces: mach.faces.iter().map(|f| f.map(|v| new_id[v as usize])).collect(),
+        faces: mach.faces.iter().map(|f| f.map(renumber)).collect(),
     };
+    let pairs: Vec<[u32; 4]> = mach.pairs.iter().map(|p| p.map(renumber)).collect();
+    let preds = Predictions::new(nv, &expect.faces, &pairs);
+    for v in 0..nv {
+        let (kind, pred) = preds.predict(v, &expect.faces, &expect.positions, max);
+        stats.geometry_bits += put_position(&mut enc, &mut models, kind, pred, expect.positions[v]);
+    }
+    let body = enc.finish();
     stats.work = mach.work;
     match decode(&body, nv, nf, bitdepth) {
         Ok(d) if d == expect => Some((body, stats)),
@@ -664,7 +726,7 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
     let mut dec = RangeDecoder::new(data);
     let mut models = Models::new();
     let mut mach = Machine::default();
-    let mut positions: Vec<[u32; 3]> = Vec::new();
+    let mut vertices = 0usize;
     let mut prev_op = Op::C;
     let limit = work_limit(nf);
     while mach.faces.len() < nf {
@@ -675,30 +737,22 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
             return decode_error(format!("base: cut-border traversal exceeds its work limit {limit}"));
         }
         if mach.stack.is_empty() {
-            if positions.len() + 3 > nv {
+            if vertices + 3 > nv {
                 return decode_error(format!("base: a new component needs 3 vertices, {nv} declared"));
             }
-            let n0 = positions.len() as u32;
-            let mut coded = Vec::new();
-            for _ in 0..3 {
-                let pred = seed_predictions(positions.last().copied(), &coded, max);
-                let p = get_position(&mut dec, &mut models, 0, pred, max)?;
-                coded.push(p);
-                positions.push(p);
-            }
+            let n0 = vertices as u32;
+            vertices += 3;
             mach.seed([n0, n0 + 1, n0 + 2]);
             continue;
         }
         let op = OPS[dec.get(&mut models.ops[prev_op as usize])?];
         match op {
             Op::C => {
-                if positions.len() >= nv {
+                if vertices >= nv {
                     return decode_error(format!("base: more than the {nv} declared vertices"));
                 }
-                let (a, b, o) = mach.gate();
-                let pred = predict(1, [positions[a as usize], positions[b as usize], positions[o as usize]], max);
-                positions.push(get_position(&mut dec, &mut models, 1, pred, max)?);
-                mach.new_vertex((positions.len() - 1) as u32)?;
+                mach.new_vertex(vertices as u32)?;
+                vertices += 1;
             }
             Op::L => mach.connect_forward()?,
             Op::R => mach.connect_backward()?,
@@ -716,11 +770,17 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
         }
         prev_op = op;
     }
-    if positions.len() != nv {
-        return decode_error(format!("base: decoded {} vertices, {nv} declared", positions.len()));
+    if vertices != nv {
+        return decode_error(format!("base: decoded {vertices} vertices, {nv} declared"));
     }
-    if dec.overrun() > OVERRUN_SLACK {
-        return decode_error("base: cut-border data ends early");
+    let preds = Predictions::new(nv, &mach.faces, &mach.pairs);
+    let mut positions: Vec<[u32; 3]> = Vec::with_capacity(nv);
+    for v in 0..nv {
+        let (kind, pred) = preds.predict(v, &mach.faces, &positions, max);
+        positions.push(get_position(&mut dec, &mut models, kind, pred, max)?);
+        if dec.overrun() > OVERRUN_SLACK {
+            return decode_error("base: cut-border data ends early");
+        }
     }
     Ok(BaseMesh { positions, faces: mach.faces })
 }
