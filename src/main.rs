@@ -657,9 +657,11 @@ fn print_frame(v: &serde_json::Value) {
         s(&v["update_weight"])
     );
     println!(
-        "base mesh: {} vertices, {} faces; subdivided: {} vertices, {} faces",
+        "base mesh: {} vertices, {} faces ({}, {} bytes); subdivided: {} vertices, {} faces",
         s(&v["base_vertices"]),
         s(&v["base_faces"]),
+        s(&v["base_coding"]),
+        s(&v["base_bytes"]),
         s(&v["subdivided_vertices"]),
         s(&v["subdivided_faces"])
     );

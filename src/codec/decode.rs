@@ -1,6 +1,7 @@
 //! The decoder: bytes → header → base → hierarchy → passes → coefficients → mesh (spec §9).
 
 use super::{Geometry, reconstruct};
+use crate::bitstream::base::BaseCoding;
 use crate::bitstream::{BaseMesh, ByteReader, FrameHeader, pass};
 use crate::error::{Result, config_error, decode_error};
 use crate::mesh::Mesh;
@@ -22,6 +23,9 @@ pub struct DecodedFrame {
     pub mesh: Mesh,
     pub header: FrameHeader,
     pub base: BaseMesh,
+    /// How the base-mesh unit was coded, and its size in bytes.
+    pub base_coding: BaseCoding,
+    pub base_bytes: usize,
     pub geometry: Geometry,
     /// The reconstructed coefficients (exact when every pass was decoded).
     pub coefficients: Coefficients,
@@ -43,7 +47,8 @@ pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> 
             return config_error(format!("level {j} is outside [0, {}] for this frame", header.levels));
         }
     }
-    let base = BaseMesh::read(r.sized("frame: base_mesh_unit")?, header.bitdepth)?;
+    let base_unit = r.sized("frame: base_mesh_unit")?;
+    let (base, base_coding) = BaseMesh::read_with_coding(base_unit, header.bitdepth)?;
     let geometry = Geometry::build(&base, header.levels, header.frame)?;
     let n0 = geometry.hierarchy.base_vertices();
     let mut zt = ZerotreeDecoder::new(&geometry.tree, &header.plans, n0);
@@ -70,6 +75,8 @@ pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> 
         mesh,
         header,
         base,
+        base_coding,
+        base_bytes: base_unit.len(),
         passes: zt.passes_done(),
         total_passes,
         geometry,

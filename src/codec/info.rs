@@ -66,6 +66,11 @@ pub fn describe(frame: &DecodedFrame, total_bytes: usize) -> Value {
         "scale": h.scale,
         "base_vertices": frame.base.positions.len(),
         "base_faces": frame.base.faces.len(),
+        "base_coding": match frame.base_coding {
+            crate::bitstream::base::BaseCoding::Raw => "raw",
+            crate::bitstream::base::BaseCoding::CutBorder => "cut-border",
+        },
+        "base_bytes": frame.base_bytes,
         "subdivided_vertices": hier.total_vertices(),
         "subdivided_faces": hier.faces.last().map_or(0, |f| f.len()),
         "components": comps,

@@ -1,4 +1,4 @@
-//! The cut-border base-mesh coder (spec §7.3.2).
+//! The cut-border base-mesh coder (spec §7.3.2, decoding process §9.10).
 //!
 //! Connectivity is coded by a cut-border traversal in the manner of Gumhold and Straßer's
 //! cut-border machine (and Rossignac's EdgeBreaker). A stack of *cut borders*, cyclic lists of
@@ -24,7 +24,7 @@
 //! previous axis's class), a sign, and the remaining bits bypass coded.
 //!
 //! The decoder's work is linear in the unit: borders are linked lists, so every operation is
-//! O(1) except the walks of `S`, `M` and `B`, whose total is bounded by spec §7.3.2
+//! O(1) except the walks of `S`, `M` and `B`, whose total is bounded by spec §9.10.2
 //! ([`work_limit`]); the encoder falls back to raw coding for a mesh that would exceed it.
 //!
 //! This work is based on: S. Gumhold and W. Straßer, "Real time compression of triangle mesh
@@ -51,9 +51,16 @@ enum Op {
 
 const OPS: [Op; 7] = [Op::C, Op::L, Op::R, Op::E, Op::S, Op::M, Op::B];
 
-/// The most border-walk steps a unit may need: 16 per face plus 4096 (spec §7.3.2).
+/// The most border-walk steps a unit may need: 16 per face plus 4096 (spec §9.10.2).
 pub fn work_limit(num_faces: usize) -> u64 {
     16 * num_faces as u64 + 4096
+}
+
+/// A body of n bytes may declare at most `64·n + 4096` faces (spec §9.10): real meshes need
+/// several bits per face, and the bound keeps a few hostile bytes from claiming, and making
+/// the decoder build, millions of faces out of highly probable symbols.
+pub fn face_limit(body_len: usize) -> u64 {
+    64 * body_len as u64 + 4096
 }
 
 /// Bytes the range decoder may read past the body before the data counts as truncated.
@@ -86,8 +93,10 @@ struct Machine {
     stack: Vec<Border>,
     faces: Vec<[u32; 3]>,
     /// Every interior edge once, as (x, y, p, q): the edge {x, y} and the third vertices p, q of
-    /// its two faces. The parallelograms of §7.3.2's position prediction.
+    /// its two faces. The parallelograms of §9.10.3.
     pairs: Vec<[u32; 4]>,
+    /// Faces decoded so far around each vertex: the operation context (§9.10.2).
+    degree: Vec<u32>,
     work: u64,
 }
 
@@ -135,6 +144,25 @@ impl Machine {
         }
         self.stack.push(Border { gate: n[0], len: 3, open: 3 });
         self.faces.push(v);
+        self.count_face(v);
+    }
+
+    fn count_face(&mut self, f: [u32; 3]) {
+        for v in f {
+            let v = v as usize;
+            if v >= self.degree.len() {
+                self.degree.resize(v + 1, 0);
+            }
+            self.degree[v] += 1;
+        }
+    }
+
+    /// The operation model's context: the previous operation and how many faces the gate's
+    /// two vertices already have (a vertex's fan tends to close at its valence).
+    fn op_context(&self, prev: Op) -> usize {
+        let (a, b, _) = self.gate();
+        let d = |v: u32| self.degree.get(v as usize).map_or(0, |&d| d.min(7) as usize);
+        (prev as usize * 8 + d(b)) * 2 + d(a).min(1)
     }
 
     fn face(&mut self, b: u32, a: u32, t: u32) -> Result<()> {
@@ -144,6 +172,7 @@ impl Machine {
         let opp = self.nodes[self.top().gate as usize].opp;
         self.pairs.push([a, b, t, opp]);
         self.faces.push([b, a, t]);
+        self.count_face([b, a, t]);
         Ok(())
     }
 
@@ -354,13 +383,15 @@ pub struct Stats {
     pub geometry_bits: f64,
     /// Operation counts, in `C L R E S M B` order.
     pub ops: [u32; 7],
-    /// Border-walk steps (spec §7.3.2's work).
+    /// Border-walk steps (spec §9.10.2's work count).
     pub work: u64,
 }
 
 /// The range-coder models.
 struct Models {
-    ops: [AdaptiveModel<7>; 7],
+    ops: Vec<AdaptiveModel<7>>,
+    /// The first bit below a residual's leading one, per class.
+    mantissa_top: [AdaptiveModel<2>; 17],
     class: Vec<AdaptiveModel<17>>,
     sign: [AdaptiveModel<2>; 3],
     split: AdaptiveModel<33>,
@@ -371,7 +402,8 @@ struct Models {
 impl Models {
     fn new() -> Models {
         Models {
-            ops: Default::default(),
+            ops: vec![AdaptiveModel::new(); 7 * 8 * 2],
+            mantissa_top: Default::default(),
             class: vec![AdaptiveModel::new(); 4 * 3 * 4],
             sign: Default::default(),
             split: AdaptiveModel::new(),
@@ -430,7 +462,7 @@ fn get_count(dec: &mut RangeDecoder<'_>, model: &mut AdaptiveModel<33>) -> Resul
     Ok((1u64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? - 1)
 }
 
-/// What each vertex's position is predicted from, once the connectivity is known (§7.3.2):
+/// What each vertex's position is predicted from, once the connectivity is known (§9.10.3):
 /// the parallelograms whose three other vertices come earlier in the decoding order, else the
 /// earlier vertices of the first face that holds it, else the previous vertex.
 struct Predictions {
@@ -514,9 +546,16 @@ fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32;
         bits += model.cost(c);
         enc.put(model, c);
         if c > 0 {
-            bits += m.sign[ax].cost((r < 0) as usize) + (c - 1) as f64;
+            bits += m.sign[ax].cost((r < 0) as usize);
             enc.put(&mut m.sign[ax], (r < 0) as usize);
-            put_mantissa(enc, r.unsigned_abs() - (1 << (c - 1)), c as u32 - 1);
+            let w = r.unsigned_abs() - (1 << (c - 1));
+            if c >= 2 {
+                // The first bit below the leading one is skewed towards 0 (Laplacian residuals).
+                let top = (w >> (c - 2)) as usize & 1;
+                bits += m.mantissa_top[c].cost(top) + (c - 2) as f64;
+                enc.put(&mut m.mantissa_top[c], top);
+                put_mantissa(enc, w & ((1 << (c - 2)) - 1), c as u32 - 2);
+            }
         }
         prev_class = c;
     }
@@ -531,7 +570,12 @@ fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [
         let mut r = 0i64;
         if c > 0 {
             let neg = dec.get(&mut m.sign[ax])? == 1;
-            let mag = (1i64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? as i64;
+            let mut w = 0i64;
+            if c >= 2 {
+                let top = dec.get(&mut m.mantissa_top[c])? as i64;
+                w = (top << (c - 2)) | get_mantissa(dec, c as u32 - 2)? as i64;
+            }
+            let mag = (1i64 << (c - 1)) + w;
             r = if neg { -mag } else { mag };
         }
         let v = pred[ax] as i64 + r;
@@ -585,8 +629,8 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
     let mut enc = RangeEncoder::new();
     let mut prev_op = Op::C;
     let mut stats = Stats::default();
-    let put_op = |enc: &mut RangeEncoder, models: &mut Models, prev: Op, op: Op, stats: &mut Stats| {
-        let model = &mut models.ops[prev as usize];
+    let put_op = |enc: &mut RangeEncoder, models: &mut Models, ctx: usize, op: Op, stats: &mut Stats| {
+        let model = &mut models.ops[ctx];
         stats.connectivity_bits += model.cost(op as usize);
         stats.ops[op as usize] += 1;
         enc.put(model, op as usize);
@@ -613,6 +657,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
             continue;
         }
         let (a, b, _) = mach.gate();
+        let ctx = mach.op_context(prev_op);
         let op = match across.get(&(b, a)) {
             None => {
                 mach.border();
@@ -626,7 +671,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                 let f = m.faces[fi as usize];
                 let t = f.into_iter().find(|&v| v != a && v != b)?;
                 if new_id[t as usize] == NONE {
-                    put_op(&mut enc, &mut models, prev_op, Op::C, &mut stats);
+                    put_op(&mut enc, &mut models, ctx, Op::C, &mut stats);
                     add_vertex(t, &mut new_id);
                     mach.new_vertex(t).ok()?;
                     prev_op = Op::C;
@@ -644,14 +689,14 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                     mach.connect_backward().ok()?;
                     Op::R
                 } else if let Some(d) = find_on_top(&mach, t) {
-                    put_op(&mut enc, &mut models, prev_op, Op::S, &mut stats);
+                    put_op(&mut enc, &mut models, ctx, Op::S, &mut stats);
                     stats.connectivity_bits += put_count(&mut enc, &mut models.split, d - 1);
                     mach.split(d).ok()?;
                     prev_op = Op::S;
                     mach.check();
                     continue;
                 } else if let Some((k, j)) = find_below(&mach, t) {
-                    put_op(&mut enc, &mut models, prev_op, Op::M, &mut stats);
+                    put_op(&mut enc, &mut models, ctx, Op::M, &mut stats);
                     stats.connectivity_bits += put_count(&mut enc, &mut models.merge_k, k);
                     stats.connectivity_bits += put_count(&mut enc, &mut models.merge_j, j);
                     mach.merge(k, j).ok()?;
@@ -663,7 +708,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                 }
             }
         };
-        put_op(&mut enc, &mut models, prev_op, op, &mut stats);
+        put_op(&mut enc, &mut models, ctx, op, &mut stats);
         prev_op = op;
         mach.check();
         if mach.work > work_limit(nf) {
@@ -687,6 +732,9 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
     }
     let body = enc.finish();
     stats.work = mach.work;
+    if nf as u64 > face_limit(body.len()) {
+        return None;
+    }
     match decode(&body, nv, nf, bitdepth) {
         Ok(d) if d == expect => Some((body, stats)),
         _ => None,
@@ -723,6 +771,9 @@ fn find_below(mach: &Machine, t: u32) -> Option<(u64, u64)> {
 /// Decodes a cut-border body into a mesh of `nv` vertices and `nf` faces, in canonical order.
 pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMesh> {
     let max = (1u32 << bitdepth) - 1;
+    if nf as u64 > face_limit(data.len()) {
+        return decode_error(format!("base: {nf} faces from {} bytes of cut-border data", data.len()));
+    }
     let mut dec = RangeDecoder::new(data);
     let mut models = Models::new();
     let mut mach = Machine::default();
@@ -745,7 +796,7 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
             mach.seed([n0, n0 + 1, n0 + 2]);
             continue;
         }
-        let op = OPS[dec.get(&mut models.ops[prev_op as usize])?];
+        let op = OPS[dec.get(&mut models.ops[mach.op_context(prev_op)])?];
         match op {
             Op::C => {
                 if vertices >= nv {
@@ -769,6 +820,9 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
             Op::B => mach.border(),
         }
         prev_op = op;
+    }
+    if mach.work > limit {
+        return decode_error(format!("base: cut-border traversal exceeds its work limit {limit}"));
     }
     if vertices != nv {
         return decode_error(format!("base: decoded {vertices} vertices, {nv} declared"));

@@ -4,7 +4,7 @@
 //! base_mesh_unit()
 //!   num_vertices                    uv
 //!   num_faces                       uv
-//!   coding                          u8     0: raw (§7.3.1), 1: cut-border (§7.3.2)
+//!   coding                          u8     0: raw (§7.3.1), 1: cut-border (§7.3.2, §9.10)
 //!   body                            the rest of the unit
 //! ```
 //!
