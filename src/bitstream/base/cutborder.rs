@@ -68,8 +68,8 @@ const OVERRUN_SLACK: usize = 8;
 
 const NONE: u32 = u32::MAX;
 
-/// One directed border edge, `from` → the next node's `from`, with the vertex opposite it in
-/// its coded triangle.
+/// One directed border edge, `from` → the next node's `from`, with `opp`, the corner opposite
+/// it in its coded triangle (corner 3f + k is corner k of output face f).
 #[derive(Clone, Copy, Debug)]
 struct Node {
     from: u32,
@@ -92,9 +92,9 @@ struct Machine {
     nodes: Vec<Node>,
     stack: Vec<Border>,
     faces: Vec<[u32; 3]>,
-    /// Every interior edge once, as (x, y, p, q): the edge {x, y} and the third vertices p, q of
-    /// its two faces. The parallelograms of §9.10.3.
-    pairs: Vec<[u32; 4]>,
+    /// For each corner, the corner opposite it across its opposite edge (NONE on a boundary):
+    /// the corner table the positions are predicted over (§9.10.3).
+    opposite: Vec<u32>,
     /// Faces decoded so far around each vertex: the operation context (§9.10.2).
     degree: Vec<u32>,
     work: u64,
@@ -131,14 +131,16 @@ impl Machine {
         self.stack.last_mut().expect("an active border")
     }
 
-    /// The gate's (a, b, opposite vertex).
+    /// The gate's (a, b, opposite corner).
     fn gate(&self) -> (u32, u32, u32) {
         let g = self.top().gate;
         (self.from(g), self.from(self.next(g)), self.nodes[g as usize].opp)
     }
 
     fn seed(&mut self, v: [u32; 3]) {
-        let n: Vec<u32> = (0..3).map(|i| self.node(v[i], v[(i + 2) % 3])).collect();
+        let c = 3 * self.faces.len() as u32;
+        let n: Vec<u32> = (0..3).map(|i| self.node(v[i], c + (i as u32 + 2) % 3)).collect();
+        self.opposite.extend([NONE; 3]);
         for i in 0..3 {
             self.link(n[i], n[(i + 1) % 3]);
         }
@@ -165,25 +167,34 @@ impl Machine {
         (prev as usize * 8 + d(b)) * 2 + d(a).min(1)
     }
 
-    fn face(&mut self, b: u32, a: u32, t: u32) -> Result<()> {
+    /// Emits the face (b, a, t) across the gate and returns its first corner c: corners c, c + 1,
+    /// c + 2 are b, a, t. The corner of t faces the gate's opposite corner.
+    fn face(&mut self, b: u32, a: u32, t: u32) -> Result<u32> {
         if t == a || t == b {
             return decode_error("base: cut-border triangle repeats a vertex");
         }
-        let opp = self.nodes[self.top().gate as usize].opp;
-        self.pairs.push([a, b, t, opp]);
+        let c = 3 * self.faces.len() as u32;
         self.faces.push([b, a, t]);
+        self.opposite.extend([NONE; 3]);
         self.count_face([b, a, t]);
-        Ok(())
+        let g = self.nodes[self.top().gate as usize].opp;
+        self.pair(c + 2, g);
+        Ok(c)
+    }
+
+    fn pair(&mut self, c: u32, d: u32) {
+        self.opposite[c as usize] = d;
+        self.opposite[d as usize] = c;
     }
 
     /// `C`: t is new.
     fn new_vertex(&mut self, t: u32) -> Result<()> {
         let (a, b, _) = self.gate();
-        self.face(b, a, t)?;
+        let c = self.face(b, a, t)?;
         let g = self.top().gate;
         let h = self.next(g);
-        let x = self.node(t, a);
-        self.nodes[g as usize].opp = b;
+        let x = self.node(t, c + 1);
+        self.nodes[g as usize].opp = c;
         self.link(g, x);
         self.link(x, h);
         let top = self.top_mut();
@@ -216,9 +227,9 @@ impl Machine {
             return decode_error("base: L without an open edge after the gate");
         }
         let (a, b, _) = self.gate();
-        self.face(b, a, t)?;
-        self.pairs.push([b, t, a, self.nodes[h as usize].opp]);
-        self.nodes[g as usize].opp = b;
+        let c = self.face(b, a, t)?;
+        self.pair(c + 1, self.nodes[h as usize].opp);
+        self.nodes[g as usize].opp = c;
         let i = self.next(h);
         self.link(g, i);
         let top = self.top_mut();
@@ -237,9 +248,9 @@ impl Machine {
             return decode_error("base: R without an open edge before the gate");
         }
         let (a, b, _) = self.gate();
-        self.face(b, a, t)?;
-        self.pairs.push([t, a, b, self.nodes[p as usize].opp]);
-        self.nodes[p as usize].opp = a;
+        let c = self.face(b, a, t)?;
+        self.pair(c, self.nodes[p as usize].opp);
+        self.nodes[p as usize].opp = c + 1;
         let h = self.next(g);
         self.link(p, h);
         let top = self.top_mut();
@@ -258,10 +269,10 @@ impl Machine {
             return decode_error("base: E on a border that is not an open triangle");
         }
         let (a, b, _) = self.gate();
-        self.face(b, a, t)?;
+        let c = self.face(b, a, t)?;
         let (h, p) = (self.next(top.gate), self.prev(top.gate));
-        self.pairs.push([b, t, a, self.nodes[h as usize].opp]);
-        self.pairs.push([t, a, b, self.nodes[p as usize].opp]);
+        self.pair(c + 1, self.nodes[h as usize].opp);
+        self.pair(c, self.nodes[p as usize].opp);
         self.stack.pop();
         Ok(())
     }
@@ -282,10 +293,10 @@ impl Machine {
         }
         let (a, b, _) = self.gate();
         let t = self.from(j);
-        self.face(b, a, t)?;
+        let c = self.face(b, a, t)?;
         let pj = self.prev(j);
-        let z = self.node(t, a);
-        self.nodes[g as usize].opp = b;
+        let z = self.node(t, c + 1);
+        self.nodes[g as usize].opp = c;
         self.link(g, j);
         self.link(pj, z);
         self.link(z, h);
@@ -316,13 +327,13 @@ impl Machine {
         }
         let (a, b, _) = self.gate();
         let t = self.from(jn);
-        self.face(b, a, t)?;
+        let c = self.face(b, a, t)?;
         let top = self.top();
         let g = top.gate;
         let h = self.next(g);
         let pj = self.prev(jn);
-        let z = self.node(t, a);
-        self.nodes[g as usize].opp = b;
+        let z = self.node(t, c + 1);
+        self.nodes[g as usize].opp = c;
         self.link(g, jn);
         self.link(pj, z);
         self.link(z, h);
@@ -392,6 +403,10 @@ struct Models {
     ops: Vec<AdaptiveModel<7>>,
     /// The first bit below a residual's leading one, per class.
     mantissa_top: [AdaptiveModel<2>; 17],
+    /// The largest residual class of the previous position: axis 0's context.
+    last_class: usize,
+    /// Which of 2, 3 or 4 parallelograms predict a vertex (mask − 1), by count.
+    subset: [AdaptiveModel<15>; 3],
     class: Vec<AdaptiveModel<17>>,
     sign: [AdaptiveModel<2>; 3],
     split: AdaptiveModel<33>,
@@ -404,6 +419,8 @@ impl Models {
         Models {
             ops: vec![AdaptiveModel::new(); 7 * 8 * 2],
             mantissa_top: Default::default(),
+            last_class: 0,
+            subset: Default::default(),
             class: vec![AdaptiveModel::new(); 4 * 3 * 4],
             sign: Default::default(),
             split: AdaptiveModel::new(),
@@ -462,86 +479,173 @@ fn get_count(dec: &mut RangeDecoder<'_>, model: &mut AdaptiveModel<33>) -> Resul
     Ok((1u64 << (c - 1)) + get_mantissa(dec, c as u32 - 1)? - 1)
 }
 
-/// What each vertex's position is predicted from, once the connectivity is known (§9.10.3):
-/// the parallelograms whose three other vertices come earlier in the decoding order, else the
-/// earlier vertices of the first face that holds it, else the previous vertex.
-struct Predictions {
-    start: Vec<u32>,
-    quads: Vec<[u32; 3]>,
-    first_face: Vec<u32>,
+/// At most this many parallelograms predict a vertex (the first in corner order).
+const MAX_PARALLELOGRAMS: usize = 4;
+
+/// The mean of the parallelograms selected by `mask` (bit i: parallelogram i), rounded and
+/// clamped like every prediction.
+fn subset_mean(quads: &[[i64; 3]], mask: usize, max: u32) -> [u32; 3] {
+    let (mut sum, mut n) = ([0i64; 3], 0i64);
+    for (i, q) in quads.iter().enumerate() {
+        if mask >> i & 1 == 1 {
+            for ax in 0..3 {
+                sum[ax] += q[ax];
+            }
+            n += 1;
+        }
+    }
+    sum.map(|s| (s + n / 2).div_euclid(n.max(1)).clamp(0, max as i64) as u32)
 }
 
-impl Predictions {
-    fn new(nv: usize, faces: &[[u32; 3]], pairs: &[[u32; 4]]) -> Predictions {
-        let usable = |[x, y, p, q]: [u32; 4]| {
-            let a = (x.max(y).max(q) < p).then_some((p, [x, y, q]));
-            let b = (x.max(y).max(p) < q).then_some((q, [x, y, p]));
-            [a, b]
-        };
-        let mut start = vec![0u32; nv + 1];
-        for &pr in pairs {
-            for (v, _) in usable(pr).into_iter().flatten() {
-                start[v as usize + 1] += 1;
-            }
+/// Compressed rows: `items[start[i]..start[i + 1]]` for each i.
+struct Rows {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Rows {
+    /// Rows for `n` keys from (key, item) pairs, items in the order given.
+    fn new(n: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Rows {
+        let mut start = vec![0u32; n + 1];
+        for (k, _) in pairs.clone() {
+            start[k as usize + 1] += 1;
         }
-        for i in 0..nv {
+        for i in 0..n {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut quads = vec![[0u32; 3]; start[nv] as usize];
-        for &pr in pairs {
-            for (v, q) in usable(pr).into_iter().flatten() {
-                quads[fill[v as usize] as usize] = q;
-                fill[v as usize] += 1;
-            }
+        let mut items = vec![0u32; start[n] as usize];
+        for (k, it) in pairs {
+            items[fill[k as usize] as usize] = it;
+            fill[k as usize] += 1;
         }
-        let mut first_face = vec![NONE; nv];
-        for (i, f) in faces.iter().enumerate() {
-            for &v in f {
-                if first_face[v as usize] == NONE {
-                    first_face[v as usize] = i as u32;
-                }
-            }
-        }
-        Predictions { start, quads, first_face }
+        Rows { start, items }
     }
 
-    /// The prediction of vertex v and its context kind: 3 for two or more parallelograms, 2 for
-    /// one, 1 for a face mean, 0 for the previous vertex.
-    fn predict(&self, v: usize, faces: &[[u32; 3]], pos: &[[u32; 3]], max: u32) -> (usize, [u32; 3]) {
-        let quads = &self.quads[self.start[v] as usize..self.start[v + 1] as usize];
-        let mean = |sum: [i64; 3], n: i64| sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32);
-        if !quads.is_empty() {
-            let mut sum = [0i64; 3];
-            for &[x, y, o] in quads {
-                for ax in 0..3 {
-                    sum[ax] += pos[x as usize][ax] as i64 + pos[y as usize][ax] as i64 - pos[o as usize][ax] as i64;
-                }
-            }
-            return (if quads.len() >= 2 { 3 } else { 2 }, mean(sum, quads.len() as i64));
-        }
-        if let Some(f) = faces.get(self.first_face[v] as usize) {
-            let (mut sum, mut n) = ([0i64; 3], 0);
-            for &u in f.iter().filter(|&&u| (u as usize) < v) {
-                n += 1;
-                for ax in 0..3 {
-                    sum[ax] += pos[u as usize][ax] as i64;
-                }
-            }
-            if n > 0 {
-                return (1, mean(sum, n));
-            }
-        }
-        (0, if v == 0 { [max.div_ceil(2); 3] } else { pos[v - 1] })
+    fn row(&self, i: usize) -> &[u32] {
+        &self.items[self.start[i] as usize..self.start[i + 1] as usize]
     }
 }
 
+/// Codes (or decodes) every position in *prediction-degree order* (§9.10.3): next is always a
+/// vertex with the most parallelograms whose three other vertices are known, so most vertices
+/// are predicted from several. `code(v, kind, prediction)` returns v's position.
+///
+/// The parallelogram of corner c (vertex v, with x and y the other corners of its face) is
+/// `P_x + P_y − P_u`, u the vertex of the opposite corner. Kind: 3 for two or more
+/// parallelograms, 2 for one, 1 for the mean of known vertices sharing a face with v, 0 for a
+/// vertex with no known neighbour (the previous position, or the grid centre).
+fn traverse_positions(
+    nv: usize,
+    faces: &[[u32; 3]],
+    opposite: &[u32],
+    max: u32,
+    mut code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
+) -> Result<Vec<[u32; 3]>> {
+    let flat = faces.as_flattened();
+    let corner = |c: u32| flat[c as usize];
+    let next = |c: u32| if c % 3 == 2 { c - 2 } else { c + 1 };
+    let prev = |c: u32| if c % 3 == 0 { c + 2 } else { c - 1 };
+    let corners = Rows::new(nv, flat.iter().enumerate().map(|(c, &v)| (v, c as u32)));
+    let mut pos = vec![[0u32; 3]; nv];
+    let mut known = vec![false; nv];
+    let mut touched = vec![false; nv];
+    let mut avail = vec![0u32; nv];
+    // Per corner with a parallelogram, how many of its three other vertices are still unknown.
+    let mut missing: Vec<u8> = opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect();
+    let mut buckets: [Vec<u32>; 4] = Default::default();
+    let mut next_seed = 0usize;
+    let mut last = [max.div_ceil(2); 3];
+    let mean = |sum: [i64; 3], n: i64| sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32);
+    for _ in 0..nv {
+        // The highest non-empty bucket's most recent entry that is still current; else a seed.
+        let mut pick = None;
+        'find: for b in (0..4).rev() {
+            while let Some(v) = buckets[b].pop() {
+                if !known[v as usize] && avail[v as usize].min(3) as usize == b {
+                    pick = Some(v as usize);
+                    break 'find;
+                }
+            }
+        }
+        let v = match pick {
+            Some(v) => v,
+            None => {
+                while known[next_seed] {
+                    next_seed += 1;
+                }
+                next_seed
+            }
+        };
+        let (mut sum, mut n) = ([0i64; 3], 0i64);
+        let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
+        let mut nq = 0;
+        let kind = if avail[v] > 0 {
+            for &c in corners.row(v) {
+                if missing[c as usize] == 0 && nq < MAX_PARALLELOGRAMS {
+                    let [x, y, u] = [next(c), prev(c), opposite[c as usize]].map(|k| pos[corner(k) as usize]);
+                    quads[nq] = std::array::from_fn(|ax| x[ax] as i64 + y[ax] as i64 - u[ax] as i64);
+                    nq += 1;
+                }
+            }
+            if nq >= 2 { 3 } else { 2 }
+        } else if touched[v] {
+            for &c in corners.row(v) {
+                for u in [corner(next(c)), corner(prev(c))] {
+                    if known[u as usize] {
+                        for ax in 0..3 {
+                            sum[ax] += pos[u as usize][ax] as i64;
+                        }
+                        n += 1;
+                    }
+                }
+            }
+            1
+        } else {
+            0
+        };
+        let pred = if kind == 0 { last } else { mean(sum, n.max(1)) };
+        pos[v] = code(v, kind, pred, &quads[..nq])?;
+        last = pos[v];
+        known[v] = true;
+        // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
+        // of their x, y) and of the corners opposite v's (v is their u).
+        for &c in corners.row(v) {
+            let o = opposite[c as usize];
+            for k in [next(c), prev(c), o] {
+                if k == NONE {
+                    continue;
+                }
+                let w = corner(k) as usize;
+                if known[w] {
+                    continue;
+                }
+                if k != o && !touched[w] {
+                    touched[w] = true;
+                    buckets[avail[w].min(3) as usize].push(w as u32);
+                }
+                let m = &mut missing[k as usize];
+                if *m != u8::MAX {
+                    *m -= 1;
+                    if *m == 0 {
+                        avail[w] += 1;
+                        buckets[avail[w].min(3) as usize].push(w as u32);
+                    }
+                }
+            }
+        }
+    }
+    Ok(pos)
+}
+
 fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
-    let mut prev_class = 0;
+    let mut prev_class = m.last_class;
+    let mut largest = 0;
     let mut bits = 0.0;
     for ax in 0..3 {
         let r = pos[ax] as i64 - pred[ax] as i64;
         let c = class_of(r.unsigned_abs());
+        largest = largest.max(c);
         let model = &mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)];
         bits += model.cost(c);
         enc.put(model, c);
@@ -559,14 +663,37 @@ fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32;
         }
         prev_class = c;
     }
+    m.last_class = largest;
+    bits
+}
+
+/// What [`put_position`] would spend, without coding or adapting.
+fn position_cost(m: &Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
+    let mut prev_class = m.last_class;
+    let mut bits = 0.0;
+    for ax in 0..3 {
+        let r = pos[ax] as i64 - pred[ax] as i64;
+        let c = class_of(r.unsigned_abs());
+        bits += m.class[(kind * 3 + ax) * 4 + bucket(prev_class)].cost(c);
+        if c > 0 {
+            bits += m.sign[ax].cost((r < 0) as usize);
+            if c >= 2 {
+                let top = ((r.unsigned_abs() - (1 << (c - 1))) >> (c - 2)) as usize & 1;
+                bits += m.mantissa_top[c].cost(top) + (c - 2) as f64;
+            }
+        }
+        prev_class = c;
+    }
     bits
 }
 
 fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [u32; 3], max: u32) -> Result<[u32; 3]> {
     let mut out = [0u32; 3];
-    let mut prev_class = 0;
+    let mut prev_class = m.last_class;
+    let mut largest = 0;
     for ax in 0..3 {
         let c = dec.get(&mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)])?;
+        largest = largest.max(c);
         let mut r = 0i64;
         if c > 0 {
             let neg = dec.get(&mut m.sign[ax])? == 1;
@@ -585,6 +712,7 @@ fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [
         out[ax] = v as u32;
         prev_class = c;
     }
+    m.last_class = largest;
     Ok(out)
 }
 
@@ -724,12 +852,30 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
         positions: order.iter().map(|&v| m.positions[v as usize]).collect(),
         faces: mach.faces.iter().map(|f| f.map(renumber)).collect(),
     };
-    let pairs: Vec<[u32; 4]> = mach.pairs.iter().map(|p| p.map(renumber)).collect();
-    let preds = Predictions::new(nv, &expect.faces, &pairs);
-    for v in 0..nv {
-        let (kind, pred) = preds.predict(v, &expect.faces, &expect.positions, max);
-        stats.geometry_bits += put_position(&mut enc, &mut models, kind, pred, expect.positions[v]);
-    }
+    traverse_positions(nv, &expect.faces, &mach.opposite, max, |v, kind, pred, quads| {
+        let target = expect.positions[v];
+        let pred = match quads.len() {
+            0 => pred,
+            1 => subset_mean(quads, 1, max),
+            k => {
+                // The subset of parallelograms whose mean costs least, side information included.
+                let model = &models.subset[k - 2];
+                let best = (1..1usize << k)
+                    .map(|mask| {
+                        let p = subset_mean(quads, mask, max);
+                        (model.cost(mask - 1) + position_cost(&models, kind, p, target), mask)
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map_or(1, |(_, m)| m);
+                stats.geometry_bits += models.subset[k - 2].cost(best - 1);
+                enc.put(&mut models.subset[k - 2], best - 1);
+                subset_mean(quads, best, max)
+            }
+        };
+        stats.geometry_bits += put_position(&mut enc, &mut models, kind, pred, target);
+        Ok(target)
+    })
+    .ok()?;
     let body = enc.finish();
     stats.work = mach.work;
     if nf as u64 > face_limit(body.len()) {
@@ -827,15 +973,18 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
     if vertices != nv {
         return decode_error(format!("base: decoded {vertices} vertices, {nv} declared"));
     }
-    let preds = Predictions::new(nv, &mach.faces, &mach.pairs);
-    let mut positions: Vec<[u32; 3]> = Vec::with_capacity(nv);
-    for v in 0..nv {
-        let (kind, pred) = preds.predict(v, &mach.faces, &positions, max);
-        positions.push(get_position(&mut dec, &mut models, kind, pred, max)?);
+    let positions = traverse_positions(nv, &mach.faces, &mach.opposite, max, |_, kind, pred, quads| {
+        let pred = match quads.len() {
+            0 => pred,
+            1 => subset_mean(quads, 1, max),
+            k => subset_mean(quads, dec.get(&mut models.subset[k - 2])? + 1, max),
+        };
+        let p = get_position(&mut dec, &mut models, kind, pred, max)?;
         if dec.overrun() > OVERRUN_SLACK {
             return decode_error("base: cut-border data ends early");
         }
-    }
+        Ok(p)
+    })?;
     Ok(BaseMesh { positions, faces: mach.faces })
 }
 
