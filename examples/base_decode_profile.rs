@@ -17,5 +17,10 @@ fn main() {
         std::hint::black_box(cutborder::decode(&body, base.positions.len(), base.faces.len(), bd).unwrap());
     }
     let s = t.elapsed().as_secs_f64() / reps as f64;
-    println!("{} vertices, {:.2} ms per decode, {:.2} Mv/s", base.positions.len(), s * 1e3, base.positions.len() as f64 / s / 1e6);
+    println!(
+        "{} vertices, {:.2} ms per decode, {:.2} Mv/s",
+        base.positions.len(),
+        s * 1e3,
+        base.positions.len() as f64 / s / 1e6
+    );
 }

@@ -61,9 +61,15 @@ fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
 fn row(name: &str, setting: &str, base: &BaseMesh, bitdepth: u8) {
     if std::env::var("DRACO_CONN").is_ok() {
         // Draco's connectivity alone, roughly: positions quantized to 1 bit cost almost nothing.
-        let one = BaseMesh { positions: base.positions.iter().map(|p| p.map(|c| c >> (bitdepth - 1))).collect(), faces: base.faces.clone() };
+        let one = BaseMesh {
+            positions: base.positions.iter().map(|p| p.map(|c| c >> (bitdepth - 1))).collect(),
+            faces: base.faces.clone(),
+        };
         if let Some((b, _)) = draco(&one, 1) {
-            eprintln!("{name} {setting}: Draco with 1-bit positions {:.2} bpv", b as f64 * 8.0 / base.positions.len() as f64);
+            eprintln!(
+                "{name} {setting}: Draco with 1-bit positions {:.2} bpv",
+                b as f64 * 8.0 / base.positions.len() as f64
+            );
         }
     }
     let (nv, nf) = (base.positions.len(), base.faces.len());

@@ -67,6 +67,50 @@ impl<const N: usize> AdaptiveModel<N> {
     }
 }
 
+/// An adaptive binary model with a two-rate estimator (spec §9.5.3): the probability of a 0 is
+/// the mean of a fast estimate (adapting by 1/16 per bit) and a slow one (1/128), each in 15-bit
+/// fixed point. The fast half learns a short stream quickly; the slow half settles precisely on
+/// a long one. Coding a bit with it needs no division.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BitModel {
+    fast: u16,
+    slow: u16,
+}
+
+impl Default for BitModel {
+    fn default() -> Self {
+        BitModel { fast: 1 << 14, slow: 1 << 14 }
+    }
+}
+
+impl BitModel {
+    const FAST: u32 = 4;
+    const SLOW: u32 = 7;
+
+    /// P(0) in 15-bit fixed point, in [1, 2^15 − 1].
+    #[inline]
+    fn p0(&self) -> u32 {
+        ((self.fast as u32 + self.slow as u32) >> 1).clamp(1, (1 << 15) - 1)
+    }
+
+    #[inline]
+    fn update(&mut self, bit: bool) {
+        if bit {
+            self.fast -= self.fast >> Self::FAST;
+            self.slow -= self.slow >> Self::SLOW;
+        } else {
+            self.fast += ((1 << 15) - self.fast) >> Self::FAST;
+            self.slow += ((1 << 15) - self.slow) >> Self::SLOW;
+        }
+    }
+
+    /// The model's current estimate of the cost of `bit`, in bits.
+    pub fn cost(&self, bit: bool) -> f64 {
+        let p0 = self.p0() as f64 / 32768.0;
+        -(if bit { 1.0 - p0 } else { p0 }).log2()
+    }
+}
+
 /// Something symbols can be coded into: a range encoder, or a bit counter.
 pub trait SymbolWriter {
     /// Codes symbol `s` with `model` and adapts the model.
@@ -130,6 +174,39 @@ impl RangeEncoder {
         debug_assert!(n <= 16 && (n == 16 || v < 1 << n));
         if n > 0 {
             self.encode(v & ((1 << n) - 1), 1, 1 << n);
+        }
+    }
+
+    /// Codes one bit with an adaptive [`BitModel`] and adapts it (no division).
+    #[inline]
+    pub fn put_bit(&mut self, m: &mut BitModel, bit: bool) {
+        let bound = (self.range >> 15) * m.p0();
+        if bit {
+            self.low += bound as u64;
+            self.range -= bound;
+        } else {
+            self.range = bound;
+        }
+        m.update(bit);
+        while self.range < TOP {
+            self.range <<= 8;
+            self.shift_low();
+        }
+    }
+
+    /// Codes the low `n` bits of `v` (n ≤ 32), most significant first, at exactly one bit each
+    /// (no model, no division).
+    #[inline]
+    pub fn put_direct(&mut self, v: u32, n: u32) {
+        for i in (0..n).rev() {
+            self.range >>= 1;
+            if (v >> i) & 1 == 1 {
+                self.low += self.range as u64;
+            }
+            while self.range < TOP {
+                self.range <<= 8;
+                self.shift_low();
+            }
         }
     }
 
@@ -222,6 +299,45 @@ impl<'a> RangeDecoder<'a> {
         Ok(v)
     }
 
+    /// Decodes one bit with an adaptive [`BitModel`], the inverse of [`RangeEncoder::put_bit`].
+    #[inline]
+    pub fn get_bit(&mut self, m: &mut BitModel) -> bool {
+        let bound = (self.range >> 15) * m.p0();
+        let bit = self.code >= bound;
+        if bit {
+            self.code -= bound;
+            self.range -= bound;
+        } else {
+            self.range = bound;
+        }
+        m.update(bit);
+        while self.range < TOP {
+            self.code = (self.code << 8) | self.next_byte() as u32;
+            self.range <<= 8;
+        }
+        bit
+    }
+
+    /// Decodes `n` direct bits (n ≤ 32), the inverse of [`RangeEncoder::put_direct`]. A code
+    /// value that no encoder can produce (corrupt data) saturates instead of failing.
+    #[inline]
+    pub fn get_direct(&mut self, n: u32) -> u32 {
+        let mut v = 0u32;
+        for _ in 0..n {
+            self.range >>= 1;
+            let bit = self.code >= self.range;
+            if bit {
+                self.code -= self.range;
+            }
+            v = (v << 1) | bit as u32;
+            while self.range < TOP {
+                self.code = (self.code << 8) | self.next_byte() as u32;
+                self.range <<= 8;
+            }
+        }
+        v
+    }
+
     /// Bytes read past the end of the data (zeros supplied by the decoder). A little is normal
     /// (the encoder drops trailing zeros); much more means the data ended early.
     pub fn overrun(&self) -> usize {
@@ -297,6 +413,42 @@ mod tests {
             assert_eq!(dec.get_bits(3).unwrap(), i % 5);
         }
         assert!(dec.overrun() <= 8);
+    }
+
+    #[test]
+    fn verify_bits_and_direct_bits_mix_with_symbols() {
+        let mut enc = RangeEncoder::new();
+        let (mut m, mut b) = (AdaptiveModel::<5>::new(), [BitModel::default(); 3]);
+        let mut s = 12345u32;
+        let mut script = Vec::new();
+        for i in 0..20000u32 {
+            s = s.wrapping_mul(1103515245).wrapping_add(12345);
+            let bit = (s >> 16) % 10 < 2; // skewed
+            let sym = (s >> 20) as usize % 5;
+            let direct = s >> 7 & 0x1FFF;
+            script.push((bit, sym, direct, (i % 3) as usize));
+        }
+        for &(bit, sym, direct, k) in &script {
+            enc.put_bit(&mut b[k], bit);
+            enc.put(&mut m, sym);
+            enc.put_direct(direct, 13);
+        }
+        let bytes = enc.finish();
+        let mut dec = RangeDecoder::new(&bytes);
+        let (mut m, mut b) = (AdaptiveModel::<5>::new(), [BitModel::default(); 3]);
+        for &(bit, sym, direct, k) in &script {
+            assert_eq!(dec.get_bit(&mut b[k]), bit);
+            assert_eq!(dec.get(&mut m).unwrap(), sym);
+            assert_eq!(dec.get_direct(13), direct);
+        }
+        // A skewed bit costs well under one bit once the model has adapted.
+        let mut enc = RangeEncoder::new();
+        let mut bm = BitModel::default();
+        for i in 0..10000 {
+            enc.put_bit(&mut bm, i % 20 == 0);
+        }
+        assert!(enc.finish().len() < 10000 / 8 / 2);
+        assert!(bm.cost(false) < 0.2 && bm.cost(true) > 3.0);
     }
 
     #[test]

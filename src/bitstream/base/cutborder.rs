@@ -19,9 +19,16 @@
 //! with its first triangle's three vertices. Coding stops as soon as every face is coded:
 //! the edges still open are then boundaries, with no `B` needed.
 //!
-//! Positions are predicted by the parallelogram rule, `a + b − o` with o the vertex opposite
-//! the gate, and the residuals are range coded: a magnitude class with context (axis, the
-//! previous axis's class), a sign, and the remaining bits bypass coded.
+//! The operation's context is the previous operation and how many faces the gate's vertices
+//! already have: a vertex's fan tends to close at its valence, so `L` becomes near-certain.
+//!
+//! Positions follow the connectivity, over the corner table the traversal builds, in
+//! *prediction-degree order*: the next vertex is always one with the most complete
+//! parallelograms (`x + y − u` across an edge whose other three vertices are known). With two
+//! to four the encoder picks the subset whose mean costs least and sends it, as Draco's
+//! constrained multi-parallelogram does. Residuals are range coded: a magnitude class with
+//! context (prediction kind, axis, the previous class), then the sign and the bits below the
+//! leading one, the first of them modelled and the rest bypass coded.
 //!
 //! The decoder's work is linear in the unit: borders are linked lists, so every operation is
 //! O(1) except the walks of `S`, `M` and `B`, whose total is bounded by spec §9.10.2
@@ -30,7 +37,8 @@
 //! This work is based on: S. Gumhold and W. Straßer, "Real time compression of triangle mesh
 //! connectivity", SIGGRAPH 1998; J. Rossignac, "Edgebreaker: connectivity compression for
 //! triangle meshes", IEEE TVCG 1999; C. Touma and C. Gotsman, "Triangle mesh compression",
-//! Graphics Interface 1998 (parallelogram prediction).
+//! Graphics Interface 1998 (parallelogram prediction); Draco's prediction-degree traversal and
+//! constrained multi-parallelogram prediction (google/draco, read for the idea, not the code).
 
 use super::BaseMesh;
 use crate::entropy::{AdaptiveModel, RangeDecoder, RangeEncoder, SymbolWriter};
@@ -408,7 +416,6 @@ struct Models {
     /// Which of 2, 3 or 4 parallelograms predict a vertex (mask − 1), by count.
     subset: [AdaptiveModel<15>; 3],
     class: Vec<AdaptiveModel<17>>,
-    sign: [AdaptiveModel<2>; 3],
     split: AdaptiveModel<33>,
     merge_k: AdaptiveModel<33>,
     merge_j: AdaptiveModel<33>,
@@ -422,7 +429,6 @@ impl Models {
             last_class: 0,
             subset: Default::default(),
             class: vec![AdaptiveModel::new(); 4 * 3 * 4],
-            sign: Default::default(),
             split: AdaptiveModel::new(),
             merge_k: AdaptiveModel::new(),
             merge_j: AdaptiveModel::new(),
@@ -545,7 +551,7 @@ fn traverse_positions(
     let flat = faces.as_flattened();
     let corner = |c: u32| flat[c as usize];
     let next = |c: u32| if c % 3 == 2 { c - 2 } else { c + 1 };
-    let prev = |c: u32| if c % 3 == 0 { c + 2 } else { c - 1 };
+    let prev = |c: u32| if c.is_multiple_of(3) { c + 2 } else { c - 1 };
     let corners = Rows::new(nv, flat.iter().enumerate().map(|(c, &v)| (v, c as u32)));
     let mut pos = vec![[0u32; 3]; nv];
     let mut known = vec![false; nv];
@@ -650,8 +656,8 @@ fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32;
         bits += model.cost(c);
         enc.put(model, c);
         if c > 0 {
-            bits += m.sign[ax].cost((r < 0) as usize);
-            enc.put(&mut m.sign[ax], (r < 0) as usize);
+            bits += 1.0;
+            enc.put_bits((r < 0) as u32, 1);
             let w = r.unsigned_abs() - (1 << (c - 1));
             if c >= 2 {
                 // The first bit below the leading one is skewed towards 0 (Laplacian residuals).
@@ -676,7 +682,7 @@ fn position_cost(m: &Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 
         let c = class_of(r.unsigned_abs());
         bits += m.class[(kind * 3 + ax) * 4 + bucket(prev_class)].cost(c);
         if c > 0 {
-            bits += m.sign[ax].cost((r < 0) as usize);
+            bits += 1.0;
             if c >= 2 {
                 let top = ((r.unsigned_abs() - (1 << (c - 1))) >> (c - 2)) as usize & 1;
                 bits += m.mantissa_top[c].cost(top) + (c - 2) as f64;
@@ -696,7 +702,7 @@ fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [
         largest = largest.max(c);
         let mut r = 0i64;
         if c > 0 {
-            let neg = dec.get(&mut m.sign[ax])? == 1;
+            let neg = dec.get_bits(1)? == 1;
             let mut w = 0i64;
             if c >= 2 {
                 let top = dec.get(&mut m.mantissa_top[c])? as i64;
