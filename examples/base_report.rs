@@ -2,7 +2,8 @@
 //! the cut-border coder against the raw unit, on the static meshes and on the base meshes the
 //! front end makes from basketball_player and mitch.
 //!
-//! `cargo run --release --example base_report [-- --frames N]`
+//! `cargo run --release --example base_report [-- --frames N]`. Dynamic rows sum over the frames:
+//! bits per vertex over all of them, the worst single frame against Draco, mean times.
 
 use std::path::Path;
 use std::time::Instant;
@@ -58,56 +59,99 @@ fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
     Some((best.len(), nv as f64 / dec_s / 1e6))
 }
 
-fn row(name: &str, setting: &str, base: &BaseMesh, bitdepth: u8) {
-    if std::env::var("DRACO_CONN").is_ok() {
-        // Draco's connectivity alone, roughly: positions quantized to 1 bit cost almost nothing.
-        let one = BaseMesh {
-            positions: base.positions.iter().map(|p| p.map(|c| c >> (bitdepth - 1))).collect(),
-            faces: base.faces.clone(),
-        };
-        if let Some((b, _)) = draco(&one, 1) {
-            eprintln!(
-                "{name} {setting}: Draco with 1-bit positions {:.2} bpv",
-                b as f64 * 8.0 / base.positions.len() as f64
-            );
-        }
+/// One mesh's figures (bits are totals, speeds in vertices per second).
+#[derive(Clone, Copy, Default)]
+struct Row {
+    meshes: usize,
+    v: usize,
+    f: usize,
+    conn_bits: f64,
+    geom_bits: f64,
+    unit_bits: f64,
+    raw_bits: f64,
+    draco_bits: f64,
+    worst_ratio: f64,
+    enc_s: f64,
+    dec_s: f64,
+    draco_dec_s: f64,
+    fallbacks: usize,
+}
+
+impl Row {
+    fn add(&mut self, o: &Row) {
+        self.meshes += o.meshes;
+        self.v += o.v;
+        self.f += o.f;
+        self.conn_bits += o.conn_bits;
+        self.geom_bits += o.geom_bits;
+        self.unit_bits += o.unit_bits;
+        self.raw_bits += o.raw_bits;
+        self.draco_bits += o.draco_bits;
+        self.worst_ratio = self.worst_ratio.max(o.worst_ratio);
+        self.enc_s += o.enc_s;
+        self.dec_s += o.dec_s;
+        self.draco_dec_s += o.draco_dec_s;
+        self.fallbacks += o.fallbacks;
     }
+
+    fn print(&self, name: &str, setting: &str) {
+        let n = self.meshes.max(1);
+        let bpv = |b: f64| b / self.v.max(1) as f64;
+        println!(
+            "| {name} | {setting} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {:.1} | {:.1} |{}",
+            self.v / n,
+            self.f / n,
+            bpv(self.conn_bits),
+            bpv(self.geom_bits),
+            bpv(self.unit_bits),
+            bpv(self.raw_bits),
+            bpv(self.draco_bits),
+            self.unit_bits / self.draco_bits,
+            self.worst_ratio,
+            self.enc_s * 1e3 / n as f64,
+            self.v as f64 / self.dec_s / 1e6,
+            self.v as f64 / self.draco_dec_s / 1e6,
+            if self.fallbacks > 0 { format!(" {} raw fallbacks", self.fallbacks) } else { String::new() }
+        );
+    }
+}
+
+fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
     let (nv, nf) = (base.positions.len(), base.faces.len());
     let mut raw = Vec::new();
     base.write_raw(bitdepth, &mut raw);
     let t = Instant::now();
     let Some((body, stats)) = cutborder::encode_with_stats(base, bitdepth) else {
-        println!(
-            "| {name} | {setting} | {nv} | {nf} | raw (fallback) | | | {:.2} | {:.2} | | |",
-            raw.len() as f64 * 8.0 / nv as f64,
-            raw.len() as f64 * 8.0 / nv as f64
-        );
-        return;
+        return Row { meshes: 1, v: nv, f: nf, raw_bits: raw.len() as f64 * 8.0, fallbacks: 1, ..Row::default() };
     };
-    let enc_ms = t.elapsed().as_secs_f64() * 1e3;
+    let enc_s = t.elapsed().as_secs_f64();
     let reps = (200_000 / nv.max(1)).clamp(1, 50);
     let t = Instant::now();
     for _ in 0..reps {
         std::hint::black_box(cutborder::decode(&body, nv, nf, bitdepth).expect("decodes"));
     }
     let dec_s = t.elapsed().as_secs_f64() / reps as f64;
-    let bpv = |b: f64| b / nv as f64;
     let (dbytes, dspeed) = draco(base, bitdepth).unwrap_or((0, 0.0));
     // The unit: counts and the coding byte, then the body.
     let mut unit = Vec::new();
     base.write(bitdepth, &mut unit);
-    println!(
-        "| {name} | {setting} | {nv} | {nf} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} |",
-        bpv(stats.connectivity_bits),
-        bpv(stats.geometry_bits),
-        bpv(unit.len() as f64 * 8.0),
-        bpv(raw.len() as f64 * 8.0),
-        bpv(dbytes as f64 * 8.0),
-        unit.len() as f64 / dbytes as f64,
-        enc_ms,
-        nv as f64 / dec_s / 1e6,
-        dspeed
-    );
+    let unit_bits = unit.len() as f64 * 8.0;
+    let draco_bits = dbytes as f64 * 8.0;
+    Row {
+        meshes: 1,
+        v: nv,
+        f: nf,
+        conn_bits: stats.connectivity_bits,
+        geom_bits: stats.geometry_bits,
+        unit_bits,
+        raw_bits: raw.len() as f64 * 8.0,
+        draco_bits,
+        worst_ratio: unit_bits / draco_bits,
+        enc_s,
+        dec_s,
+        draco_dec_s: nv as f64 / dspeed / 1e6,
+        fallbacks: 0,
+    }
 }
 
 fn main() {
@@ -115,9 +159,9 @@ fn main() {
     let frames: usize =
         std::env::args().skip_while(|a| a != "--frames").nth(1).and_then(|v| v.parse().ok()).unwrap_or(10);
     println!(
-        "| mesh | setting | V | F | coding | conn bpv | geom bpv | total bpv | raw bpv | encode ms | decode Mv/s |"
+        "| mesh | setting | V | F | conn bpv | geom bpv | total bpv | raw bpv | Draco bpv | × Draco | worst × Draco | encode ms | decode Mv/s | Draco decode Mv/s |"
     );
-    println!("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut statics: Vec<_> =
         std::fs::read_dir(data.join("static")).expect("../shared/data/static").flatten().map(|e| e.path()).collect();
     statics.sort();
@@ -126,7 +170,7 @@ fn main() {
         let (c, _) = clean(&m, true).expect("clean");
         let name = p.file_stem().unwrap().to_string_lossy();
         for bd in [10u8, 11, 12, 14] {
-            row(&name, &format!("{bd} bits"), &quantized(&c, bd), bd);
+            measure(&quantized(&c, bd), bd).print(&name, &format!("{bd} bits"));
         }
     }
     for seq in ["basketball_player", "mitch"] {
@@ -137,15 +181,18 @@ fn main() {
             .filter(|p| p.extension().is_some_and(|e| e == "ply"))
             .collect();
         files.sort();
-        for f in files.iter().take(frames) {
-            let m = mesh::load(f).expect("load");
-            let (c, _) = clean(&m, true).expect("clean");
-            for ratio in [0.03, 0.06, 0.12] {
-                let base = decimate(&c, BaseTarget::Ratio(ratio)).expect("decimate");
-                for bd in [10u8, 11, 12, 14] {
-                    let name = f.file_stem().unwrap().to_string_lossy();
-                    row(&name, &format!("{ratio}, {bd} bits"), &quantized(&base, bd), bd);
+        files.truncate(frames);
+        let cleaned: Vec<_> =
+            files.iter().map(|f| clean(&mesh::load(f).expect("load"), true).expect("clean").0).collect();
+        for ratio in [0.03, 0.06, 0.12] {
+            let bases: Vec<_> =
+                cleaned.iter().map(|c| decimate(c, BaseTarget::Ratio(ratio)).expect("decimate")).collect();
+            for bd in [10u8, 11, 12, 14] {
+                let mut total = Row::default();
+                for b in &bases {
+                    total.add(&measure(&quantized(b, bd), bd));
                 }
+                total.print(&format!("{seq} ({} frames)", files.len()), &format!("base {ratio}, {bd} bits"));
             }
         }
     }
