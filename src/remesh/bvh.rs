@@ -60,10 +60,22 @@ impl Bvh {
 
     /// The closest point of the mesh to `p`; `None` for an empty mesh.
     pub fn closest(&self, p: DVec3) -> Option<Closest> {
+        self.closest_hinted(p, None)
+    }
+
+    /// [`Bvh::closest`], starting from the distance to triangle `hint` (an index into this
+    /// BVH's order, as [`Closest::triangle`] gives): a near guess, such as the answer for a
+    /// neighbouring point, bounds the search from the start and prunes most of the tree. The
+    /// distance found is the same; among triangles at exactly the same distance the hint wins.
+    pub fn closest_hinted(&self, p: DVec3, hint: Option<u32>) -> Option<Closest> {
         if self.nodes.is_empty() {
             return None;
         }
         let mut best = Closest { point: DVec3::ZERO, dist2: f64::INFINITY, triangle: 0 };
+        if let Some(t) = hint.and_then(|h| self.tris.get(h as usize).map(|t| (h, t))) {
+            let q = closest_on_triangle(p, t.1[0], t.1[1], t.1[2]);
+            best = Closest { point: q, dist2: (q - p).length_squared(), triangle: t.0 };
+        }
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
@@ -229,7 +241,12 @@ mod tests {
                 })
                 .fold(f64::INFINITY, f64::min);
             assert!((got.dist2 - want).abs() < 1e-12, "{} vs {}", got.dist2, want);
+            // Any hint, near or far, gives the same distance.
+            let hinted = bvh.closest_hinted(p, Some((s % m.faces.len() as u64) as u32)).unwrap();
+            assert!((hinted.dist2 - want).abs() < 1e-12, "hinted {} vs {}", hinted.dist2, want);
+            assert!((hinted.point - p).length_squared() - hinted.dist2 < 1e-12);
         }
+        assert!(bvh.closest_hinted(DVec3::ZERO, Some(u32::MAX)).is_some(), "a bad hint is ignored");
     }
 
     #[test]

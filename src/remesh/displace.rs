@@ -10,5 +10,17 @@ use glam::DVec3;
 /// The displacement of each of `points` to the closest point of `surface`.
 pub fn closest_point_displacements(surface: &Mesh, points: &[DVec3]) -> Vec<DVec3> {
     let bvh = Bvh::build(surface);
-    points.iter().map(|&p| bvh.closest(p).map_or(DVec3::ZERO, |c| c.point - p)).collect()
+    // Consecutive points are neighbours (the hierarchy inserts a vertex's edge midpoints in
+    // turn), so the previous answer is a close first guess that prunes most of the search.
+    let mut hint = None;
+    points
+        .iter()
+        .map(|&p| match bvh.closest_hinted(p, hint) {
+            Some(c) => {
+                hint = Some(c.triangle);
+                c.point - p
+            }
+            None => DVec3::ZERO,
+        })
+        .collect()
 }
