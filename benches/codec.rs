@@ -38,7 +38,7 @@ fn row(name: &str, m: &Mesh) {
     let n0 = a.geometry.hierarchy.base_vertices();
     let coeffs = a.coefficients.comps.iter().map(|c| c.len()).sum::<usize>();
     let (t_zt_enc, units) = best(runs, || {
-        let mut zt = ZerotreeEncoder::new(tree, &a.coefficients, n0);
+        let mut zt = ZerotreeEncoder::new(tree, &a.coefficients, n0, a.header.profile);
         let mut units = Vec::new();
         while let Some((u, _)) = zt.encode_pass() {
             units.push(u);
@@ -47,7 +47,7 @@ fn row(name: &str, m: &Mesh) {
     });
     let (units, plans) = units;
     let (t_zt_dec, symbols) = best(runs, || {
-        let mut zt = ZerotreeDecoder::new(tree, &plans, n0);
+        let mut zt = ZerotreeDecoder::new(tree, &plans, n0, a.header.profile);
         let mut hist = [0u64; 4];
         for u in &units {
             for s in zt.decode_pass(u).expect("decode pass") {

@@ -215,6 +215,15 @@ struct CodecArgs {
     /// Displacement coordinates.
     #[arg(long, value_enum, default_value = "local")]
     frame: FrameArg,
+    /// Zerotree coding profile: context-modelled (ctx) or the paper's plain coder.
+    #[arg(long, value_enum, default_value = "ctx")]
+    profile: ProfileArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ProfileArg {
+    Ctx,
+    Paper,
 }
 
 impl CodecArgs {
@@ -242,7 +251,10 @@ impl CodecArgs {
             max_passes: self.passes,
             update_weight: self.update_weight,
             frame,
-            ..EncoderConfig::default()
+            profile: match self.profile {
+                ProfileArg::Ctx => ztmesh::zerotree::Profile::Ctx,
+                ProfileArg::Paper => ztmesh::zerotree::Profile::Paper,
+            },
         };
         cfg.validate()?;
         Ok(cfg)

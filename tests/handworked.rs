@@ -34,7 +34,7 @@
 use ztmesh::entropy::{AdaptiveModel, BitReader, RangeDecoder, rlgr};
 use ztmesh::quant::Coefficients;
 use ztmesh::remesh::Hierarchy;
-use ztmesh::zerotree::{EdgeTree, Symbol, ZerotreeDecoder, ZerotreeEncoder};
+use ztmesh::zerotree::{EdgeTree, Profile, Symbol, ZerotreeDecoder, ZerotreeEncoder};
 
 const AB: usize = 0;
 const AC: usize = 1;
@@ -111,11 +111,11 @@ fn fig5_two_triangles_symbols_and_refinement_bits() {
         }
     }
     let coeffs = Coefficients { comps: vec![values.clone()] };
-    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0);
+    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, Profile::Paper);
     assert_eq!(enc.plans()[0].k0, Some(3), "T0 = 8");
     assert_eq!(enc.total_passes(), 4);
     let mut model = AdaptiveModel::<4>::new();
-    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0);
+    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0, Profile::Paper);
     let after: [&[(usize, i32)]; 4] =
         [&[(AB, 14)], &[(AB, 13), (BC, -5)], &[(AB, 12), (BC, -5)], &[(AB, 12), (BC, -5), (CD, 1)]];
     for pass in 0..4 {

@@ -48,3 +48,23 @@ fn range_map_with_many_components() {
 fn capture_frame_mitch_with_nonmanifold_input() {
     round_trip(MITCH, &EncoderConfig { levels: 2, bitdepth: 11, ..Default::default() });
 }
+
+/// Both profiles code the same coefficients losslessly; `ctx` (the default) in fewer bytes, and
+/// `paper` still decodes as the paper's coder.
+#[test]
+fn both_profiles_on_a_capture_frame() {
+    use ztmesh::zerotree::Profile;
+    let Some(m) = load(MITCH) else { return };
+    let mut sizes = Vec::new();
+    for profile in [Profile::Paper, Profile::Ctx] {
+        let cfg = EncoderConfig { profile, qp: [22; 3], ..Default::default() };
+        round_trip(MITCH, &cfg);
+        let enc = encode_frame(&m, &cfg).unwrap();
+        let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
+        assert_eq!(dec.header.profile, profile);
+        sizes.push((enc.bytes.len(), enc.coefficients));
+    }
+    assert_eq!(sizes[0].1, sizes[1].1, "the profile changes only the entropy coding");
+    assert!(sizes[1].0 * 100 < sizes[0].0 * 95, "ctx {} bytes vs paper {}", sizes[1].0, sizes[0].0);
+    assert_eq!(EncoderConfig::default().profile, Profile::Ctx);
+}

@@ -51,7 +51,7 @@ pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> 
     let (base, base_coding) = BaseMesh::read_with_coding(base_unit, header.bitdepth)?;
     let geometry = Geometry::build(&base, header.levels, header.frame)?;
     let n0 = geometry.hierarchy.base_vertices();
-    let mut zt = ZerotreeDecoder::new(&geometry.tree, &header.plans, n0);
+    let mut zt = ZerotreeDecoder::new(&geometry.tree, &header.plans, n0, header.profile);
     let total_passes = zt.total_passes();
     let limit = opts.max_passes.unwrap_or(u32::MAX);
     let mut stats = Vec::new();

@@ -217,7 +217,8 @@ pub fn encode_analysis(a: Analysis, max_passes: Option<u32>) -> Result<EncodedFr
     bytes.extend_from_slice(&unit);
     let mut pass_ends = vec![bytes.len()];
     let mut stats = Vec::new();
-    let mut zt = ZerotreeEncoder::new(&geometry.tree, &coefficients, geometry.hierarchy.base_vertices());
+    let mut zt =
+        ZerotreeEncoder::new(&geometry.tree, &coefficients, geometry.hierarchy.base_vertices(), header.profile);
     let limit = max_passes.unwrap_or(u32::MAX);
     while zt.passes_done() < limit {
         let Some((unit, s)) = zt.encode_pass() else { break };

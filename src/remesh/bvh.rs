@@ -224,7 +224,7 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
         };
-        for _ in 0..200 {
+        for k in 0..200u32 {
             let p = DVec3::new(rnd(), rnd(), rnd());
             let got = bvh.closest(p).unwrap();
             let want = m
@@ -242,7 +242,7 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             assert!((got.dist2 - want).abs() < 1e-12, "{} vs {}", got.dist2, want);
             // Any hint, near or far, gives the same distance.
-            let hinted = bvh.closest_hinted(p, Some((s % m.faces.len() as u64) as u32)).unwrap();
+            let hinted = bvh.closest_hinted(p, Some(k * 7919 % m.faces.len() as u32)).unwrap();
             assert!((hinted.dist2 - want).abs() < 1e-12, "hinted {} vs {}", hinted.dist2, want);
             assert!((hinted.point - p).length_squared() - hinted.dist2 < 1e-12);
         }

@@ -18,6 +18,7 @@
 //! **Reconstruction** (spec §9.3.4): the centre of the interval, `lo + len/2`, or `lo` once the
 //! interval length is 1 (which gives magnitude 1 for coefficients found at T = 1).
 
+use super::Profile;
 use super::tree::EdgeTree;
 use crate::entropy::{AdaptiveModel, BitReader, BitWriter, RangeDecoder, RangeEncoder, SymbolWriter, rlgr};
 use crate::error::{Result, decode_error};
@@ -57,28 +58,10 @@ pub struct Refinement {
     pub bytes: Vec<u8>,
 }
 
-/// Chooses the model each dominant symbol is coded with: the plug point for context modelling.
-///
-/// Encoder and decoder call it at the same point of the scan with the same arguments, so any
-/// implementation that depends only on what both sides know (the node, the tree, the state of
-/// earlier symbols) keeps them in step.
-pub trait DominantContexts: std::fmt::Debug {
-    /// The model for node `i`'s symbol in the current pass.
-    fn model(&mut self, i: usize, tree: &EdgeTree) -> &mut AdaptiveModel<4>;
-}
-
-/// Profile `paper`: one adaptive model per component, across all of the frame's passes.
-#[derive(Clone, Debug, Default)]
-pub struct PaperContexts {
-    model: AdaptiveModel<4>,
-}
-
-impl DominantContexts for PaperContexts {
-    #[inline]
-    fn model(&mut self, _i: usize, _tree: &EdgeTree) -> &mut AdaptiveModel<4> {
-        &mut self.model
-    }
-}
+/// Dominant-symbol contexts of profile `ctx` (spec §9.3.5): 2 (the node significant before) × 5
+/// (its parent: none, new this pass, significant one pass, longer, insignificant) × 4 (level,
+/// capped at 4).
+const CTX_MODELS: usize = 2 * 5 * 4;
 
 /// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
@@ -90,14 +73,25 @@ pub struct ComponentState {
     negative: Vec<bool>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
-    contexts: PaperContexts,
+    profile: Profile,
+    /// The dominant models: one for `paper`, [`CTX_MODELS`] for `ctx`.
+    models: Vec<AdaptiveModel<4>>,
+    /// The symbol each node got the last time it was visited (a parent's, in this pass, since
+    /// the scan visits a node only after its parent).
+    last_symbol: Vec<u8>,
+    /// The pass in which each node became significant (`ctx`).
+    since: Vec<u8>,
     /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
     cur: Vec<u32>,
     next: Vec<u32>,
 }
 
 impl ComponentState {
-    pub fn new(nodes: usize, k0: u8) -> Self {
+    pub fn new(nodes: usize, k0: u8, profile: Profile) -> Self {
+        let models = match profile {
+            Profile::Paper => 1,
+            Profile::Ctx => CTX_MODELS,
+        };
         ComponentState {
             k0,
             passes: 0,
@@ -105,7 +99,10 @@ impl ComponentState {
             negative: vec![false; nodes],
             sublist: Vec::new(),
             lo: Vec::new(),
-            contexts: PaperContexts::default(),
+            profile,
+            models: vec![AdaptiveModel::new(); models],
+            last_symbol: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             cur: Vec::new(),
             next: Vec::new(),
         }
@@ -134,6 +131,38 @@ impl ComponentState {
             out[node as usize] = if self.negative[node as usize] { -m } else { m };
         }
         out
+    }
+
+    /// The model index for node i's dominant symbol (spec §9.3.5); `significant` is still the
+    /// state before this symbol.
+    #[inline]
+    fn context(&self, i: usize, tree: &EdgeTree) -> usize {
+        if self.profile == Profile::Paper {
+            return 0;
+        }
+        let p = tree.parent(i);
+        let parent = match p {
+            None => 0,
+            Some(p) => match Symbol::from_index(self.last_symbol[p] as usize) {
+                Symbol::Pos | Symbol::Neg => 1,
+                // Significant for one pass (magnitude in [2T, 4T)) or longer (≥ 4T).
+                _ if self.significant[p] && self.passes - self.since[p] == 1 => 2,
+                _ if self.significant[p] => 3,
+                _ => 4,
+            },
+        };
+        ((self.significant[i] as usize * 5) + parent) * 4 + tree.level(i).min(3)
+    }
+
+    /// Records a coded symbol and its effect on the state.
+    #[inline]
+    fn coded(&mut self, i: usize, sym: Symbol) {
+        if self.profile == Profile::Ctx {
+            self.last_symbol[i] = sym as u8;
+            if let Symbol::Pos | Symbol::Neg = sym {
+                self.since[i] = self.passes;
+            }
+        }
     }
 
     /// Starts a pass's scan at the roots.
@@ -179,7 +208,9 @@ pub fn encode_pass(
             } else {
                 Symbol::Iz
             };
-            enc.put(state.contexts.model(i, tree), sym as usize);
+            let ctx = state.context(i, tree);
+            enc.put(&mut state.models[ctx], sym as usize);
+            state.coded(i, sym);
             stats.symbols[sym as usize] += 1;
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.significant[i] = true;
@@ -240,7 +271,9 @@ pub fn decode_pass(
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
             let i = state.cur[k] as usize;
-            let sym = Symbol::from_index(dec.get(state.contexts.model(i, tree))?);
+            let ctx = state.context(i, tree);
+            let sym = Symbol::from_index(dec.get(&mut state.models[ctx])?);
+            state.coded(i, sym);
             stats.symbols[sym as usize] += 1;
             let children = tree.children(i);
             match sym {

@@ -6,6 +6,7 @@
 //! LoD 0 (the base vertices' values) is RLGR-coded, exactly, in pass 0. A component whose values
 //! are all zero is flagged in the header ([`ComponentPlan`]) and never coded.
 
+use super::Profile;
 use super::component::{self, ComponentState, PassStats, Refinement};
 use super::tree::EdgeTree;
 use crate::entropy::{BitReader, rlgr};
@@ -82,9 +83,9 @@ pub struct ZerotreeEncoder<'a> {
 }
 
 impl<'a> ZerotreeEncoder<'a> {
-    pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize) -> Self {
+    pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize, profile: Profile) -> Self {
         let plans = plan(coeffs, n0);
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k))).collect();
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k, profile))).collect();
         ZerotreeEncoder {
             tree,
             n0,
@@ -184,8 +185,8 @@ pub struct ZerotreeDecoder<'a> {
 }
 
 impl<'a> ZerotreeDecoder<'a> {
-    pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize) -> Self {
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k))).collect();
+    pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize, profile: Profile) -> Self {
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k, profile))).collect();
         ZerotreeDecoder { tree, n0, plans: plans.to_vec(), lod0: vec![Vec::new(); plans.len()], states, next: 0 }
     }
 

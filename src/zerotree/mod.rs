@@ -13,7 +13,7 @@ pub mod component;
 pub mod frame;
 pub mod tree;
 
-pub use component::{DominantContexts, PaperContexts, PassStats, Symbol};
+pub use component::{PassStats, Symbol};
 pub use frame::{ComponentPass, ComponentPlan, PassUnit, ZerotreeDecoder, ZerotreeEncoder, plan};
 pub use tree::EdgeTree;
 
@@ -21,19 +21,24 @@ pub use tree::EdgeTree;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Profile {
     /// The paper's coder: one adaptive 4-symbol model per component, raw or RLGR refinement.
-    #[default]
     Paper,
+    /// Context modelling (spec §9.3.5): the dominant symbol's model is chosen by the node's own
+    /// significance, its parent's state and its level. The default.
+    #[default]
+    Ctx,
 }
 
 impl Profile {
     pub fn code(self) -> u8 {
         match self {
             Profile::Paper => 0,
+            Profile::Ctx => 1,
         }
     }
     pub fn from_code(c: u8) -> Option<Profile> {
         match c {
             0 => Some(Profile::Paper),
+            1 => Some(Profile::Ctx),
             _ => None,
         }
     }

@@ -26,6 +26,10 @@ pub struct EdgeTree {
     pub level_start: Vec<usize>,
     child_start: Vec<u32>,
     children: Vec<u32>,
+    /// Each node's parent, `u32::MAX` for a root.
+    parent: Vec<u32>,
+    /// Each node's level − 1.
+    level: Vec<u8>,
 }
 
 impl EdgeTree {
@@ -71,7 +75,33 @@ impl EdgeTree {
                 }
             }
         }
-        EdgeTree { level_start: level_start_full, child_start, children }
+        let mut parent = vec![u32::MAX; nodes];
+        for i in 0..nodes {
+            for &c in &children[child_start[i] as usize..child_start[i + 1] as usize] {
+                parent[c as usize] = i as u32;
+            }
+        }
+        let mut level = vec![0u8; nodes];
+        for k in 0..levels {
+            let end = level_start_full.get(k + 1).copied().unwrap_or(nodes).min(nodes);
+            for l in &mut level[level_start_full[k].min(end)..end] {
+                *l = k as u8;
+            }
+        }
+        EdgeTree { level_start: level_start_full, child_start, children, parent, level }
+    }
+
+    /// Node `i`'s parent, or `None` for a root.
+    #[inline]
+    pub fn parent(&self, i: usize) -> Option<usize> {
+        let p = self.parent[i];
+        (p != u32::MAX).then_some(p as usize)
+    }
+
+    /// Node `i`'s level minus one (0 for the roots).
+    #[inline]
+    pub fn level(&self, i: usize) -> usize {
+        self.level[i] as usize
     }
 
     /// Number of nodes (coefficients of levels 1..L).
