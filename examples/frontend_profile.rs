@@ -28,12 +28,12 @@ fn main() {
     let surface = grid.mesh_to_grid(&clean);
     let points = &r.geometry.positions;
     let (t_bvh, bvh) = best(n, || Bvh::build(&surface));
-    let (t_plain, _) = best(n, || points.iter().map(|&p| bvh.closest(p)).count());
+    let (t_plain, _) = best(n, || points.iter().filter_map(|&p| bvh.closest(p)).count());
     let (t_hinted, _) = best(n, || {
         let mut hint = None;
         points
             .iter()
-            .map(|&p| {
+            .filter_map(|&p| {
                 let c = bvh.closest_hinted(p, hint);
                 hint = c.map(|c| c.triangle);
                 c
