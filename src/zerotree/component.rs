@@ -76,9 +76,9 @@ pub struct ComponentState {
     profile: Profile,
     /// The dominant models: one for `paper`, [`CTX_MODELS`] for `ctx`.
     models: Vec<AdaptiveModel<4>>,
-    /// The symbol each node got the last time it was visited (a parent's, in this pass, since
-    /// the scan visits a node only after its parent).
-    last_symbol: Vec<u8>,
+    /// The parent state (π, §9.3.5) each node's children see, set when the node is coded (a
+    /// parent's is always from this pass: the scan visits a node only after its parent).
+    child_context: Vec<u8>,
     /// The pass in which each node became significant (`ctx`).
     since: Vec<u8>,
     /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
@@ -101,7 +101,7 @@ impl ComponentState {
             lo: Vec::new(),
             profile,
             models: vec![AdaptiveModel::new(); models],
-            last_symbol: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            child_context: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             cur: Vec::new(),
             next: Vec::new(),
@@ -140,28 +140,25 @@ impl ComponentState {
         if self.profile == Profile::Paper {
             return 0;
         }
-        let p = tree.parent(i);
-        let parent = match p {
-            None => 0,
-            Some(p) => match Symbol::from_index(self.last_symbol[p] as usize) {
-                Symbol::Pos | Symbol::Neg => 1,
-                // Significant for one pass (magnitude in [2T, 4T)) or longer (≥ 4T).
-                _ if self.significant[p] && self.passes - self.since[p] == 1 => 2,
-                _ if self.significant[p] => 3,
-                _ => 4,
-            },
-        };
-        ((self.significant[i] as usize * 5) + parent) * 4 + tree.level(i).min(3)
+        let parent = tree.parent(i).map_or(0, |p| self.child_context[p] as usize);
+        ((self.significant[i] as usize * 5) + parent) * 4 + tree.level_class(i)
     }
 
-    /// Records a coded symbol and its effect on the state.
+    /// Records a coded symbol of a node with children (before it updates `significant`): in
+    /// `ctx`, the state node i's children will see (§9.3.5's π): 1 newly significant, 2 significant for one pass, 3
+    /// longer, 4 insignificant.
     #[inline]
     fn coded(&mut self, i: usize, sym: Symbol) {
         if self.profile == Profile::Ctx {
-            self.last_symbol[i] = sym as u8;
-            if let Symbol::Pos | Symbol::Neg = sym {
-                self.since[i] = self.passes;
-            }
+            self.child_context[i] = match sym {
+                Symbol::Pos | Symbol::Neg => {
+                    self.since[i] = self.passes;
+                    1
+                }
+                _ if self.significant[i] && self.passes - self.since[i] == 1 => 2,
+                _ if self.significant[i] => 3,
+                _ => 4,
+            };
         }
     }
 
@@ -210,7 +207,9 @@ pub fn encode_pass(
             };
             let ctx = state.context(i, tree);
             enc.put(&mut state.models[ctx], sym as usize);
-            state.coded(i, sym);
+            if !tree.children(i).is_empty() {
+                state.coded(i, sym);
+            }
             stats.symbols[sym as usize] += 1;
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.significant[i] = true;
@@ -273,9 +272,11 @@ pub fn decode_pass(
             let i = state.cur[k] as usize;
             let ctx = state.context(i, tree);
             let sym = Symbol::from_index(dec.get(&mut state.models[ctx])?);
-            state.coded(i, sym);
             stats.symbols[sym as usize] += 1;
             let children = tree.children(i);
+            if !children.is_empty() {
+                state.coded(i, sym); // only parents' states are ever read
+            }
             match sym {
                 Symbol::Pos | Symbol::Neg => {
                     if state.significant[i] {

@@ -26,11 +26,12 @@ pub struct EdgeTree {
     pub level_start: Vec<usize>,
     child_start: Vec<u32>,
     children: Vec<u32>,
-    /// Each node's parent, `u32::MAX` for a root.
-    parent: Vec<u32>,
-    /// Each node's level − 1.
-    level: Vec<u8>,
+    /// Each node's parent in the low 28 bits (all ones for a root) and min(level − 1, 3) in
+    /// the top 4: the two things a `ctx` context needs, in one load.
+    parent_level: Vec<u32>,
 }
+
+const NO_PARENT: u32 = (1 << 28) - 1;
 
 impl EdgeTree {
     pub fn build(h: &Hierarchy) -> EdgeTree {
@@ -75,33 +76,33 @@ impl EdgeTree {
                 }
             }
         }
-        let mut parent = vec![u32::MAX; nodes];
+        // Node counts are bounded by the limits (2^24 level-L faces), far below 2^28.
+        let mut parent_level = vec![NO_PARENT; nodes];
         for i in 0..nodes {
             for &c in &children[child_start[i] as usize..child_start[i + 1] as usize] {
-                parent[c as usize] = i as u32;
+                parent_level[c as usize] = i as u32;
             }
         }
-        let mut level = vec![0u8; nodes];
         for k in 0..levels {
             let end = level_start_full.get(k + 1).copied().unwrap_or(nodes).min(nodes);
-            for l in &mut level[level_start_full[k].min(end)..end] {
-                *l = k as u8;
+            for pl in &mut parent_level[level_start_full[k].min(end)..end] {
+                *pl |= (k.min(3) as u32) << 28;
             }
         }
-        EdgeTree { level_start: level_start_full, child_start, children, parent, level }
+        EdgeTree { level_start: level_start_full, child_start, children, parent_level }
     }
 
     /// Node `i`'s parent, or `None` for a root.
     #[inline]
     pub fn parent(&self, i: usize) -> Option<usize> {
-        let p = self.parent[i];
-        (p != u32::MAX).then_some(p as usize)
+        let p = self.parent_level[i] & NO_PARENT;
+        (p != NO_PARENT).then_some(p as usize)
     }
 
-    /// Node `i`'s level minus one (0 for the roots).
+    /// min(level − 1, 3) of node `i` (0 for the roots).
     #[inline]
-    pub fn level(&self, i: usize) -> usize {
-        self.level[i] as usize
+    pub fn level_class(&self, i: usize) -> usize {
+        (self.parent_level[i] >> 28) as usize
     }
 
     /// Number of nodes (coefficients of levels 1..L).
