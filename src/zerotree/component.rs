@@ -58,10 +58,10 @@ pub struct Refinement {
     pub bytes: Vec<u8>,
 }
 
-/// Dominant-symbol contexts of profile `ctx` (spec §9.3.5): 2 (the node significant before) × 5
-/// (its parent: none, new this pass, significant one pass, longer, insignificant) × 4 (level,
-/// capped at 4).
-const CTX_MODELS: usize = 2 * 5 * 4;
+/// Dominant-symbol contexts of profile `ctx` (spec §9.3.5): 2 (the node significant before) × 8
+/// (its parent: none; new this pass, significant one pass, longer, each positive or negative;
+/// insignificant) × 4 (level, capped at 4).
+const CTX_MODELS: usize = 2 * 8 * 4;
 
 /// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
@@ -141,22 +141,22 @@ impl ComponentState {
             return 0;
         }
         let parent = tree.parent(i).map_or(0, |p| self.child_context[p] as usize);
-        ((self.significant[i] as usize * 5) + parent) * 4 + tree.level_class(i)
+        ((self.significant[i] as usize * 8) + parent) * 4 + tree.level_class(i)
     }
 
     /// Records a coded symbol of a node with children (before it updates `significant`): in
-    /// `ctx`, the state node i's children will see (§9.3.5's π): 1 newly significant, 2 significant for one pass, 3
-    /// longer, 4 insignificant.
+    /// `ctx`, the state node i's children will see (§9.3.5's π).
     #[inline]
     fn coded(&mut self, i: usize, sym: Symbol) {
         if self.profile == Profile::Ctx {
+            let neg = if matches!(sym, Symbol::Neg) || (self.significant[i] && self.negative[i]) { 4 } else { 0 };
             self.child_context[i] = match sym {
                 Symbol::Pos | Symbol::Neg => {
                     self.since[i] = self.passes;
-                    1
+                    1 + neg
                 }
-                _ if self.significant[i] && self.passes - self.since[i] == 1 => 2,
-                _ if self.significant[i] => 3,
+                _ if self.significant[i] && self.passes - self.since[i] == 1 => 2 + neg,
+                _ if self.significant[i] => 3 + neg,
                 _ => 4,
             };
         }
