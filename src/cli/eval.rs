@@ -292,13 +292,14 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
     let cam = render::Camera::framing(lo, hi, up, a.azimuth, a.elevation);
     let opts = render::RenderOptions { width: a.width, height: a.height, ..Default::default() };
     create_dir(&a.output)?;
+    let parts = ztmesh::bitstream::FrameParts::split(&bitstream)?;
     let mut tiles = Vec::new();
     for &k in &a.passes {
         let dec = ztmesh::decode_frame(&bitstream, &DecodeOptions { max_passes: Some(k), ..Default::default() })?;
         let img = render::render(&dec.mesh, &cam, &opts);
         let path = a.output.join(format!("pass_{k}.png"));
         write(&path, &render::encode_png(&img).map_err(Error::Config)?)?;
-        let used = ztmesh::bitstream::FrameParts::split(&bitstream)?.join(dec.passes as usize).len();
+        let used = parts.join(dec.passes as usize).len();
         let plural = if dec.passes == 1 { "" } else { "es" };
         let caption = format!("{} pass{plural}, {:.1} kB", dec.passes, used as f64 / 1000.0);
         eprintln!("{}: {caption}", path.display());

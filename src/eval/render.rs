@@ -102,19 +102,6 @@ impl Default for RenderOptions {
     }
 }
 
-/// Area-weighted vertex normals.
-pub fn vertex_normals(mesh: &Mesh) -> Vec<DVec3> {
-    let mut n = vec![DVec3::ZERO; mesh.positions.len()];
-    for f in &mesh.faces {
-        let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
-        let fnormal = (b - a).cross(c - a);
-        for &v in f {
-            n[v as usize] += fnormal;
-        }
-    }
-    n.iter().map(|v| v.normalize_or_zero()).collect()
-}
-
 /// Renders `mesh` as seen by `cam`. Faces with an index out of range are skipped.
 pub fn render(mesh: &Mesh, cam: &Camera, opts: &RenderOptions) -> Image {
     let ss = opts.supersample.max(1);
@@ -136,7 +123,7 @@ pub fn render(mesh: &Mesh, cam: &Camera, opts: &RenderOptions) -> Image {
             DVec3::new((x + 1.0) * 0.5 * w as f64, (1.0 - y) * 0.5 * h as f64, z)
         })
         .collect();
-    let normals = vertex_normals(mesh);
+    let normals = mesh.vertex_normals();
     let mut depth = vec![f64::INFINITY; w as usize * h as usize];
     let mut color = vec![DVec3::from_array(opts.background.map(|c| c as f64 / 255.0)); w as usize * h as usize];
     // Lights in view space: a key light from the upper left and a fill from the camera.

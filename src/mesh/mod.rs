@@ -28,6 +28,19 @@ impl Mesh {
         Mesh { positions, faces }
     }
 
+    /// Area-weighted vertex normals (zero for a vertex with no face of non-zero area).
+    pub fn vertex_normals(&self) -> Vec<DVec3> {
+        let mut n = vec![DVec3::ZERO; self.positions.len()];
+        for f in &self.faces {
+            let [a, b, c] = f.map(|v| self.positions[v as usize]);
+            let fnormal = (b - a).cross(c - a);
+            for &v in f {
+                n[v as usize] += fnormal;
+            }
+        }
+        n.iter().map(|v| v.normalize_or_zero()).collect()
+    }
+
     /// Axis-aligned bounding box of the referenced and unreferenced vertices, `None` if empty.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         let first = *self.positions.first()?;

@@ -77,13 +77,5 @@ pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
 
 /// Every vertex as a sample, with area-weighted vertex normals (for meshes finer than the grid).
 pub fn vertex_samples(mesh: &Mesh) -> Samples {
-    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
-    for f in &mesh.faces {
-        let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
-        let n = (b - a).cross(c - a);
-        for &v in f {
-            normals[v as usize] += n;
-        }
-    }
-    Samples { points: mesh.positions.clone(), normals: normals.into_iter().map(|n| n.normalize_or_zero()).collect() }
+    Samples { points: mesh.positions.clone(), normals: mesh.vertex_normals() }
 }

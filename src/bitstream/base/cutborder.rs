@@ -500,7 +500,13 @@ fn subset_mean(quads: &[[i64; 3]], mask: usize, max: u32) -> [u32; 3] {
             n += 1;
         }
     }
-    sum.map(|s| (s + n / 2).div_euclid(n.max(1)).clamp(0, max as i64) as u32)
+    rounded_mean(sum, n, max)
+}
+
+/// `floor((Σ + n div 2) / n)` per axis, clamped to the grid (§9.10.3); n = 0 gives the sum.
+fn rounded_mean(sum: [i64; 3], n: i64, max: u32) -> [u32; 3] {
+    let n = n.max(1);
+    sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32)
 }
 
 /// Compressed rows: `items[start[i]..start[i + 1]]` for each i.
@@ -562,7 +568,6 @@ fn traverse_positions(
     let mut buckets: [Vec<u32>; 4] = Default::default();
     let mut next_seed = 0usize;
     let mut last = [max.div_ceil(2); 3];
-    let mean = |sum: [i64; 3], n: i64| sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32);
     for _ in 0..nv {
         // The highest non-empty bucket's most recent entry that is still current; else a seed.
         let mut pick = None;
@@ -610,7 +615,7 @@ fn traverse_positions(
         } else {
             0
         };
-        let pred = if kind == 0 { last } else { mean(sum, n.max(1)) };
+        let pred = if kind == 0 { last } else { rounded_mean(sum, n, max) };
         pos[v] = code(v, kind, pred, &quads[..nq])?;
         last = pos[v];
         known[v] = true;
