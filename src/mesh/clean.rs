@@ -48,6 +48,9 @@ impl std::fmt::Display for CleanReport {
 }
 
 /// Cleans a mesh (see the module docs). `weld` merges bit-identical positions first.
+///
+/// Every lookup is a sort of flat keys rather than a hash map: one capture frame has ~60k edges,
+/// and sorting them is several times faster than hashing them (this runs on every frame).
 pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
     mesh.validate_indices().map_err(Error::Mesh)?;
     let mut report = CleanReport::default();
@@ -58,24 +61,24 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
             }
         }
     }
-    // 2. Weld.
+    // 2. Weld: every vertex maps to the first vertex with its exact position.
     let mut remap: Vec<u32> = (0..mesh.positions.len() as u32).collect();
     if weld {
-        let mut seen: HashMap<[u64; 3], u32> = HashMap::with_capacity(mesh.positions.len());
-        for (i, p) in mesh.positions.iter().enumerate() {
-            // +0.0 and -0.0 are the same point.
-            let key = (*p + glam::DVec3::ZERO).to_array().map(f64::to_bits);
-            let first = *seen.entry(key).or_insert(i as u32);
-            if first != i as u32 {
-                remap[i] = first;
+        // +0.0 and -0.0 are the same point.
+        let mut order: Vec<([u64; 3], u32)> = (mesh.positions.iter().enumerate())
+            .map(|(i, p)| ((*p + glam::DVec3::ZERO).to_array().map(f64::to_bits), i as u32))
+            .collect();
+        order.sort_unstable();
+        for w in 1..order.len() {
+            if order[w - 1].0 == order[w].0 {
+                remap[order[w].1 as usize] = remap[order[w - 1].1 as usize];
                 report.welded += 1;
             }
         }
     }
-    // 3. Degenerate and duplicate faces.
-    let mut faces: Vec<[u32; 3]> = Vec::with_capacity(mesh.faces.len());
-    let mut face_set: HashMap<[u32; 3], ()> = HashMap::with_capacity(mesh.faces.len());
-    for f in &mesh.faces {
+    // 3. Degenerate and duplicate faces (the first of equal vertex sets is kept).
+    let mut candidates: Vec<([u32; 3], u32)> = Vec::with_capacity(mesh.faces.len());
+    for (i, f) in mesh.faces.iter().enumerate() {
         let g = f.map(|v| remap[v as usize]);
         if g[0] == g[1] || g[1] == g[2] || g[0] == g[2] {
             report.degenerate_faces += 1;
@@ -83,28 +86,37 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
         }
         let mut key = g;
         key.sort_unstable();
-        if face_set.insert(key, ()).is_some() {
-            report.duplicate_faces += 1;
-            continue;
-        }
-        faces.push(g);
+        candidates.push((key, i as u32));
     }
+    let candidates = bucket_sort(candidates, mesh.positions.len(), |c| c.0[0]);
+    let mut keep = vec![false; mesh.faces.len()];
+    for (w, c) in candidates.iter().enumerate() {
+        if w > 0 && candidates[w - 1].0 == c.0 {
+            report.duplicate_faces += 1;
+        } else {
+            keep[c.1 as usize] = true;
+        }
+    }
+    let mut faces: Vec<[u32; 3]> =
+        (mesh.faces.iter().zip(&keep)).filter(|(_, k)| **k).map(|(f, _)| f.map(|v| remap[v as usize])).collect();
     let mut positions = mesh.positions.clone();
     // 4. Split into manifold fans.
     report.split_vertices = split_fans(&mut positions, &mut faces);
-    // 5. Guarantee at most two faces per edge.
-    let mut uses: HashMap<(u32, u32), u8> = HashMap::with_capacity(faces.len() * 3 / 2);
+    // 5. Guarantee at most two faces per edge (face order decides which face goes).
     let before = faces.len();
-    faces.retain(|f| {
-        let keys = [0, 1, 2].map(|k| edge_key(f[k], f[(k + 1) % 3]));
-        if keys.iter().any(|k| uses.get(k).copied().unwrap_or(0) >= 2) {
-            return false;
-        }
-        for k in keys {
-            *uses.entry(k).or_insert(0) += 1;
-        }
-        true
-    });
+    if directed_edges(&faces).chunk_by(|a, b| a.0 == b.0).any(|uses| uses.len() > 2) {
+        let mut uses: HashMap<u64, u8> = HashMap::with_capacity(faces.len() * 3 / 2);
+        faces.retain(|f| {
+            let keys = [0, 1, 2].map(|k| edge_key(f[k], f[(k + 1) % 3]));
+            if keys.iter().any(|k| uses.get(k).copied().unwrap_or(0) >= 2) {
+                return false;
+            }
+            for k in keys {
+                *uses.entry(k).or_insert(0) += 1;
+            }
+            true
+        });
+    }
     report.dropped_nonmanifold = before - faces.len();
     // 6. Compact.
     let mut used = vec![false; positions.len()];
@@ -127,8 +139,49 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
     Ok((Mesh::new(out_pos, faces), report))
 }
 
-fn edge_key(a: u32, b: u32) -> (u32, u32) {
-    if a < b { (a, b) } else { (b, a) }
+/// The undirected edge `{a, b}` as one sortable key.
+fn edge_key(a: u32, b: u32) -> u64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    (lo as u64) << 32 | hi as u64
+}
+
+/// Every face corner `3f + k` with the key of the edge from corner k to corner k+1, sorted by
+/// key: the uses of one edge are adjacent, in corner order.
+fn directed_edges(faces: &[[u32; 3]]) -> Vec<(u64, u32)> {
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(faces.len() * 3);
+    let mut n = 0;
+    for (fi, f) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let key = edge_key(f[k], f[(k + 1) % 3]);
+            n = n.max((key >> 32) as usize + 1);
+            edges.push((key, fi as u32 * 3 + k as u32));
+        }
+    }
+    bucket_sort(edges, n, |e| (e.0 >> 32) as u32)
+}
+
+/// Sorts `items` whose `bucket` (a vertex index below `n`) is their leading sort key: a counting
+/// sort by bucket, then a small sort inside each bucket (a vertex has a handful of entries).
+/// Linear where a comparison sort of a frame's 120k edge uses is not.
+fn bucket_sort<T: Ord + Copy>(items: Vec<T>, n: usize, bucket: impl Fn(&T) -> u32) -> Vec<T> {
+    let mut start = vec![0usize; n + 1];
+    for it in &items {
+        start[bucket(it) as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut out = items.clone();
+    for it in items {
+        let b = bucket(&it) as usize;
+        out[fill[b]] = it;
+        fill[b] += 1;
+    }
+    for w in start.windows(2) {
+        out[w[0]..w[1]].sort_unstable();
+    }
+    out
 }
 
 fn find(parent: &mut [u32], mut x: u32) -> u32 {
@@ -142,24 +195,16 @@ fn find(parent: &mut [u32], mut x: u32) -> u32 {
 
 /// Splits vertices into manifold fans (step 4); returns how many vertex copies were made.
 fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> usize {
-    // Directed uses of each undirected edge: (face, corner k of the edge's start).
-    let mut edges: HashMap<(u32, u32), Vec<(u32, u8)>> = HashMap::with_capacity(faces.len() * 3 / 2);
-    for (fi, f) in faces.iter().enumerate() {
-        for k in 0..3u8 {
-            let (a, b) = (f[k as usize], f[(k as usize + 1) % 3]);
-            edges.entry(edge_key(a, b)).or_default().push((fi as u32, k));
-        }
-    }
     // Union-find over corners (face * 3 + k): corners of one vertex in faces joined across a
-    // manifold, consistently wound edge belong to one fan.
+    // manifold, consistently wound edge belong to one fan. A set's root is always its smallest
+    // corner, whatever order the unions come in.
     let mut parent: Vec<u32> = (0..faces.len() as u32 * 3).collect();
-    for uses in edges.values() {
+    for uses in directed_edges(faces).chunk_by(|a, b| a.0 == b.0) {
         if uses.len() != 2 {
             continue;
         }
-        let (f, k) = (uses[0].0, uses[0].1 as u32);
-        let (g, j) = (uses[1].0, uses[1].1 as u32);
-        let a = faces[f as usize][k as usize];
+        let (f, k) = (uses[0].1 / 3, uses[0].1 % 3);
+        let (g, j) = (uses[1].1 / 3, uses[1].1 % 3);
         let b = faces[f as usize][((k + 1) % 3) as usize];
         // Opposite winding: g traverses b -> a, so g's corner j holds b.
         if faces[g as usize][j as usize] != b {
@@ -173,31 +218,26 @@ fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> usize
                 parent[rx.max(ry) as usize] = rx.min(ry);
             }
         }
-        let _ = a;
     }
     // The fan whose root is the vertex's first corner keeps the vertex; others get copies.
-    let mut owner: HashMap<u32, u32> = HashMap::new(); // fan root corner -> vertex id
-    let mut first_fan: Vec<u32> = vec![u32::MAX; positions.len()];
+    let mut owner: Vec<u32> = vec![u32::MAX; faces.len() * 3]; // fan root corner -> vertex id
+    let mut has_fan = vec![false; positions.len()];
     let mut copies = 0;
     for c in 0..faces.len() as u32 * 3 {
         let root = find(&mut parent, c);
         let (fi, k) = ((c / 3) as usize, (c % 3) as usize);
         let v = faces[fi][k];
-        let id = if let Some(&id) = owner.get(&root) {
-            id
-        } else {
-            let id = if first_fan[v as usize] == u32::MAX {
-                first_fan[v as usize] = root;
+        if owner[root as usize] == u32::MAX {
+            owner[root as usize] = if !has_fan[v as usize] {
+                has_fan[v as usize] = true;
                 v
             } else {
                 positions.push(positions[v as usize]);
                 copies += 1;
                 (positions.len() - 1) as u32
             };
-            owner.insert(root, id);
-            id
-        };
-        faces[fi][k] = id;
+        }
+        faces[fi][k] = owner[root as usize];
     }
     copies
 }
@@ -228,7 +268,7 @@ mod tests {
         let (c, r) = clean(&m, true).unwrap();
         assert_eq!(c.faces.len(), 3, "no face is dropped");
         assert_eq!(r.dropped_nonmanifold, 0);
-        let mut uses: HashMap<(u32, u32), usize> = HashMap::new();
+        let mut uses: HashMap<u64, usize> = HashMap::new();
         for f in &c.faces {
             for k in 0..3 {
                 *uses.entry(edge_key(f[k], f[(k + 1) % 3])).or_default() += 1;
