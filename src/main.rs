@@ -218,6 +218,19 @@ struct CodecArgs {
     /// Zerotree coding profile: context-modelled (ctx) or the paper's plain coder.
     #[arg(long, value_enum, default_value = "ctx")]
     profile: ProfileArg,
+    /// Base-mesh fitting rounds (0: no fitting; the base stays where decimation put it).
+    #[arg(long, default_value_t = 2)]
+    fit_iterations: u8,
+    /// How subdivided vertices find the input surface: along their normal (falling back to the
+    /// closest point), or the closest point.
+    #[arg(long, value_enum, default_value = "normal")]
+    displace: DisplaceArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DisplaceArg {
+    Normal,
+    Closest,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -254,6 +267,11 @@ impl CodecArgs {
             profile: match self.profile {
                 ProfileArg::Ctx => ztmesh::zerotree::Profile::Ctx,
                 ProfileArg::Paper => ztmesh::zerotree::Profile::Paper,
+            },
+            fit: ztmesh::remesh::FitConfig { iterations: self.fit_iterations, ..Default::default() },
+            displacement: match self.displace {
+                DisplaceArg::Normal => ztmesh::remesh::DisplacementMethod::Normal,
+                DisplaceArg::Closest => ztmesh::remesh::DisplacementMethod::Closest,
             },
         };
         cfg.validate()?;
@@ -546,6 +564,14 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "base_faces" => codec.base_faces = Some(n()? as usize),
                         "passes" => codec.passes = Some(n()? as u32),
                         "update_weight" => codec.update_weight = f()? as f32,
+                        "fit_iterations" => codec.fit_iterations = n()? as u8,
+                        "displace" => {
+                            codec.displace = match s()?.as_str() {
+                                "normal" => DisplaceArg::Normal,
+                                "closest" => DisplaceArg::Closest,
+                                _ => return Err(bad(&k, v)),
+                            }
+                        }
                         "frame" => {
                             codec.frame = match s()?.as_str() {
                                 "global" => FrameArg::Global,

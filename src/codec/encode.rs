@@ -6,7 +6,9 @@ use crate::bitstream::{BaseMesh, FrameHeader, pass, put_uv};
 use crate::error::{Result, config_error};
 use crate::mesh::{CleanReport, Mesh, clean};
 use crate::quant::{Coefficients, check_qp, quantize};
-use crate::remesh::{BaseTarget, GridTransform, decimate, displace};
+use crate::remesh::bvh::Bvh;
+use crate::remesh::displace::{DisplaceStats, displacements};
+use crate::remesh::{BaseTarget, DisplacementMethod, FitConfig, FitReport, GridTransform, decimate, fit};
 use crate::wavelet::{DisplacementFrame, lifting};
 use crate::zerotree::{PassStats, Profile, ZerotreeEncoder};
 use std::time::Instant;
@@ -29,6 +31,10 @@ pub struct EncoderConfig {
     /// Displacement coordinates. Default: local.
     pub frame: DisplacementFrame,
     pub profile: Profile,
+    /// Base-mesh fitting (encoder only). Default: [`FitConfig::default`].
+    pub fit: FitConfig,
+    /// How subdivided vertices find the input surface (encoder only). Default: along the normal.
+    pub displacement: DisplacementMethod,
 }
 
 impl Default for EncoderConfig {
@@ -42,6 +48,8 @@ impl Default for EncoderConfig {
             update_weight: lifting::DEFAULT_UPDATE_WEIGHT,
             frame: DisplacementFrame::default(),
             profile: Profile::default(),
+            fit: FitConfig::default(),
+            displacement: DisplacementMethod::default(),
         }
     }
 }
@@ -76,7 +84,11 @@ pub struct EncodeReport {
     /// does not take).
     pub base_coding: Option<BaseCoding>,
     pub subdivided_vertices: usize,
-    /// Milliseconds in the front end (clean, decimate, subdivide, displace, lift, quantize).
+    /// Base-mesh fitting, when on.
+    pub fit: Option<FitReport>,
+    /// Which rule displaced how many vertices.
+    pub displace: DisplaceStats,
+    /// Milliseconds in the front end (clean, decimate, fit, subdivide, displace, lift, quantize).
     pub front_end_ms: f64,
     /// Milliseconds in zerotree coding.
     pub zerotree_ms: f64,
@@ -133,8 +145,8 @@ pub struct Remeshed {
     started: Instant,
 }
 
-/// The remesh stage: clean, fit the grid, decimate, quantize the base (and continue from it as
-/// the decoder decodes it), subdivide, displace to the input surface.
+/// The remesh stage: clean, fit the grid, decimate, fit the base to the input, quantize the base
+/// (and continue from it as the decoder decodes it), subdivide, displace to the input surface.
 pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     cfg.validate()?;
     let started = Instant::now();
@@ -144,8 +156,17 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     }
     let grid = GridTransform::fit(&input, cfg.bitdepth)?;
     let base_float = decimate(&input, cfg.base)?;
+    let surface = Bvh::build(&grid.mesh_to_grid(&input));
+    let mut base_grid: Vec<glam::DVec3> = base_float.positions.iter().map(|&p| grid.to_grid(p)).collect();
+    let mut fit_report = None;
+    if cfg.fit.iterations > 0 && cfg.levels > 0 {
+        let (fitted, r) =
+            fit::fit_base(&base_grid, &base_float.faces, cfg.levels, &surface, cfg.fit, cfg.displacement)?;
+        base_grid = fitted;
+        fit_report = Some(r);
+    }
     let base = BaseMesh {
-        positions: base_float.positions.iter().map(|&p| grid.quantize(p)).collect(),
+        positions: base_grid.iter().map(|&g| grid.quantize_grid(g)).collect(),
         faces: base_float.faces.clone(),
     };
     // The decoder's base mesh is canonical (spec §7.3, §9.1): the cut-border coder renumbers
@@ -154,8 +175,19 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     let base_coding = base.write(cfg.bitdepth, &mut base_unit);
     let base = BaseMesh::read(&base_unit, cfg.bitdepth)?;
     let geometry = Geometry::build(&base, cfg.levels, cfg.frame)?;
-    let surface = grid.mesh_to_grid(&input);
-    let displacements = displace::closest_point_displacements(&surface, &geometry.positions);
+    // The normal line of each vertex is the local frame's n (spec §9.7), so in the local frame a
+    // normal displacement has no tangential part.
+    let normals: Option<Vec<glam::DVec3>> = match (cfg.displacement, &geometry.frames) {
+        (DisplacementMethod::Closest, _) => None,
+        (DisplacementMethod::Normal, Some(f)) => Some(f.0.iter().map(|b| b[0]).collect()),
+        (DisplacementMethod::Normal, None) => {
+            let h = &geometry.hierarchy;
+            let frames = crate::wavelet::LocalFrames::compute(&geometry.positions, h.faces.last().expect("level L"));
+            Some(frames.0.iter().map(|b| b[0]).collect())
+        }
+    };
+    let (displacements, displace_stats) =
+        displacements(&surface, &geometry.positions, normals.as_deref(), cfg.displacement);
     let report = EncodeReport {
         clean: clean_report,
         input_vertices: input.positions.len(),
@@ -164,6 +196,8 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
         base_faces: base.faces.len(),
         base_coding: Some(base_coding),
         subdivided_vertices: geometry.hierarchy.total_vertices(),
+        fit: fit_report,
+        displace: displace_stats,
         front_end_ms: 0.0,
         zerotree_ms: 0.0,
     };

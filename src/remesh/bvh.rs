@@ -110,6 +110,96 @@ impl Bvh {
     }
 }
 
+/// The result of a line query: the hit nearest the origin along `o + t·dir`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineHit {
+    /// Signed line parameter (in units of `dir`'s length): the hit is at `o + t·dir`.
+    pub t: f64,
+    pub triangle: u32,
+}
+
+impl Bvh {
+    /// The intersection of the line `o + t·dir` with the mesh that has the smallest `|t|`, among
+    /// `|t| ≤ t_max`; both directions count (a displacement along the normal may point in or out).
+    /// Triangles are two-sided. `None` when nothing is hit within `t_max`.
+    pub fn nearest_on_line(&self, o: DVec3, dir: DVec3, t_max: f64) -> Option<LineHit> {
+        if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 || dir == DVec3::ZERO {
+            return None;
+        }
+        let inv = dir.recip();
+        let mut best: Option<LineHit> = None;
+        let mut reach = t_max;
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let at = stack[sp];
+            let node = &self.nodes[at as usize];
+            if !slab_overlaps(node, o, inv, reach) {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.index as usize;
+                for (k, t) in self.tris[first..first + node.count as usize].iter().enumerate() {
+                    if let Some(s) = line_triangle(o, dir, t[0], t[1], t[2])
+                        && s.abs() <= reach
+                        && best.is_none_or(|b| s.abs() < b.t.abs())
+                    {
+                        best = Some(LineHit { t: s, triangle: (first + k) as u32 });
+                        reach = s.abs();
+                    }
+                }
+            } else if sp + 2 <= stack.len() {
+                stack[sp] = node.index;
+                stack[sp + 1] = at + 1;
+                sp += 2;
+            }
+        }
+        best
+    }
+}
+
+/// Whether the segment `o + t·dir`, `t ∈ [−reach, reach]`, meets the node's box (slab test;
+/// `inv` is `1/dir` componentwise, infinite for a zero component).
+fn slab_overlaps(n: &Node, o: DVec3, inv: DVec3, reach: f64) -> bool {
+    let (mut lo, mut hi) = (-reach, reach);
+    for k in 0..3 {
+        if inv[k].is_infinite() {
+            if o[k] < n.lo[k] || o[k] > n.hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((n.lo[k] - o[k]) * inv[k], (n.hi[k] - o[k]) * inv[k]);
+        lo = lo.max(a.min(b));
+        hi = hi.min(a.max(b));
+    }
+    lo <= hi
+}
+
+/// Line–triangle intersection (Möller–Trumbore, two-sided): the parameter `t` with
+/// `o + t·dir` on the triangle, or `None` if the line misses it or lies in its plane.
+fn line_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+    let (e1, e2) = (b - a, c - a);
+    let pv = dir.cross(e2);
+    let det = e1.dot(pv);
+    if det.abs() < 1e-12 * e1.length_squared().max(e2.length_squared()) * dir.length() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - a;
+    let u = s.dot(pv) * inv;
+    if !(-1e-12..=1.0 + 1e-12).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = dir.dot(q) * inv;
+    if v < -1e-12 || u + v > 1.0 + 1e-12 {
+        return None;
+    }
+    Some(e2.dot(q) * inv)
+}
+
 fn box_dist2(n: &Node, p: DVec3) -> f64 {
     let d = (n.lo - p).max(DVec3::ZERO).max(p - n.hi);
     d.length_squared()
@@ -247,6 +337,46 @@ mod tests {
             assert!((hinted.point - p).length_squared() - hinted.dist2 < 1e-12);
         }
         assert!(bvh.closest_hinted(DVec3::ZERO, Some(u32::MAX)).is_some(), "a bad hint is ignored");
+    }
+
+    #[test]
+    fn verify_line_against_brute_force() {
+        let m = icosphere(3);
+        let bvh = Bvh::build(&m);
+        let mut s = 99u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut hits = 0;
+        for _ in 0..300 {
+            let o = DVec3::new(rnd(), rnd(), rnd()) * 1.5;
+            let dir = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::Z);
+            let t_max = 0.2 + rnd().abs();
+            let want = m
+                .faces
+                .iter()
+                .filter_map(|f| {
+                    let [a, b, c] = f.map(|v| m.positions[v as usize]);
+                    line_triangle(o, dir, a, b, c)
+                })
+                .filter(|t| t.abs() <= t_max)
+                .min_by(|x, y| x.abs().total_cmp(&y.abs()));
+            let got = bvh.nearest_on_line(o, dir, t_max).map(|h| h.t);
+            match (got, want) {
+                (Some(g), Some(w)) => {
+                    assert!((g.abs() - w.abs()).abs() < 1e-12, "{g} vs {w}");
+                    hits += 1;
+                }
+                (None, None) => {}
+                other => panic!("{other:?} at {o} along {dir}"),
+            }
+        }
+        assert!(hits > 50, "the test must exercise hits ({hits})");
+        // A point inside the unit sphere hits it at distance ~1 - |o| along any direction.
+        let h = bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 2.0).unwrap();
+        assert!((h.t.abs() - 1.0).abs() < 0.05, "{}", h.t);
+        assert!(bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 0.5).is_none());
     }
 
     #[test]

@@ -47,9 +47,14 @@ impl GridTransform {
 
     /// Rounds a world position to its (clamped) integer grid point.
     pub fn quantize(&self, p: DVec3) -> [u32; 3] {
-        let g = self.to_grid(p).round();
+        self.quantize_grid(self.to_grid(p))
+    }
+
+    /// Rounds a grid position to its integer grid point, clamped into the grid (a fitted base
+    /// vertex may lie just outside the input's bounding box).
+    pub fn quantize_grid(&self, g: DVec3) -> [u32; 3] {
         let m = self.max_coord() as f64;
-        g.to_array().map(|c| c.clamp(0.0, m) as u32)
+        g.round().to_array().map(|c| c.clamp(0.0, m) as u32)
     }
 
     /// The mesh in grid coordinates (not rounded).

@@ -3,15 +3,20 @@
 //! - [`simplify`]: QEM decimation to the base mesh (meshoptimizer);
 //! - [`grid`]: position quantization onto the integer grid the codec works in (V-DMC style);
 //! - [`subdivide`]: mid-point subdivision in V-DMC TM order and the vertex hierarchy (spec §9.1);
-//! - [`bvh`]: exact closest point on a triangle mesh;
-//! - [`displace`]: displacements from the subdivided base to the input surface.
+//! - [`bvh`]: exact closest point and nearest line hit on a triangle mesh;
+//! - [`fit`]: base-mesh fitting, least squares through the subdivision operator (V-DMC style);
+//! - [`displace`]: displacements from the subdivided base to the input surface (closest point or
+//!   along the normal).
 
 pub mod bvh;
 pub mod displace;
+pub mod fit;
 pub mod grid;
 pub mod simplify;
 pub mod subdivide;
 
+pub use displace::DisplacementMethod;
+pub use fit::{FitConfig, FitReport};
 pub use grid::GridTransform;
 pub use simplify::{BaseTarget, decimate};
 pub use subdivide::Hierarchy;

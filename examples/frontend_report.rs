@@ -1,0 +1,184 @@
+//! The front end's measurement table (issue 3): for each capture sequence, base ratio, level
+//! count and front-end variant, the mean bits per frame, D1/D2 PSNR of the lossless (all-passes)
+//! reconstruction against the input frame, front-end milliseconds per frame, and the share of the
+//! displacement energy in the tangential components of the local frame. Each variant's
+//! pass-by-pass curve (bits vs D1 PSNR, summed over frames) also gives a BD-rate against the
+//! unfitted closest-point front end: the bits saved at equal D1 PSNR.
+//!
+//! `cargo run --release --example frontend_report -- [SEQUENCE_DIR ...] [--frames N]
+//!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]`
+//!
+//! Defaults: basketball_player and mitch from ../shared/data/dynamic, every frame.
+//! Frames run on one worker per core for the bits and metrics; the ms column is timed again one
+//! frame at a time, on one core, with nothing else running.
+use std::path::PathBuf;
+use ztmesh::codec::encode::{encode_analysis, remesh_stage, wavelet_stage};
+use ztmesh::metrics::bdrate::{Fit, bd_rate};
+use ztmesh::metrics::{MetricsConfig, compare};
+use ztmesh::remesh::{BaseTarget, DisplacementMethod, FitConfig};
+use ztmesh::{DecodeOptions, EncoderConfig, decode_frame};
+
+#[derive(Clone, Copy)]
+struct Variant {
+    name: &'static str,
+    fit: FitConfig,
+    displacement: DisplacementMethod,
+}
+
+const VARIANTS: [Variant; 4] = [
+    Variant { name: "no fit, closest", fit: FitConfig::OFF, displacement: DisplacementMethod::Closest },
+    Variant { name: "no fit, normal", fit: FitConfig::OFF, displacement: DisplacementMethod::Normal },
+    Variant {
+        name: "fit, closest",
+        fit: FitConfig { iterations: 2, level: 2 },
+        displacement: DisplacementMethod::Closest,
+    },
+    Variant {
+        name: "fit, normal",
+        fit: FitConfig { iterations: 2, level: 2 },
+        displacement: DisplacementMethod::Normal,
+    },
+];
+
+/// One frame at one setting: per pass (bits, D1, D2), front-end ms, tangential share parts.
+struct FrameOut {
+    passes: Vec<(f64, f64, f64)>,
+    front_ms: f64,
+    tangential: f64,
+    energy: f64,
+    reverted: usize,
+}
+
+fn list(v: &str) -> Vec<f64> {
+    v.split(',').map(|x| x.parse().expect("number")).collect()
+}
+
+fn main() {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let (mut frames, mut ratios, mut levels, mut qp) = (usize::MAX, vec![0.03, 0.06, 0.12], vec![2u8, 3], 16);
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--frames" => frames = args.next().expect("N").parse().expect("N"),
+            "--ratios" => ratios = list(&args.next().expect("list")),
+            "--levels" => levels = list(&args.next().expect("list")).iter().map(|&l| l as u8).collect(),
+            "--qp" => qp = args.next().expect("QP").parse().expect("QP"),
+            _ => dirs.push(a.into()),
+        }
+    }
+    if dirs.is_empty() {
+        dirs = ["basketball_player", "mitch"].iter().map(|s| PathBuf::from("../shared/data/dynamic").join(s)).collect();
+    }
+    println!(
+        "| sequence | base ratio | L | front end | bits/frame | D1 PSNR | D2 PSNR | front-end ms/frame | tangential energy | BD-rate (D1) vs no fit, closest |"
+    );
+    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|");
+    for dir in &dirs {
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+            .expect("sequence dir")
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|e| e == "ply" || e == "obj" || e == "glb"))
+            .collect();
+        paths.sort();
+        paths.truncate(frames);
+        let meshes: Vec<ztmesh::Mesh> = paths.iter().map(|p| ztmesh::mesh::load(p).expect("load")).collect();
+        let seq = dir.file_name().map_or("?".into(), |n| n.to_string_lossy().into_owned());
+        for &ratio in &ratios {
+            for &l in &levels {
+                let mut anchor: Option<(Vec<f64>, Vec<f64>)> = None;
+                for v in VARIANTS {
+                    let cfg = EncoderConfig {
+                        levels: l,
+                        qp: [qp; 3],
+                        base: BaseTarget::Ratio(ratio),
+                        fit: v.fit,
+                        displacement: v.displacement,
+                        ..Default::default()
+                    };
+                    let mut outs = run_frames(&meshes, &cfg);
+                    // Time the front end alone, one frame at a time, with the other core idle.
+                    for (o, m) in outs.iter_mut().zip(&meshes) {
+                        let a = wavelet_stage(remesh_stage(m, &cfg).expect("remesh"), &cfg).expect("wavelet");
+                        o.front_ms = a.report.front_end_ms;
+                    }
+                    let n = outs.len() as f64;
+                    // The curve: pass k summed over frames (frames with fewer passes keep all).
+                    let most = outs.iter().map(|o| o.passes.len()).max().unwrap_or(0);
+                    let (mut rate, mut d1) = (Vec::new(), Vec::new());
+                    for k in 0..most {
+                        let at = |o: &FrameOut| o.passes[k.min(o.passes.len() - 1)];
+                        rate.push(outs.iter().map(|o| at(o).0).sum::<f64>());
+                        d1.push(outs.iter().map(|o| at(o).1).sum::<f64>() / n);
+                    }
+                    let last = |f: fn(&(f64, f64, f64)) -> f64| {
+                        outs.iter().map(|o| f(o.passes.last().expect("a pass"))).sum::<f64>() / n
+                    };
+                    let bd = match &anchor {
+                        None => "(anchor)".to_string(),
+                        Some((ar, ad)) => match bd_rate(ar, ad, &rate, &d1, Fit::Pchip) {
+                            Ok(x) => format!("{:+.1}%", 100.0 * x),
+                            Err(e) => format!("n/a ({e})"),
+                        },
+                    };
+                    let tangential = outs.iter().map(|o| o.tangential).sum::<f64>()
+                        / outs.iter().map(|o| o.energy).sum::<f64>().max(f64::MIN_POSITIVE);
+                    let reverted: usize = outs.iter().map(|o| o.reverted).sum();
+                    println!(
+                        "| {seq} | {ratio} | {l} | {}{} | {:.0} | {:.2} | {:.2} | {:.1} | {:.1}% | {bd} |",
+                        v.name,
+                        if reverted > 0 { format!(" ({reverted} held)") } else { String::new() },
+                        last(|p| p.0),
+                        last(|p| p.1),
+                        last(|p| p.2),
+                        outs.iter().map(|o| o.front_ms).sum::<f64>() / n,
+                        100.0 * tangential,
+                    );
+                    if anchor.is_none() {
+                        anchor = Some((rate, d1));
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn run_frames(meshes: &[ztmesh::Mesh], cfg: &EncoderConfig) -> Vec<FrameOut> {
+    let workers = ztmesh::parallel::default_workers(meshes.len());
+    let mut outs: Vec<Option<FrameOut>> = (0..meshes.len()).map(|_| None).collect();
+    ztmesh::parallel::run_jobs(
+        meshes.len(),
+        workers,
+        |i| one_frame(&meshes[i], cfg),
+        |i, out| {
+            outs[i] = Some(out);
+            std::ops::ControlFlow::Continue(())
+        },
+    );
+    outs.into_iter().map(|o| o.expect("every frame ran")).collect()
+}
+
+fn one_frame(mesh: &ztmesh::Mesh, cfg: &EncoderConfig) -> FrameOut {
+    let r = remesh_stage(mesh, cfg).expect("remesh");
+    // Tangential share of the raw displacements in the local frame (before lifting).
+    let (mut tangential, mut energy) = (0.0, 0.0);
+    if let Some(frames) = &r.geometry.frames {
+        for (d, [n, _, _]) in r.displacements.iter().zip(&frames.0) {
+            let e = d.length_squared();
+            energy += e;
+            tangential += e - d.dot(*n).powi(2);
+        }
+    }
+    let reverted = r.report.fit.map_or(0, |f| f.reverted);
+    let a = wavelet_stage(r, cfg).expect("wavelet");
+    let front_ms = a.report.front_end_ms;
+    let enc = encode_analysis(a, None).expect("encode");
+    let metrics = MetricsConfig::default();
+    let passes = (1..enc.pass_ends.len())
+        .map(|k| {
+            let dec = decode_frame(enc.truncated(k), &DecodeOptions::default()).expect("decode");
+            let m = compare(mesh, &dec.mesh, &metrics);
+            (enc.pass_ends[k] as f64 * 8.0, m.d1_psnr, m.d2_psnr)
+        })
+        .collect();
+    FrameOut { passes, front_ms, tangential, energy, reverted }
+}

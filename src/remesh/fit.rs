@@ -1,0 +1,274 @@
+//! Base-mesh fitting: move the base vertices so that their subdivided surface follows the input.
+//!
+//! Decimation leaves base vertices *on* the input, but the mid-point subdivision of a base
+//! triangle is flat, so every displacement carries the input's curvature between base vertices.
+//! V-DMC's encoder (REFERENCE.md, "Fitting") moves the subdivided vertices onto the input and then
+//! solves least squares for the base positions through the subdivision operator. ztmesh does the
+//! same, in `iterations` rounds of:
+//!
+//! 1. subdivide the current base `level` times (`P = S·B`, `S` the mid-point operator: every new
+//!    vertex is its parent edge's midpoint, so `S` is sparse with entries that are powers of ½);
+//! 2. take each subdivided vertex's target `T`, the closest point of the input surface;
+//! 3. solve `min ‖S·B − T‖²` by conjugate gradients on the normal equations `SᵀS·B = SᵀT`,
+//!    warm-started at the current base. `SᵀS` is positive definite because `S`'s first rows are
+//!    the identity (base vertices are level-0 vertices), and it is applied matrix-free: `S` by
+//!    subdividing, `Sᵀ` by sending each vertex's value back to its parents, half to each;
+//! 4. keep the result only where no base triangle turns over: vertices of a face whose normal
+//!    flips (or collapses) go back to their previous position.
+//!
+//! The base mesh's connectivity is never changed, and fitting happens before quantization, so the
+//! decoder is unaffected: it is sent the fitted, quantized base like any other.
+
+use super::Hierarchy;
+use super::bvh::Bvh;
+use super::displace::{DisplacementMethod, displacements};
+use crate::error::Result;
+use glam::DVec3;
+
+/// Fitting settings. `Default` gives the documented defaults.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FitConfig {
+    /// Rounds of target search and least squares; 0 disables fitting. Default: 2.
+    pub iterations: u8,
+    /// Subdivision level the fit is measured on, capped by the stream's levels. Default: 2 (the
+    /// level-3 points add 4× the queries and move the solution little).
+    pub level: u8,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig { iterations: 2, level: 2 }
+    }
+}
+
+impl FitConfig {
+    pub const OFF: FitConfig = FitConfig { iterations: 0, level: 0 };
+}
+
+/// What fitting did: the RMS distance (grid units) from the level-`level` subdivided surface's
+/// vertices to their targets at the first round (the decimated base) and at the last round (after
+/// all solves but the last; measuring after the last solve would cost one more search).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FitReport {
+    pub iterations: u8,
+    pub rms_first: f64,
+    pub rms_last: f64,
+    /// Vertex moves undone because a base face would have turned over.
+    pub reverted: usize,
+}
+
+/// Conjugate-gradient iterations per round: the system is well conditioned (the identity rows
+/// dominate), and 32 bring the relative residual below 1e-8 on every shared sequence.
+const CG_ITERATIONS: usize = 32;
+
+/// Fits base positions `base` (grid units) with triangles `faces` to `surface` (see the module
+/// docs). Returns the fitted positions and a report; `levels` is the stream's subdivision depth.
+pub fn fit_base(
+    base: &[DVec3],
+    faces: &[[u32; 3]],
+    levels: u8,
+    surface: &Bvh,
+    cfg: FitConfig,
+    method: DisplacementMethod,
+) -> Result<(Vec<DVec3>, FitReport)> {
+    let level = cfg.level.min(levels).max(1);
+    let h = Hierarchy::build(base.len(), faces, level)?;
+    let mut b = base.to_vec();
+    let mut report = FitReport { iterations: cfg.iterations, ..Default::default() };
+    let mut targets = vec![DVec3::ZERO; h.total_vertices()];
+    for round in 0..cfg.iterations {
+        let rms = surface_targets(&h, &b, surface, method, &mut targets);
+        if round == 0 {
+            report.rms_first = rms;
+        }
+        report.rms_last = rms;
+        let solved = least_squares(&h, &targets, &b);
+        let (kept, held) = keep_orientation(faces, &b, solved);
+        b = kept;
+        report.reverted += held;
+    }
+    Ok((b, report))
+}
+
+/// Subdivides `base`, writes each vertex's target on the surface into `targets` (found by
+/// `method`, along the current subdivided surface's vertex normals for [`DisplacementMethod::Normal`]),
+/// and returns the RMS distance to the targets.
+fn surface_targets(
+    h: &Hierarchy,
+    base: &[DVec3],
+    surface: &Bvh,
+    method: DisplacementMethod,
+    targets: &mut [DVec3],
+) -> f64 {
+    let p = h.subdivide_positions(base);
+    let normals = (method == DisplacementMethod::Normal).then(|| {
+        let frames = crate::wavelet::LocalFrames::compute(&p, h.faces.last().expect("level exists"));
+        frames.0.iter().map(|f| f[0]).collect::<Vec<DVec3>>()
+    });
+    let (d, _) = displacements(surface, &p, normals.as_deref(), method);
+    let mut sum = 0.0;
+    for ((t, x), d) in targets.iter_mut().zip(&p).zip(&d) {
+        *t = *x + *d;
+        sum += d.length_squared();
+    }
+    (sum / p.len().max(1) as f64).sqrt()
+}
+
+/// `Sᵀ·y`: every vertex from the finest back sends half its value to each parent.
+fn transpose_apply(h: &Hierarchy, y: &mut [DVec3]) {
+    let n0 = h.base_vertices();
+    for v in (n0..y.len()).rev() {
+        let [p, q] = h.parents[v - n0];
+        let half = y[v] * 0.5;
+        y[p as usize] += half;
+        y[q as usize] += half;
+    }
+}
+
+/// `SᵀS·x`, into `out` (length n0), using `scratch` (length of the hierarchy).
+fn normal_apply(h: &Hierarchy, x: &[DVec3], scratch: &mut Vec<DVec3>, out: &mut [DVec3]) {
+    scratch.clear();
+    scratch.extend_from_slice(x);
+    for &[p, q] in &h.parents {
+        let m = (scratch[p as usize] + scratch[q as usize]) * 0.5;
+        scratch.push(m);
+    }
+    transpose_apply(h, scratch);
+    out.copy_from_slice(&scratch[..x.len()]);
+}
+
+fn dot3(a: &[DVec3], b: &[DVec3]) -> DVec3 {
+    a.iter().zip(b).fold(DVec3::ZERO, |s, (x, y)| s + *x * *y)
+}
+
+/// Solves `SᵀS·B = Sᵀ·T` by conjugate gradients from `start`, the three coordinates at once
+/// (each its own CG: the step sizes are per component).
+fn least_squares(h: &Hierarchy, targets: &[DVec3], start: &[DVec3]) -> Vec<DVec3> {
+    let n0 = start.len();
+    let mut rhs = targets.to_vec();
+    transpose_apply(h, &mut rhs);
+    rhs.truncate(n0);
+    let mut scratch = Vec::with_capacity(targets.len());
+    let mut x = start.to_vec();
+    let mut ap = vec![DVec3::ZERO; n0];
+    normal_apply(h, &x, &mut scratch, &mut ap);
+    let mut r: Vec<DVec3> = rhs.iter().zip(&ap).map(|(b, a)| *b - *a).collect();
+    let mut p = r.clone();
+    let mut rr = dot3(&r, &r);
+    let floor = dot3(&rhs, &rhs) * 1e-20;
+    for _ in 0..CG_ITERATIONS {
+        if rr.cmple(floor).all() {
+            break;
+        }
+        normal_apply(h, &p, &mut scratch, &mut ap);
+        let pap = dot3(&p, &ap);
+        // A converged component has rr ≈ 0 and pAp ≈ 0: give it a zero step, not NaN.
+        let alpha = DVec3::select(pap.cmpgt(DVec3::ZERO), rr / pap, DVec3::ZERO);
+        for ((xi, ri), (pi, ai)) in x.iter_mut().zip(r.iter_mut()).zip(p.iter().zip(&ap)) {
+            *xi += alpha * *pi;
+            *ri -= alpha * *ai;
+        }
+        let rr_new = dot3(&r, &r);
+        let beta = DVec3::select(rr.cmpgt(DVec3::ZERO), rr_new / rr, DVec3::ZERO);
+        for (pi, ri) in p.iter_mut().zip(&r) {
+            *pi = *ri + beta * *pi;
+        }
+        rr = rr_new;
+    }
+    x
+}
+
+/// `new`, except that vertices of faces that would turn over or collapse stay at `old`; with the
+/// count of vertices held back.
+fn keep_orientation(faces: &[[u32; 3]], old: &[DVec3], new: Vec<DVec3>) -> (Vec<DVec3>, usize) {
+    let normal = |p: &[DVec3], f: &[u32; 3]| {
+        let [a, b, c] = f.map(|v| p[v as usize]);
+        (b - a).cross(c - a)
+    };
+    let old_normals: Vec<DVec3> = faces.iter().map(|f| normal(old, f)).collect();
+    let mut cand = new;
+    let mut held = vec![false; old.len()];
+    // Each round holds back at least one more vertex or stops, so this ends.
+    loop {
+        let mut changed = false;
+        for (f, n_old) in faces.iter().zip(&old_normals) {
+            let n_new = normal(&cand, f);
+            let (lo, ln) = (n_old.length(), n_new.length());
+            // Turned by more than ~78° (over, or on edge), or shrunk to a sliver.
+            if n_new.dot(*n_old) <= 0.2 * lo * ln || ln < 0.05 * lo {
+                for &v in f {
+                    if !held[v as usize] && cand[v as usize] != old[v as usize] {
+                        held[v as usize] = true;
+                        cand[v as usize] = old[v as usize];
+                        changed = true;
+                    }
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let count = held.iter().filter(|&&h| h).count();
+    (cand, count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::synth::icosphere;
+
+    /// `transpose_apply` is the adjoint of subdivision: ⟨S·x, y⟩ = ⟨x, Sᵀ·y⟩.
+    #[test]
+    fn verify_transpose_is_adjoint() {
+        let m = icosphere(1);
+        let h = Hierarchy::build(m.positions.len(), &m.faces, 2).unwrap();
+        let x: Vec<DVec3> = (0..m.positions.len()).map(|i| DVec3::new(i as f64, 1.0, -(i as f64) * 0.5)).collect();
+        let y: Vec<DVec3> = (0..h.total_vertices()).map(|i| DVec3::new((i % 7) as f64, (i % 3) as f64, 2.0)).collect();
+        let sx = h.subdivide_positions(&x);
+        let mut sty = y.clone();
+        transpose_apply(&h, &mut sty);
+        let lhs: f64 = sx.iter().zip(&y).map(|(a, b)| a.dot(*b)).sum();
+        let rhs: f64 = x.iter().zip(&sty).map(|(a, b)| a.dot(*b)).sum();
+        assert!((lhs - rhs).abs() < 1e-9 * lhs.abs(), "{lhs} vs {rhs}");
+    }
+
+    /// Targets that are exactly some base's subdivision are fitted back to that base.
+    #[test]
+    fn verify_least_squares_recovers_an_exact_base() {
+        let m = icosphere(1);
+        let h = Hierarchy::build(m.positions.len(), &m.faces, 2).unwrap();
+        let truth: Vec<DVec3> = m.positions.iter().map(|p| *p * 1.3 + DVec3::new(0.1, -0.2, 0.3)).collect();
+        let targets = h.subdivide_positions(&truth);
+        let got = least_squares(&h, &targets, &m.positions);
+        for (g, t) in got.iter().zip(&truth) {
+            assert!((*g - *t).length() < 1e-6, "{g} vs {t}");
+        }
+    }
+
+    /// Fitting a coarse sphere to a fine one brings the subdivided surface closer, and an
+    /// inflated base is pulled back, not flipped.
+    #[test]
+    fn verify_fit_reduces_distance() {
+        let fine = icosphere(4);
+        let coarse = icosphere(1);
+        let bvh = Bvh::build(&fine);
+        let (fitted, r) =
+            fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default(), DisplacementMethod::Closest)
+                .unwrap();
+        assert!(r.rms_last < 0.5 * r.rms_first, "{r:?}");
+        // The flat subdivided triangles of an inscribed base sit inside the sphere; the fit
+        // pushes the base vertices outwards so the surface straddles it.
+        let mean_radius: f64 = fitted.iter().map(|p| p.length()).sum::<f64>() / fitted.len() as f64;
+        assert!(mean_radius > 1.0, "{mean_radius}");
+        assert_eq!(r.reverted, 0);
+    }
+
+    #[test]
+    fn verify_no_face_turns_over() {
+        let old = vec![DVec3::ZERO, DVec3::X, DVec3::Y];
+        // The new position of vertex 2 flips the triangle.
+        let new = vec![DVec3::ZERO, DVec3::X, DVec3::new(0.5, -1.0, 0.0)];
+        assert_eq!(keep_orientation(&[[0, 1, 2]], &old, new), (old.clone(), 1));
+    }
+}
