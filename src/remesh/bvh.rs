@@ -76,14 +76,16 @@ impl Bvh {
             let q = closest_on_triangle(p, t.1[0], t.1[1], t.1[2]);
             best = Closest { point: q, dist2: (q - p).length_squared(), triangle: t.0 };
         }
-        let mut stack: [u32; 64] = [0; 64];
+        // Each entry carries its box distance, computed once when it was pushed.
+        let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
-            if box_dist2(node, p) >= best.dist2 {
+            let (at, d2) = stack[sp];
+            if d2 >= best.dist2 {
                 continue;
             }
+            let node = &self.nodes[at as usize];
             if node.count > 0 {
                 let first = node.index as usize;
                 for (k, t) in self.tris[first..first + node.count as usize].iter().enumerate() {
@@ -94,15 +96,20 @@ impl Bvh {
                     }
                 }
             } else {
-                let left = stack[sp] + 1;
-                let right = node.index;
+                let (left, right) = (at + 1, node.index);
                 let (dl, dr) = (box_dist2(&self.nodes[left as usize], p), box_dist2(&self.nodes[right as usize], p));
-                // Push the farther child first so the nearer one is popped next.
-                let (near, far) = if dl <= dr { (left, right) } else { (right, left) };
+                // Push the farther child first so the nearer one is popped next; a child already
+                // out of reach is not pushed at all.
+                let (near, far) = if dl <= dr { ((left, dl), (right, dr)) } else { ((right, dr), (left, dl)) };
                 if sp + 2 <= stack.len() {
-                    stack[sp] = far;
-                    stack[sp + 1] = near;
-                    sp += 2;
+                    if far.1 < best.dist2 {
+                        stack[sp] = far;
+                        sp += 1;
+                    }
+                    if near.1 < best.dist2 {
+                        stack[sp] = near;
+                        sp += 1;
+                    }
                 }
             }
         }

@@ -69,7 +69,6 @@ pub fn fit_base(
     levels: u8,
     surface: &Bvh,
     cfg: FitConfig,
-    method: DisplacementMethod,
 ) -> Result<(Vec<DVec3>, FitReport)> {
     let level = cfg.level.min(levels).max(1);
     let h = Hierarchy::build(base.len(), faces, level)?;
@@ -77,7 +76,7 @@ pub fn fit_base(
     let mut report = FitReport { iterations: cfg.iterations, ..Default::default() };
     let mut targets = vec![DVec3::ZERO; h.total_vertices()];
     for round in 0..cfg.iterations {
-        let rms = surface_targets(&h, &b, surface, method, &mut targets);
+        let rms = surface_targets(&h, &b, surface, &mut targets);
         if round == 0 {
             report.rms_first = rms;
         }
@@ -90,22 +89,13 @@ pub fn fit_base(
     Ok((b, report))
 }
 
-/// Subdivides `base`, writes each vertex's target on the surface into `targets` (found by
-/// `method`, along the current subdivided surface's vertex normals for [`DisplacementMethod::Normal`]),
-/// and returns the RMS distance to the targets.
-fn surface_targets(
-    h: &Hierarchy,
-    base: &[DVec3],
-    surface: &Bvh,
-    method: DisplacementMethod,
-    targets: &mut [DVec3],
-) -> f64 {
+/// Subdivides `base`, writes each vertex's closest surface point into `targets`, and returns the
+/// RMS distance. (Targets found along the normals instead, as the displacements may be, fitted
+/// no better: −25.5% against −25.4% BD-rate on basketball_player at 0.06, L = 2, for 1.3× the
+/// time, so fitting always uses closest points.)
+fn surface_targets(h: &Hierarchy, base: &[DVec3], surface: &Bvh, targets: &mut [DVec3]) -> f64 {
     let p = h.subdivide_positions(base);
-    let normals = (method == DisplacementMethod::Normal).then(|| {
-        let frames = crate::wavelet::LocalFrames::compute(&p, h.faces.last().expect("level exists"));
-        frames.0.iter().map(|f| f[0]).collect::<Vec<DVec3>>()
-    });
-    let (d, _) = displacements(surface, &p, normals.as_deref(), method);
+    let (d, _) = displacements(surface, &p, None, DisplacementMethod::Closest);
     let mut sum = 0.0;
     for ((t, x), d) in targets.iter_mut().zip(&p).zip(&d) {
         *t = *x + *d;
@@ -254,7 +244,7 @@ mod tests {
         let coarse = icosphere(1);
         let bvh = Bvh::build(&fine);
         let (fitted, r) =
-            fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default(), DisplacementMethod::Closest)
+            fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default())
                 .unwrap();
         assert!(r.rms_last < 0.5 * r.rms_first, "{r:?}");
         // The flat subdivided triangles of an inscribed base sit inside the sphere; the fit
