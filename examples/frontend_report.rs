@@ -3,10 +3,11 @@
 //! reconstruction against the input frame, front-end milliseconds per frame, and the share of the
 //! displacement energy in the tangential components of the local frame. Each variant's
 //! pass-by-pass curve (bits vs D1 PSNR, summed over frames) also gives a BD-rate against the
-//! unfitted closest-point front end: the bits saved at equal D1 PSNR.
+//! first variant listed: the bits saved at equal D1 PSNR.
 //!
 //! `cargo run --release --example frontend_report -- [SEQUENCE_DIR ...] [--frames N]
-//!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]`
+//!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]
+//!  [--variants nofit-closest,nofit-normal,fit-closest,fit-normal]` (the first is the BD anchor)
 //!
 //! Defaults: basketball_player and mitch from ../shared/data/dynamic, every frame.
 //! Frames run on one worker per core for the bits and metrics; the ms column is timed again one
@@ -25,19 +26,15 @@ struct Variant {
     displacement: DisplacementMethod,
 }
 
-const VARIANTS: [Variant; 4] = [
-    Variant { name: "no fit, closest", fit: FitConfig::OFF, displacement: DisplacementMethod::Closest },
-    Variant { name: "no fit, normal", fit: FitConfig::OFF, displacement: DisplacementMethod::Normal },
-    Variant {
-        name: "fit, closest",
-        fit: FitConfig { iterations: 2, level: 2 },
-        displacement: DisplacementMethod::Closest,
-    },
-    Variant {
-        name: "fit, normal",
-        fit: FitConfig { iterations: 2, level: 2 },
-        displacement: DisplacementMethod::Normal,
-    },
+const FIT: FitConfig = FitConfig { iterations: 2, level: 2 };
+const VARIANTS: [(&str, Variant); 4] = [
+    (
+        "nofit-closest",
+        Variant { name: "no fit, closest", fit: FitConfig::OFF, displacement: DisplacementMethod::Closest },
+    ),
+    ("nofit-normal", Variant { name: "no fit, normal", fit: FitConfig::OFF, displacement: DisplacementMethod::Normal }),
+    ("fit-closest", Variant { name: "fit, closest", fit: FIT, displacement: DisplacementMethod::Closest }),
+    ("fit-normal", Variant { name: "fit, normal", fit: FIT, displacement: DisplacementMethod::Normal }),
 ];
 
 /// One frame at one setting: per pass (bits, D1, D2), front-end ms, tangential share parts.
@@ -56,6 +53,7 @@ fn list(v: &str) -> Vec<f64> {
 fn main() {
     let mut dirs: Vec<PathBuf> = Vec::new();
     let (mut frames, mut ratios, mut levels, mut qp) = (usize::MAX, vec![0.03, 0.06, 0.12], vec![2u8, 3], 16);
+    let mut variants: Vec<Variant> = VARIANTS.iter().map(|v| v.1).collect();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -63,6 +61,11 @@ fn main() {
             "--ratios" => ratios = list(&args.next().expect("list")),
             "--levels" => levels = list(&args.next().expect("list")).iter().map(|&l| l as u8).collect(),
             "--qp" => qp = args.next().expect("QP").parse().expect("QP"),
+            "--variants" => {
+                variants = (args.next().expect("list").split(','))
+                    .map(|n| VARIANTS.iter().find(|v| v.0 == n).unwrap_or_else(|| panic!("variant {n}")).1)
+                    .collect()
+            }
             _ => dirs.push(a.into()),
         }
     }
@@ -70,7 +73,8 @@ fn main() {
         dirs = ["basketball_player", "mitch"].iter().map(|s| PathBuf::from("../shared/data/dynamic").join(s)).collect();
     }
     println!(
-        "| sequence | base ratio | L | front end | bits/frame | D1 PSNR | D2 PSNR | front-end ms/frame | tangential energy | BD-rate (D1) vs no fit, closest |"
+        "| sequence | base ratio | L | front end | bits/frame | D1 PSNR | D2 PSNR | front-end ms/frame | tangential energy | BD-rate (D1) vs {} |",
+        variants[0].name
     );
     println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|");
     for dir in &dirs {
@@ -86,7 +90,7 @@ fn main() {
         for &ratio in &ratios {
             for &l in &levels {
                 let mut anchor: Option<(Vec<f64>, Vec<f64>)> = None;
-                for v in VARIANTS {
+                for &v in &variants {
                     let cfg = EncoderConfig {
                         levels: l,
                         qp: [qp; 3],

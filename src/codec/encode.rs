@@ -160,8 +160,7 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     let mut base_grid: Vec<glam::DVec3> = base_float.positions.iter().map(|&p| grid.to_grid(p)).collect();
     let mut fit_report = None;
     if cfg.fit.iterations > 0 && cfg.levels > 0 {
-        let (fitted, r) =
-            fit::fit_base(&base_grid, &base_float.faces, cfg.levels, &surface, cfg.fit)?;
+        let (fitted, r) = fit::fit_base(&base_grid, &base_float.faces, cfg.levels, &surface, cfg.fit)?;
         base_grid = fitted;
         fit_report = Some(r);
     }

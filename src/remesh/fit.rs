@@ -243,9 +243,7 @@ mod tests {
         let fine = icosphere(4);
         let coarse = icosphere(1);
         let bvh = Bvh::build(&fine);
-        let (fitted, r) =
-            fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default())
-                .unwrap();
+        let (fitted, r) = fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default()).unwrap();
         assert!(r.rms_last < 0.5 * r.rms_first, "{r:?}");
         // The flat subdivided triangles of an inscribed base sit inside the sphere; the fit
         // pushes the base vertices outwards so the surface straddles it.

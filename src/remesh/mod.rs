@@ -1,6 +1,7 @@
 //! Remeshing: from an input mesh to a base mesh, its subdivision hierarchy and displacements.
 //!
-//! - [`simplify`]: QEM decimation to the base mesh (meshoptimizer);
+//! - [`simplify`]: the base-mesh target and [`decimate`];
+//! - [`decimate`](mod@decimate): topology-preserving QEM edge collapse;
 //! - [`grid`]: position quantization onto the integer grid the codec works in (V-DMC style);
 //! - [`subdivide`]: mid-point subdivision in V-DMC TM order and the vertex hierarchy (spec §9.1);
 //! - [`bvh`]: exact closest point and nearest line hit on a triangle mesh;
@@ -9,6 +10,7 @@
 //!   along the normal).
 
 pub mod bvh;
+pub mod decimate;
 pub mod displace;
 pub mod fit;
 pub mod grid;

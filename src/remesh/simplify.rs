@@ -1,9 +1,12 @@
-//! Base-mesh decimation with meshoptimizer's QEM simplifier.
+//! The base-mesh target and the decimation entry point.
 //!
-//! meshoptimizer collapses edges only where topology is preserved, so components are not merged
-//! or torn. Components that cannot shrink further keep their faces (no `Prune`): nothing is
-//! silently dropped. The result is cleaned again ([`crate::mesh::clean`], no welding) so the
-//! base mesh always satisfies the edge hierarchy's two-faces-per-edge rule.
+//! [`decimate`] runs ztmesh's own topology-preserving QEM collapse ([`super::decimate`]):
+//! components are never merged, torn or dropped, boundary loops are kept, and components that
+//! cannot shrink further keep their faces. (meshoptimizer's simplifier, used before, could leave
+//! edges with three faces and bow-ties; the clean after it then split them, which tore basketball_player
+//! frames into up to 11 components with new boundary loops, so the decoded surface had seams.)
+//! The result is cleaned again ([`crate::mesh::clean`], no welding) as a last guarantee of the
+//! edge hierarchy's two-faces-per-edge rule; on every shared mesh that changes nothing.
 
 use crate::error::{Error, Result, config_error};
 use crate::mesh::{Mesh, clean};
@@ -43,14 +46,8 @@ pub fn decimate(mesh: &Mesh, target: BaseTarget) -> Result<Mesh> {
     if want >= mesh.faces.len() {
         return Ok(mesh.clone());
     }
-    let verts: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.as_vec3().to_array()).collect();
-    let bytes: &[u8] = meshopt::typed_to_bytes(&verts);
-    let adapter = meshopt::VertexDataAdapter::new(bytes, 12, 0).map_err(|e| Error::Mesh(format!("simplify: {e}")))?;
-    let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
-    // Error bound 1.0 (relative to the mesh extent) lets the face count decide.
-    let out = meshopt::simplify(&indices, &adapter, want * 3, 1.0, meshopt::SimplifyOptions::None, None);
-    let faces: Vec<[u32; 3]> = out.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-    let (base, _) = clean(&Mesh::new(mesh.positions.clone(), faces), false)?;
+    let decimated = super::decimate::collapse_to(mesh, want);
+    let (base, _) = clean(&decimated, false)?;
     if base.faces.is_empty() {
         return Err(Error::Mesh("simplify: the base mesh has no faces left".into()));
     }

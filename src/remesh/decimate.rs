@@ -1,0 +1,435 @@
+//! Base-mesh decimation: quadric-error edge collapse that keeps the mesh's topology.
+//!
+//! V-DMC's encoder decimates with QEM edge collapses (REFERENCE.md, "Decimation"); so does
+//! ztmesh, with the checks that make the result a base the edge hierarchy takes *as is*:
+//!
+//! - **Quadrics** are area-weighted face planes (Garland–Heckbert). Every boundary edge adds a
+//!   plane through it, perpendicular to its face, weighted [`BOUNDARY_WEIGHT`] times, so
+//!   boundaries keep their shape.
+//! - **Position**: the cheapest of the two end points, their midpoint and the quadric's optimum
+//!   (as the TM does). A boundary vertex joined by an interior edge stays where it is.
+//! - **Topology** (a collapse is refused if it would change it):
+//!   - the *link condition*: the end points' common neighbours are exactly the vertices opposite
+//!     the edge, and the edge is not one side of a tetrahedron;
+//!   - an interior edge between two boundary vertices would pinch the surface: refused;
+//!   - a boundary edge of a triangle whose other two edges are boundary too would close a hole
+//!     or remove a component: refused.
+//!
+//!   So every component and every boundary loop of the input survives, small components
+//!   included (they stop shrinking when no collapse is legal), and the result is manifold and
+//!   consistently oriented when the input is (the cleaned input always is).
+//! - **Geometry**: a collapse that turns any remaining face by more than ~78° or collapses it to
+//!   a sliver is refused, so the base has no flipped or degenerate faces.
+//!
+//! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
+//! skipped when either has changed since (a fresh entry was pushed then); when the heap runs dry
+//! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
+//! until a pass makes no progress.
+//!
+//! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
+//! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
+
+use crate::mesh::Mesh;
+use glam::{DMat3, DVec3};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Weight of a boundary edge's constraint plane, relative to a face plane of the same area.
+pub const BOUNDARY_WEIGHT: f64 = 100.0;
+
+/// Smallest allowed cosine between a face's normal before and after a collapse.
+const MIN_NORMAL_COS: f64 = 0.2;
+
+/// A symmetric 4×4 quadric `[A b; bᵀ c]`, stored as its 10 distinct entries.
+#[derive(Clone, Copy, Debug, Default)]
+struct Quadric {
+    a: [f64; 6], // xx xy xz yy yz zz
+    b: [f64; 3],
+    c: f64,
+}
+
+impl Quadric {
+    /// `w·(n·x + d)²` for the plane `n·x + d = 0` (n unit).
+    fn plane(n: DVec3, d: f64, w: f64) -> Quadric {
+        Quadric {
+            a: [n.x * n.x, n.x * n.y, n.x * n.z, n.y * n.y, n.y * n.z, n.z * n.z].map(|v| v * w),
+            b: [n.x * d, n.y * d, n.z * d].map(|v| v * w),
+            c: d * d * w,
+        }
+    }
+
+    fn add(&mut self, o: &Quadric) {
+        for k in 0..6 {
+            self.a[k] += o.a[k];
+        }
+        for k in 0..3 {
+            self.b[k] += o.b[k];
+        }
+        self.c += o.c;
+    }
+
+    fn matrix(&self) -> DMat3 {
+        let a = self.a;
+        DMat3::from_cols_array(&[a[0], a[1], a[2], a[1], a[3], a[4], a[2], a[4], a[5]])
+    }
+
+    fn error(&self, p: DVec3) -> f64 {
+        let b = DVec3::from_array(self.b);
+        (p.dot(self.matrix() * p) + 2.0 * b.dot(p) + self.c).max(0.0)
+    }
+
+    /// The minimiser, when the quadric is well enough conditioned to have one.
+    fn optimum(&self) -> Option<DVec3> {
+        let m = self.matrix();
+        let det = m.determinant();
+        let scale = self.a[0] + self.a[3] + self.a[5];
+        (det.abs() > 1e-9 * scale * scale * scale).then(|| -(m.inverse() * DVec3::from_array(self.b)))
+    }
+}
+
+struct Collapser {
+    pos: Vec<DVec3>,
+    faces: Vec<[u32; 3]>,
+    alive: Vec<bool>,
+    /// Faces around each vertex; may hold dead faces, filtered on use.
+    around: Vec<Vec<u32>>,
+    quadric: Vec<Quadric>,
+    version: Vec<u32>,
+    /// Whether each vertex has a boundary edge (kept up to date for collapse targets).
+    boundary: Vec<bool>,
+    live_faces: usize,
+}
+
+/// A legal collapse of `from` into `into`, to `to`.
+struct Plan {
+    from: u32,
+    into: u32,
+    to: DVec3,
+    cost: f64,
+}
+
+impl Collapser {
+    fn new(mesh: &Mesh) -> Collapser {
+        let n = mesh.positions.len();
+        let mut around = vec![Vec::new(); n];
+        let mut quadric = vec![Quadric::default(); n];
+        for (t, f) in mesh.faces.iter().enumerate() {
+            for &v in f {
+                around[v as usize].push(t as u32);
+            }
+            let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
+            let cross = (b - a).cross(c - a);
+            let area = 0.5 * cross.length();
+            if area > 0.0 {
+                let nrm = cross / (2.0 * area);
+                let q = Quadric::plane(nrm, -nrm.dot(a), area);
+                for &v in f {
+                    quadric[v as usize].add(&q);
+                }
+            }
+        }
+        let mut c = Collapser {
+            pos: mesh.positions.clone(),
+            faces: mesh.faces.clone(),
+            alive: vec![true; mesh.faces.len()],
+            around,
+            quadric,
+            version: vec![0; n],
+            boundary: vec![false; n],
+            live_faces: mesh.faces.len(),
+        };
+        for v in 0..n as u32 {
+            c.boundary[v as usize] = Self::on_boundary(&c.neighbours(v));
+        }
+        // Boundary constraint planes.
+        for t in 0..c.faces.len() {
+            let f = c.faces[t];
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                if c.edge_faces(a, b).len() == 1 {
+                    let (pa, pb, pc) = (c.pos[a as usize], c.pos[b as usize], c.pos[f[(k + 2) % 3] as usize]);
+                    let fnrm = (pb - pa).cross(pc - pa);
+                    let side = (pb - pa).cross(fnrm).normalize_or_zero();
+                    if side != DVec3::ZERO {
+                        let w = BOUNDARY_WEIGHT * 0.5 * fnrm.length();
+                        let q = Quadric::plane(side, -side.dot(pa), w);
+                        c.quadric[a as usize].add(&q);
+                        c.quadric[b as usize].add(&q);
+                    }
+                }
+            }
+        }
+        c
+    }
+
+    fn live_around(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
+        self.around[v as usize].iter().copied().filter(|&t| self.alive[t as usize])
+    }
+
+    fn edge_faces(&self, a: u32, b: u32) -> Vec<u32> {
+        self.live_around(a).filter(|&t| self.faces[t as usize].contains(&b)).collect()
+    }
+
+    /// Neighbours of `v` with how many live faces use the edge to each.
+    fn neighbours(&self, v: u32) -> Vec<(u32, u8)> {
+        let mut out: Vec<(u32, u8)> = Vec::with_capacity(8);
+        for t in self.live_around(v) {
+            for &w in &self.faces[t as usize] {
+                if w != v {
+                    match out.iter_mut().find(|e| e.0 == w) {
+                        Some(e) => e.1 += 1,
+                        None => out.push((w, 1)),
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn on_boundary(nb: &[(u32, u8)]) -> bool {
+        nb.iter().any(|e| e.1 == 1)
+    }
+
+    /// The candidate positions of a collapse of `{a, b}`: (from, into, to).
+    fn candidates(&self, a: u32, b: u32, q: &Quadric, a_bnd: bool, b_bnd: bool) -> ([(u32, u32, DVec3); 4], usize) {
+        let (pa, pb) = (self.pos[a as usize], self.pos[b as usize]);
+        let mut out = [(a, b, pa); 4];
+        if a_bnd && !b_bnd {
+            out[0] = (b, a, pa);
+            return (out, 1);
+        }
+        if b_bnd && !a_bnd {
+            out[0] = (a, b, pb);
+            return (out, 1);
+        }
+        out[0] = (b, a, pa);
+        out[1] = (a, b, pb);
+        out[2] = (a, b, (pa + pb) * 0.5);
+        // The optimum may lie far away on nearly flat or degenerate quadrics; keep it only near
+        // the edge.
+        match q.optimum() {
+            Some(o) if (o - (pa + pb) * 0.5).length() <= (pb - pa).length() => {
+                out[3] = (a, b, o);
+                (out, 4)
+            }
+            _ => (out, 3),
+        }
+    }
+
+    /// The cost of collapsing `{a, b}` at its cheapest candidate, legal or not: the heap's key,
+    /// checked by [`Collapser::plan`] when the entry comes out.
+    fn estimate(&self, a: u32, b: u32) -> f64 {
+        let mut q = self.quadric[a as usize];
+        q.add(&self.quadric[b as usize]);
+        let (c, n) = self.candidates(a, b, &q, self.boundary[a as usize], self.boundary[b as usize]);
+        c[..n].iter().map(|x| q.error(x.2)).fold(f64::INFINITY, f64::min)
+    }
+
+    /// The best legal collapse of edge `{a, b}`, if any (see the module docs).
+    fn plan(&self, a: u32, b: u32) -> Option<Plan> {
+        let shared = self.edge_faces(a, b);
+        if shared.is_empty() || shared.len() > 2 {
+            return None;
+        }
+        let boundary_edge = shared.len() == 1;
+        let (na, nb) = (self.neighbours(a), self.neighbours(b));
+        let (a_bnd, b_bnd) = (Self::on_boundary(&na), Self::on_boundary(&nb));
+        if !boundary_edge && a_bnd && b_bnd {
+            return None;
+        }
+        let opposite: Vec<u32> = shared
+            .iter()
+            .map(|&t| *self.faces[t as usize].iter().find(|&&w| w != a && w != b).expect("a triangle"))
+            .collect();
+        let common: Vec<u32> = na.iter().filter(|x| nb.iter().any(|y| y.0 == x.0)).map(|x| x.0).collect();
+        if common.len() != opposite.len() || !common.iter().all(|c| opposite.contains(c)) {
+            return None;
+        }
+        if let [c, d] = opposite[..] {
+            // A tetrahedron side: faces (a, c, d) and (b, c, d) both exist.
+            let has = |v: u32| {
+                self.live_around(v).any(|t| self.faces[t as usize].contains(&c) && self.faces[t as usize].contains(&d))
+            };
+            if has(a) && has(b) {
+                return None;
+            }
+        }
+        if boundary_edge {
+            let c = opposite[0];
+            let uses = |n: &[(u32, u8)]| n.iter().find(|e| e.0 == c).map_or(0, |e| e.1);
+            if uses(&na) == 1 && uses(&nb) == 1 {
+                return None;
+            }
+        }
+        let mut q = self.quadric[a as usize];
+        q.add(&self.quadric[b as usize]);
+        let (cands, n) = self.candidates(a, b, &q, a_bnd, b_bnd);
+        cands[..n]
+            .iter()
+            .copied()
+            .filter(|&(from, into, to)| self.keeps_faces(from, into, to, &shared))
+            .map(|(from, into, to)| Plan { from, into, to, cost: q.error(to) })
+            .min_by(|x, y| x.cost.total_cmp(&y.cost))
+    }
+
+    /// Whether moving `from` and `into` to `to` keeps every other face around them facing the
+    /// same way and of non-zero area.
+    fn keeps_faces(&self, from: u32, into: u32, to: DVec3, shared: &[u32]) -> bool {
+        for v in [from, into] {
+            for t in self.live_around(v) {
+                if shared.contains(&t) {
+                    continue;
+                }
+                let f = self.faces[t as usize];
+                let p = f.map(|w| self.pos[w as usize]);
+                let q = f.map(|w| if w == from || w == into { to } else { self.pos[w as usize] });
+                let n0 = (p[1] - p[0]).cross(p[2] - p[0]);
+                let n1 = (q[1] - q[0]).cross(q[2] - q[0]);
+                let (l0, l1) = (n0.length(), n1.length());
+                if l1 <= 1e-3 * l0 || n0.dot(n1) < MIN_NORMAL_COS * l0 * l1 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn apply(&mut self, p: &Plan) {
+        let (from, into) = (p.from, p.into);
+        for t in self.edge_faces(from, into) {
+            self.alive[t as usize] = false;
+            self.live_faces -= 1;
+        }
+        let moved: Vec<u32> = self.live_around(from).collect();
+        for t in moved {
+            for w in self.faces[t as usize].iter_mut() {
+                if *w == from {
+                    *w = into;
+                }
+            }
+            self.around[into as usize].push(t);
+        }
+        self.around[from as usize].clear();
+        self.around[into as usize].retain(|&t| self.alive[t as usize]);
+        self.pos[into as usize] = p.to;
+        let qf = self.quadric[from as usize];
+        self.quadric[into as usize].add(&qf);
+        self.version[from as usize] = u32::MAX;
+        self.version[into as usize] += 1;
+        self.boundary[into as usize] = Self::on_boundary(&self.neighbours(into));
+    }
+}
+
+type Entry = Reverse<(u64, u32, u32, u32, u32)>;
+
+fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: f64) {
+    // Non-negative floats order as their bit patterns.
+    heap.push(Reverse((cost.to_bits(), a, b, c.version[a as usize], c.version[b as usize])));
+}
+
+/// Heap refills when it runs dry before the target (each re-checks every surviving edge).
+const MAX_REFILLS: usize = 4;
+
+/// Collapses edges of a clean mesh until it has at most `target` faces or no collapse is legal.
+/// The result keeps the input's components, boundary loops and orientation, and has no
+/// unreferenced vertices (vertices keep their relative order).
+pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
+    let mut c = Collapser::new(mesh);
+    let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
+    for _ in 0..MAX_REFILLS {
+        let before = c.live_faces;
+        heap.clear();
+        for v in 0..c.pos.len() as u32 {
+            if c.version[v as usize] == u32::MAX {
+                continue;
+            }
+            for (w, _) in c.neighbours(v) {
+                if v < w {
+                    push_edge(&c, &mut heap, v, w, c.estimate(v, w));
+                }
+            }
+        }
+        while c.live_faces > target {
+            let Some(Reverse((key, a, b, va, vb))) = heap.pop() else { break };
+            if c.version[a as usize] != va || c.version[b as usize] != vb {
+                continue;
+            }
+            let Some(plan) = c.plan(a, b) else { continue };
+            // The cheapest candidate was illegal: the edge goes back at its legal cost.
+            if plan.cost > f64::from_bits(key) * (1.0 + 1e-9) + 1e-300 {
+                push_edge(&c, &mut heap, a, b, plan.cost);
+                continue;
+            }
+            c.apply(&plan);
+            let v = plan.into;
+            for (w, _) in c.neighbours(v) {
+                let (x, y) = if v < w { (v, w) } else { (w, v) };
+                push_edge(&c, &mut heap, x, y, c.estimate(x, y));
+            }
+        }
+        if c.live_faces <= target || c.live_faces == before {
+            break;
+        }
+    }
+    // Compact: live faces in their order, used vertices in theirs.
+    let faces: Vec<[u32; 3]> = (0..c.faces.len()).filter(|&t| c.alive[t]).map(|t| c.faces[t]).collect();
+    let mut index = vec![u32::MAX; c.pos.len()];
+    for f in &faces {
+        for &v in f {
+            index[v as usize] = 0;
+        }
+    }
+    let mut positions = Vec::new();
+    for (v, slot) in index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = positions.len() as u32;
+            positions.push(c.pos[v]);
+        }
+    }
+    Mesh::new(positions, faces.iter().map(|f| f.map(|v| index[v as usize])).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::synth::icosphere;
+
+    #[test]
+    fn verify_sphere_decimates_to_target_and_stays_closed() {
+        let m = icosphere(4); // 5120 faces
+        let d = collapse_to(&m, 200);
+        assert!(d.faces.len() <= 200 && d.faces.len() >= 150, "{}", d.faces.len());
+        // Closed genus 0: V − E + F = 2, every edge used twice with opposite directions.
+        let mut directed = std::collections::HashSet::new();
+        for f in &d.faces {
+            for k in 0..3 {
+                assert!(directed.insert((f[k], f[(k + 1) % 3])), "directed edge twice");
+            }
+        }
+        for &(a, b) in &directed {
+            assert!(directed.contains(&(b, a)), "open edge {a}-{b}");
+        }
+        let e = directed.len() / 2;
+        assert_eq!(d.positions.len() as i64 - e as i64 + d.faces.len() as i64, 2);
+        // Still a sphere: every vertex near radius 1.
+        assert!(d.positions.iter().all(|p| (p.length() - 1.0).abs() < 0.05));
+    }
+
+    #[test]
+    fn verify_a_tetrahedron_is_kept() {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
+        let m = Mesh::new(p, vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]);
+        assert_eq!(collapse_to(&m, 1).faces.len(), 4);
+    }
+
+    #[test]
+    fn verify_a_lone_triangle_and_a_square_keep_their_boundary() {
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0)];
+        assert_eq!(collapse_to(&Mesh::new(p.clone(), vec![[0, 1, 2]]), 0).faces.len(), 1);
+        // A square of two triangles: its diagonal joins two boundary vertices and may not go,
+        // but a side may, leaving one triangle: still a disk with one boundary loop.
+        let d = collapse_to(&Mesh::new(p, vec![[0, 1, 3], [0, 3, 2]]), 1);
+        assert_eq!(d.faces.len(), 1);
+        assert_eq!(d.positions.len(), 3);
+    }
+}
