@@ -3,7 +3,9 @@
 //! reconstruction against the input frame, front-end milliseconds per frame, and the share of the
 //! displacement energy in the tangential components of the local frame. Each variant's
 //! pass-by-pass curve (bits vs D1 PSNR, summed over frames) also gives a BD-rate against the
-//! first variant listed: the bits saved at equal D1 PSNR.
+//! first variant listed: the bits saved at equal D1 PSNR. The curves use every `--curve-every`-th
+//! frame (default 3: frames 1, 4, 7, 10 of 10), since each pass costs one grid-sampled D1/D2
+//! comparison (~0.6 s on a capture frame); the other columns use every frame.
 //!
 //! `cargo run --release --example frontend_report -- [SEQUENCE_DIR ...] [--frames N]
 //!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]
@@ -54,6 +56,7 @@ fn main() {
     let mut dirs: Vec<PathBuf> = Vec::new();
     let (mut frames, mut ratios, mut levels, mut qp) = (usize::MAX, vec![0.03, 0.06, 0.12], vec![2u8, 3], 16);
     let mut variants: Vec<Variant> = VARIANTS.iter().map(|v| v.1).collect();
+    let mut curve_every = 3usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -61,6 +64,7 @@ fn main() {
             "--ratios" => ratios = list(&args.next().expect("list")),
             "--levels" => levels = list(&args.next().expect("list")).iter().map(|&l| l as u8).collect(),
             "--qp" => qp = args.next().expect("QP").parse().expect("QP"),
+            "--curve-every" => curve_every = args.next().expect("N").parse().expect("N"),
             "--variants" => {
                 variants = (args.next().expect("list").split(','))
                     .map(|n| VARIANTS.iter().find(|v| v.0 == n).unwrap_or_else(|| panic!("variant {n}")).1)
@@ -73,10 +77,10 @@ fn main() {
         dirs = ["basketball_player", "mitch"].iter().map(|s| PathBuf::from("../shared/data/dynamic").join(s)).collect();
     }
     println!(
-        "| sequence | base ratio | L | front end | bits/frame | D1 PSNR | D2 PSNR | front-end ms/frame | tangential energy | BD-rate (D1) vs {} |",
+        "| sequence | base ratio | L | front end | bits/frame | D1 PSNR | D2 PSNR | front-end ms/frame | tangential energy | BD-rate (D1) vs {} | BD-rate (D1) vs the row above |",
         variants[0].name
     );
-    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
     for dir in &dirs {
         let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
             .expect("sequence dir")
@@ -90,6 +94,7 @@ fn main() {
         for &ratio in &ratios {
             for &l in &levels {
                 let mut anchor: Option<(Vec<f64>, Vec<f64>)> = None;
+                let mut above: Option<(Vec<f64>, Vec<f64>)> = None;
                 for &v in &variants {
                     let cfg = EncoderConfig {
                         levels: l,
@@ -99,7 +104,7 @@ fn main() {
                         displacement: v.displacement,
                         ..Default::default()
                     };
-                    let mut outs = run_frames(&meshes, &cfg);
+                    let mut outs = run_frames(&meshes, &cfg, curve_every);
                     // Time the front end alone, one frame at a time, with the other core idle.
                     for (o, m) in outs.iter_mut().zip(&meshes) {
                         let a = wavelet_stage(remesh_stage(m, &cfg).expect("remesh"), &cfg).expect("wavelet");
@@ -107,28 +112,30 @@ fn main() {
                     }
                     let n = outs.len() as f64;
                     // The curve: pass k summed over frames (frames with fewer passes keep all).
-                    let most = outs.iter().map(|o| o.passes.len()).max().unwrap_or(0);
+                    let curves: Vec<&FrameOut> = outs.iter().step_by(curve_every).collect();
+                    let most = curves.iter().map(|o| o.passes.len()).max().unwrap_or(0);
                     let (mut rate, mut d1) = (Vec::new(), Vec::new());
                     for k in 0..most {
                         let at = |o: &FrameOut| o.passes[k.min(o.passes.len() - 1)];
-                        rate.push(outs.iter().map(|o| at(o).0).sum::<f64>());
-                        d1.push(outs.iter().map(|o| at(o).1).sum::<f64>() / n);
+                        rate.push(curves.iter().map(|o| at(o).0).sum::<f64>());
+                        d1.push(curves.iter().map(|o| at(o).1).sum::<f64>() / curves.len() as f64);
                     }
                     let last = |f: fn(&(f64, f64, f64)) -> f64| {
                         outs.iter().map(|o| f(o.passes.last().expect("a pass"))).sum::<f64>() / n
                     };
-                    let bd = match &anchor {
+                    let bd = |against: &Option<(Vec<f64>, Vec<f64>)>| match against {
                         None => "(anchor)".to_string(),
                         Some((ar, ad)) => match bd_rate(ar, ad, &rate, &d1, Fit::Pchip) {
                             Ok(x) => format!("{:+.1}%", 100.0 * x),
                             Err(e) => format!("n/a ({e})"),
                         },
                     };
+                    let (bd_first, bd_above) = (bd(&anchor), bd(&above));
                     let tangential = outs.iter().map(|o| o.tangential).sum::<f64>()
                         / outs.iter().map(|o| o.energy).sum::<f64>().max(f64::MIN_POSITIVE);
                     let reverted: usize = outs.iter().map(|o| o.reverted).sum();
                     println!(
-                        "| {seq} | {ratio} | {l} | {}{} | {:.0} | {:.2} | {:.2} | {:.1} | {:.1}% | {bd} |",
+                        "| {seq} | {ratio} | {l} | {}{} | {:.0} | {:.2} | {:.2} | {:.1} | {:.1}% | {bd_first} | {bd_above} |",
                         v.name,
                         if reverted > 0 { format!(" ({reverted} held)") } else { String::new() },
                         last(|p| p.0),
@@ -138,21 +145,22 @@ fn main() {
                         100.0 * tangential,
                     );
                     if anchor.is_none() {
-                        anchor = Some((rate, d1));
+                        anchor = Some((rate.clone(), d1.clone()));
                     }
+                    above = Some((rate, d1));
                 }
             }
         }
     }
 }
 
-fn run_frames(meshes: &[ztmesh::Mesh], cfg: &EncoderConfig) -> Vec<FrameOut> {
+fn run_frames(meshes: &[ztmesh::Mesh], cfg: &EncoderConfig, curve_every: usize) -> Vec<FrameOut> {
     let workers = ztmesh::parallel::default_workers(meshes.len());
     let mut outs: Vec<Option<FrameOut>> = (0..meshes.len()).map(|_| None).collect();
     ztmesh::parallel::run_jobs(
         meshes.len(),
         workers,
-        |i| one_frame(&meshes[i], cfg),
+        |i| one_frame(&meshes[i], cfg, i % curve_every == 0),
         |i, out| {
             outs[i] = Some(out);
             std::ops::ControlFlow::Continue(())
@@ -161,7 +169,8 @@ fn run_frames(meshes: &[ztmesh::Mesh], cfg: &EncoderConfig) -> Vec<FrameOut> {
     outs.into_iter().map(|o| o.expect("every frame ran")).collect()
 }
 
-fn one_frame(mesh: &ztmesh::Mesh, cfg: &EncoderConfig) -> FrameOut {
+/// `curve`: measure every pass; otherwise only the last (the others get the last's values).
+fn one_frame(mesh: &ztmesh::Mesh, cfg: &EncoderConfig, curve: bool) -> FrameOut {
     let r = remesh_stage(mesh, cfg).expect("remesh");
     // Tangential share of the raw displacements in the local frame (before lifting).
     let (mut tangential, mut energy) = (0.0, 0.0);
@@ -177,7 +186,8 @@ fn one_frame(mesh: &ztmesh::Mesh, cfg: &EncoderConfig) -> FrameOut {
     let front_ms = a.report.front_end_ms;
     let enc = encode_analysis(a, None).expect("encode");
     let metrics = MetricsConfig::default();
-    let passes = (1..enc.pass_ends.len())
+    let first = if curve { 1 } else { enc.pass_ends.len() - 1 };
+    let passes = (first..enc.pass_ends.len())
         .map(|k| {
             let dec = decode_frame(enc.truncated(k), &DecodeOptions::default()).expect("decode");
             let m = compare(mesh, &dec.mesh, &metrics);

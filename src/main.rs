@@ -323,14 +323,20 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             sequence::encode_files(&files, &cfg, mux.as_mut(), |i, path, enc| {
                 let r = &enc.report;
                 total += enc.bytes.len();
+                let fit = r.fit.map_or("no fit".to_string(), |f| {
+                    format!("fit {:.2} -> {:.2} rms, {} held", f.rms_first, f.rms_last, f.reverted)
+                });
                 eprintln!(
-                    "[{}/{n}] {}: {} vertices, {} faces (cleaned: {}) -> base {} faces; {} passes, {} bytes ({:.0} + {:.0} ms)",
+                    "[{}/{n}] {}: {} vertices, {} faces (cleaned: {}) -> base {} faces ({fit}); \
+                     {} along the normal, {} to the closest point; {} passes, {} bytes ({:.0} + {:.0} ms)",
                     i + 1,
                     path.display(),
                     r.input_vertices,
                     r.input_faces,
                     r.clean,
                     r.base_faces,
+                    r.displace.along_normal,
+                    r.displace.closest,
                     enc.stats.len(),
                     enc.bytes.len(),
                     r.front_end_ms,

@@ -8,6 +8,7 @@
 //! [`plot`] draws the curves and [`render`] draws decoded meshes; neither needs a GPU or system
 //! fonts.
 
+pub mod hevc;
 pub mod plot;
 pub mod rate_points;
 pub mod render;

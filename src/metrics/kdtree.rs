@@ -42,10 +42,17 @@ impl KdTree {
 
     /// The nearest point to `q`: (its index in the input, squared distance).
     pub fn nearest(&self, q: DVec3) -> Option<(u32, f64)> {
+        self.nearest_hinted(q, None)
+    }
+
+    /// [`KdTree::nearest`], starting from a known point: `hint` is (id, squared distance to
+    /// `q`), such as the answer for a neighbouring query, which bounds the search from the start.
+    /// The distance found is the same; among points at exactly that distance the hint wins.
+    pub fn nearest_hinted(&self, q: DVec3, hint: Option<(u32, f64)>) -> Option<(u32, f64)> {
         if self.nodes.is_empty() {
             return None;
         }
-        let mut best = (0u32, f64::INFINITY);
+        let mut best = hint.unwrap_or((0u32, f64::INFINITY));
         self.search(0, q, &mut best);
         Some(best)
     }

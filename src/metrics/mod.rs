@@ -101,8 +101,12 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
     match target {
         Target::NearestSample => {
             let tree = KdTree::build(&to.points);
+            // Samples come face by face, so the previous answer is a close first bound.
+            let mut hint: Option<u32> = None;
             for p in &from.points {
-                let Some((j, d2)) = tree.nearest(*p) else { break };
+                let bound = hint.map(|h| (h, (*p - to.points[h as usize]).length_squared()));
+                let Some((j, d2)) = tree.nearest_hinted(*p, bound) else { break };
+                hint = Some(j);
                 let e = *p - to.points[j as usize];
                 s1 += d2;
                 s2 += e.dot(to.normals[j as usize]).powi(2);
@@ -120,8 +124,10 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
                 })
                 .collect();
             let order = bvh.triangle_order();
+            let mut hint = None;
             for p in &from.points {
-                let Some(c) = bvh.closest(*p) else { break };
+                let Some(c) = bvh.closest_hinted(*p, hint) else { break };
+                hint = Some(c.triangle);
                 let e = *p - c.point;
                 s1 += c.dist2;
                 s2 += e.dot(tri_normals[order[c.triangle as usize] as usize]).powi(2);

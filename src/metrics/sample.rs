@@ -7,7 +7,6 @@
 
 use crate::mesh::Mesh;
 use glam::DVec3;
-use std::collections::HashSet;
 
 /// A sampled point cloud with per-point normals.
 #[derive(Clone, Debug, Default)]
@@ -20,7 +19,6 @@ pub struct Samples {
 /// with the same values share grid lines.
 pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
     let mut out = Samples::default();
-    let mut seen: HashSet<[u64; 3]> = HashSet::new();
     for f in &mesh.faces {
         let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
         let n = (b - a).cross(c - a);
@@ -65,13 +63,26 @@ pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
                 let mut q = a * w0 + b * w1 + c * w2;
                 q[u] = origin[u] + x * step;
                 q[v] = origin[v] + y * step;
-                if seen.insert(q.to_array().map(f64::to_bits)) {
-                    out.points.push(q);
-                    out.normals.push(nn);
-                }
+                out.points.push(q);
+                out.normals.push(nn);
             }
         }
     }
+    // Drop repeated points (a grid point on an edge shared by two faces), keeping the first:
+    // a sort of keys, not a hash set, which cost a tenth of a whole comparison.
+    let key = |q: &DVec3| q.to_array().map(f64::to_bits);
+    let mut order: Vec<u32> = (0..out.points.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| (key(&out.points[i as usize]), i));
+    let mut keep = vec![true; out.points.len()];
+    for w in order.windows(2) {
+        if key(&out.points[w[0] as usize]) == key(&out.points[w[1] as usize]) {
+            keep[w[1] as usize] = false;
+        }
+    }
+    let mut k = keep.iter();
+    out.points.retain(|_| *k.next().expect("same length"));
+    let mut k = keep.iter();
+    out.normals.retain(|_| *k.next().expect("same length"));
     out
 }
 
