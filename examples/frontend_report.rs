@@ -10,6 +10,7 @@
 //! `cargo run --release --example frontend_report -- [SEQUENCE_DIR ...] [--frames N]
 //!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]
 //!  [--variants nofit-closest,nofit-normal,fit-closest,fit-normal]` (the first is the BD anchor)
+//!  [--time-only] (only the ms column, with nothing else measured)
 //!
 //! Defaults: basketball_player and mitch from ../shared/data/dynamic, every frame.
 //! Frames run on one worker per core for the bits and metrics; the ms column is timed again one
@@ -57,6 +58,7 @@ fn main() {
     let (mut frames, mut ratios, mut levels, mut qp) = (usize::MAX, vec![0.03, 0.06, 0.12], vec![2u8, 3], 16);
     let mut variants: Vec<Variant> = VARIANTS.iter().map(|v| v.1).collect();
     let mut curve_every = 3usize;
+    let mut time_only = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -64,6 +66,7 @@ fn main() {
             "--ratios" => ratios = list(&args.next().expect("list")),
             "--levels" => levels = list(&args.next().expect("list")).iter().map(|&l| l as u8).collect(),
             "--qp" => qp = args.next().expect("QP").parse().expect("QP"),
+            "--time-only" => time_only = true,
             "--curve-every" => curve_every = args.next().expect("N").parse().expect("N"),
             "--variants" => {
                 variants = (args.next().expect("list").split(','))
@@ -104,6 +107,24 @@ fn main() {
                         displacement: v.displacement,
                         ..Default::default()
                     };
+                    if time_only {
+                        // Just the front end, one frame at a time: the ms column without the
+                        // metrics' load on the other core.
+                        let ms: f64 = (meshes.iter())
+                            .map(|m| {
+                                wavelet_stage(remesh_stage(m, &cfg).expect("remesh"), &cfg)
+                                    .expect("w")
+                                    .report
+                                    .front_end_ms
+                            })
+                            .sum();
+                        println!(
+                            "| {seq} | {ratio} | {l} | {} | | | | {:.1} | | | |",
+                            v.name,
+                            ms / meshes.len() as f64
+                        );
+                        continue;
+                    }
                     let mut outs = run_frames(&meshes, &cfg, curve_every);
                     // Time the front end alone, one frame at a time, with the other core idle.
                     for (o, m) in outs.iter_mut().zip(&meshes) {

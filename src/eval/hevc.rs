@@ -8,7 +8,8 @@
 //!   `i % 256` inside its block;
 //! - components are stacked vertically in the Y plane of a 4:2:0 picture; U and V are 512.
 //!
-//! Every frame of a sequence is one picture, padded to the tallest frame's height with 512.
+//! Every frame of a sequence is one picture, padded to the tallest frame's height (and to at
+//! least 64 rows, one CTU) with 512.
 //! [`x265_bits`] codes them all-intra (`--keyint 1`, as the CTC's AI condition) and returns the
 //! bitstream's size. The anchor is for measurement only; nothing in the codec depends on it.
 
@@ -86,14 +87,16 @@ pub fn write_yuv(pictures: &[Picture], height: usize, path: &Path) -> Result<()>
 /// Codes `pictures` with `x265 --lossless` (all-intra) in `work` and returns the bitstream bits.
 /// An error if x265 is not installed (`apt-get install x265`) or fails.
 pub fn x265_bits(pictures: &[Picture], work: &Path) -> Result<u64> {
-    let height = pictures.iter().map(|p| p.height).max().unwrap_or(BLOCK);
+    // x265 needs at least one 64×64 CTU: short pictures are padded with 512 (a flat area costs
+    // x265 almost nothing in lossless mode).
+    let height = pictures.iter().map(|p| p.height).max().unwrap_or(BLOCK).max(64);
     let yuv = work.join("anchor.yuv");
     let hevc = work.join("anchor.hevc");
     write_yuv(pictures, height, &yuv)?;
     let out = std::process::Command::new("x265")
         .args(["--input", &yuv.to_string_lossy(), "--input-res", &format!("{WIDTH}x{height}")])
         .args(["--input-depth", "10", "--output-depth", "10", "--input-csp", "i420", "--fps", "30"])
-        .args(["--lossless", "--keyint", "1", "--preset", "medium", "--log-level", "error"])
+        .args(["--lossless", "--keyint", "1", "--preset", "medium", "--log-level", "error", "--no-info"])
         .args(["--frames", &pictures.len().to_string(), "-o", &hevc.to_string_lossy()])
         .output()
         .map_err(|e| {

@@ -1,0 +1,245 @@
+//! Displacement bits against an HEVC anchor (issue 8): the same integer coefficients coded by
+//! the `paper` and `ctx` zerotree profiles, by `x265 --lossless` on the V-DMC TM v4 packing
+//! ([`ztmesh::eval::hevc`]), and their order-0 entropy.
+//!
+//! `cargo run --release --example hevc_anchor -- [--frames N] [--qps 22,27,32] [--skip-tm]`
+//!
+//! Needs x265 (`apt-get install x265`). Three tables:
+//! 1. the packing checked against the TM: its own basketball_player coefficients
+//!    (`../shared/anchors/vdmc-tm-v4`), packed here and coded by x265, beside the HEVC bits the
+//!    TM reports for them (REFERENCE.md: x265 lands within about 1% of HM);
+//! 2. every shared sequence at base ratios 0.03 and 0.12, L = 2 and 3, global and local frames,
+//!    and each QP: bits of all passes of each profile (section sizes included), of x265 (all
+//!    intra, one picture per frame) and order-0, summed over the first N frames (default 3);
+//! 3. pass-by-pass: one `ctx` stream per setting, cut after each pass, against the anchor coded
+//!    separately at the stream's QP and each coarser QP (+6, +12, +18, +24), as BD-rate on
+//!    displacement bits vs D1 PSNR of the decoded mesh against the input.
+use std::path::{Path, PathBuf};
+use ztmesh::bitstream::pass;
+use ztmesh::codec::encode::{Analysis, encode_analysis, remesh_stage, wavelet_stage};
+use ztmesh::eval::hevc;
+use ztmesh::metrics::bdrate::{Fit, bd_rate};
+use ztmesh::metrics::{MetricsConfig, compare};
+use ztmesh::quant::Coefficients;
+use ztmesh::remesh::BaseTarget;
+use ztmesh::wavelet::DisplacementFrame;
+use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeEncoder};
+use ztmesh::{EncoderConfig, Mesh};
+
+/// Bits of all pass units of one profile, each with its size prefix (as in a frame).
+fn zerotree_bits(tree: &EdgeTree, c: &Coefficients, n0: usize, profile: Profile) -> u64 {
+    let mut enc = ZerotreeEncoder::new(tree, c, n0, profile);
+    let mut bits = 0;
+    while let Some((unit, _)) = enc.encode_pass() {
+        let mut bytes = Vec::new();
+        pass::write(&unit, &mut bytes);
+        bits += 8 * (bytes.len() as u64 + if bytes.len() < 128 { 1 } else { 2 });
+    }
+    bits
+}
+
+fn work_dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ztmesh-hevc-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn frames_of(dir: &Path, n: usize) -> Vec<Mesh> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("sequence")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    paths.sort();
+    paths.into_iter().take(n).map(|p| ztmesh::mesh::load(&p).expect("load")).collect()
+}
+
+fn tm_check(work: &Path) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/anchors/vdmc-tm-v4");
+    let csv = std::fs::read_to_string(dir.join("basketball_player_tm_v4_ai.csv")).expect("anchor CSV");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).expect("column");
+    println!("| rate point | frame | TM HEVC bits (HM) | x265 bits, this packing | x265 / HM |");
+    println!("|---|---|---:|---:|---:|");
+    let (mut hm_all, mut ours_all) = (0.0, 0.0);
+    for l in lines {
+        let c: Vec<&str> = l.split(',').collect();
+        let (rate, frame) = (c[col("rate")], c[col("frame")]);
+        let hm: f64 = c[col("tm_disp_hevc_bits")].parse().expect("bits");
+        let path = dir.join(format!("basketball_player_{rate}_{frame}.npz"));
+        let Ok(bytes) = std::fs::read(&path) else { continue };
+        let arrays = ztmesh::io::npz::read(&bytes).expect("npz");
+        let get = |k: &str| &arrays.iter().find(|a| a.name == k).unwrap_or_else(|| panic!("{k}")).data;
+        let mut values = get("lod0").clone();
+        values.extend_from_slice(get("level1"));
+        values.extend_from_slice(get("level2"));
+        let pic = hevc::pack(&Coefficients { comps: vec![values] }).expect("pack");
+        let ours = hevc::x265_bits(&[pic], work).expect("x265") as f64;
+        hm_all += hm;
+        ours_all += ours;
+        println!("| {rate} | {frame} | {hm:.0} | {ours:.0} | {:.3} |", ours / hm);
+    }
+    println!("| all | | {hm_all:.0} | {ours_all:.0} | {:.3} |\n", ours_all / hm_all);
+}
+
+struct Setting {
+    seq: String,
+    ratio: f64,
+    levels: u8,
+    frame: DisplacementFrame,
+}
+
+/// The analyses of `meshes` at each QP, from one front-end run per mesh.
+fn analyses(meshes: &[Mesh], s: &Setting, qps: &[i32]) -> Vec<Vec<Analysis>> {
+    let base =
+        EncoderConfig { levels: s.levels, base: BaseTarget::Ratio(s.ratio), frame: s.frame, ..Default::default() };
+    let workers = ztmesh::parallel::default_workers(meshes.len());
+    let mut out: Vec<Option<Vec<Analysis>>> = (0..meshes.len()).map(|_| None).collect();
+    ztmesh::parallel::run_jobs(
+        meshes.len(),
+        workers,
+        |i| {
+            let r = remesh_stage(&meshes[i], &base).expect("remesh");
+            qps.iter()
+                .map(|&q| wavelet_stage(r.clone(), &EncoderConfig { qp: [q; 3], ..base.clone() }).expect("wavelet"))
+                .collect::<Vec<_>>()
+        },
+        |i, a| {
+            out[i] = Some(a);
+            std::ops::ControlFlow::Continue(())
+        },
+    );
+    // out[frame][qp] -> [qp][frame]
+    let per_frame: Vec<Vec<Analysis>> = out.into_iter().map(|a| a.expect("ran")).collect();
+    (0..qps.len()).map(|k| per_frame.iter().map(|f| f[k].clone()).collect()).collect()
+}
+
+fn mode_name(f: DisplacementFrame) -> &'static str {
+    match f {
+        DisplacementFrame::Global => "global",
+        DisplacementFrame::Local => "local",
+        DisplacementFrame::Normal => "normal",
+    }
+}
+
+fn main() {
+    let (mut frames, mut qps, mut skip_tm) = (3usize, vec![22, 27, 32], false);
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--frames" => frames = args.next().expect("N").parse().expect("N"),
+            "--qps" => qps = args.next().expect("list").split(',').map(|q| q.parse().expect("QP")).collect(),
+            "--skip-tm" => skip_tm = true,
+            other => panic!("unknown argument {other}"),
+        }
+    }
+    let work = work_dir();
+    if !skip_tm {
+        tm_check(&work);
+    }
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dynamic");
+    println!(
+        "| sequence | base ratio | L | frame | QP | coefficients | paper bits | ctx bits | HEVC bits | order-0 bits | ctx / HEVC | paper / HEVC | order-0 / HEVC |"
+    );
+    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut worst: f64 = 0.0;
+    let mut curves = Vec::new();
+    for seq in ["basketball_player", "mitch", "samba", "collision"] {
+        let meshes = frames_of(&data.join(seq), frames);
+        for ratio in [0.03, 0.12] {
+            for levels in [2u8, 3] {
+                for frame in [DisplacementFrame::Global, DisplacementFrame::Local] {
+                    let s = Setting { seq: seq.into(), ratio, levels, frame };
+                    let per_qp = analyses(&meshes, &s, &qps);
+                    for (q, frames_at_q) in qps.iter().zip(&per_qp) {
+                        let (mut paper, mut ctx, mut order0, mut n) = (0u64, 0u64, 0f64, 0usize);
+                        let mut pictures = Vec::new();
+                        for a in frames_at_q {
+                            let n0 = a.geometry.hierarchy.base_vertices();
+                            paper += zerotree_bits(&a.geometry.tree, &a.coefficients, n0, Profile::Paper);
+                            ctx += zerotree_bits(&a.geometry.tree, &a.coefficients, n0, Profile::Ctx);
+                            order0 += hevc::order0_bits(&a.coefficients);
+                            n += a.coefficients.comps.iter().map(Vec::len).sum::<usize>();
+                            pictures.push(hevc::pack(&a.coefficients).expect("pack"));
+                        }
+                        let h = hevc::x265_bits(&pictures, &work).expect("x265") as f64;
+                        worst = worst.max(ctx as f64 / h);
+                        println!(
+                            "| {} | {ratio} | {levels} | {} | {q} | {n} | {paper} | {ctx} | {h:.0} | {order0:.0} | {:.3} | {:.3} | {:.3} |",
+                            s.seq,
+                            mode_name(frame),
+                            ctx as f64 / h,
+                            paper as f64 / h,
+                            order0 / h
+                        );
+                    }
+                    if levels == 2
+                        && frame == DisplacementFrame::Local
+                        && (seq == "basketball_player" || seq == "mitch")
+                    {
+                        curves.push((s, meshes.clone()));
+                    }
+                }
+            }
+        }
+    }
+    println!("\nWorst ctx / HEVC over all rows: {worst:.3}\n");
+    pass_curves(&curves, qps[0], &work);
+    let _ = std::fs::remove_dir_all(&work);
+}
+
+/// Table 3 (see the module docs).
+fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path) {
+    println!(
+        "| sequence | base ratio | L | QP | ctx passes | anchor QPs | BD-rate (D1), ctx passes vs HEVC at each QP |"
+    );
+    println!("|---|---:|---:|---:|---:|---|---:|");
+    let metrics = MetricsConfig::default();
+    let anchor_qps: Vec<i32> = (0..5).map(|k| q0 + 6 * k).collect();
+    for (s, meshes) in curves {
+        let per_qp = analyses(meshes, s, &anchor_qps);
+        // The ctx stream at q0, cut after each pass: displacement bits and mean D1.
+        let mut ctx_rate: Vec<f64> = Vec::new();
+        let mut ctx_d1: Vec<f64> = Vec::new();
+        for (mesh, a) in meshes.iter().zip(&per_qp[0]) {
+            let enc = encode_analysis(a.clone(), None).expect("encode");
+            let start = enc.pass_ends[0];
+            for k in 1..enc.pass_ends.len() {
+                if ctx_rate.len() < k {
+                    ctx_rate.push(0.0);
+                    ctx_d1.push(0.0);
+                }
+                let dec = ztmesh::decode_frame(enc.truncated(k), &Default::default()).expect("decode");
+                ctx_rate[k - 1] += 8.0 * (enc.pass_ends[k] - start) as f64;
+                ctx_d1[k - 1] += compare(mesh, &dec.mesh, &metrics).d1_psnr / meshes.len() as f64;
+            }
+        }
+        // The anchor at each QP: x265 bits of the coefficients, D1 of their lossless decode.
+        let (mut a_rate, mut a_d1) = (Vec::new(), Vec::new());
+        for frames_at_q in per_qp.iter().rev() {
+            let pictures: Vec<_> = frames_at_q.iter().map(|a| hevc::pack(&a.coefficients).expect("pack")).collect();
+            a_rate.push(hevc::x265_bits(&pictures, work).expect("x265") as f64);
+            let d1: f64 = meshes
+                .iter()
+                .zip(frames_at_q)
+                .map(|(m, a)| {
+                    compare(m, &encode_analysis(a.clone(), None).expect("encode").reconstruction, &metrics).d1_psnr
+                })
+                .sum();
+            a_d1.push(d1 / meshes.len() as f64);
+        }
+        let bd = match bd_rate(&a_rate, &a_d1, &ctx_rate, &ctx_d1, Fit::Pchip) {
+            Ok(x) => format!("{:+.1}%", 100.0 * x),
+            Err(e) => format!("n/a ({e})"),
+        };
+        println!(
+            "| {} | {} | {} | {q0} | {} | {} | {bd} |",
+            s.seq,
+            s.ratio,
+            s.levels,
+            ctx_rate.len(),
+            anchor_qps.iter().map(|q| q.to_string()).collect::<Vec<_>>().join(", ")
+        );
+    }
+}
