@@ -130,12 +130,26 @@ impl Bvh {
     /// `|t| ≤ t_max`; both directions count (a displacement along the normal may point in or out).
     /// Triangles are two-sided. `None` when nothing is hit within `t_max`.
     pub fn nearest_on_line(&self, o: DVec3, dir: DVec3, t_max: f64) -> Option<LineHit> {
+        self.nearest_on_line_seeded(o, dir, t_max, None)
+    }
+
+    /// [`Bvh::nearest_on_line`], first trying triangle `seed` (an index into this BVH's order,
+    /// such as the point's closest triangle): a hit there shortens the segment the traversal
+    /// has to cover. The hit found is the same, up to ties.
+    pub fn nearest_on_line_seeded(&self, o: DVec3, dir: DVec3, t_max: f64, seed: Option<u32>) -> Option<LineHit> {
         if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 || dir == DVec3::ZERO {
             return None;
         }
         let inv = dir.recip();
         let mut best: Option<LineHit> = None;
         let mut reach = t_max;
+        if let Some((k, t)) = seed.and_then(|k| self.tris.get(k as usize).map(|t| (k, t)))
+            && let Some(s) = line_triangle(o, dir, t[0], t[1], t[2])
+            && s.abs() <= reach
+        {
+            best = Some(LineHit { t: s, triangle: k });
+            reach = s.abs();
+        }
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
@@ -370,6 +384,11 @@ mod tests {
                 .filter(|t| t.abs() <= t_max)
                 .min_by(|x, y| x.abs().total_cmp(&y.abs()));
             let got = bvh.nearest_on_line(o, dir, t_max).map(|h| h.t);
+            let seeded = bvh.nearest_on_line_seeded(o, dir, t_max, Some(hits as u32 * 31 % 320)).map(|h| h.t.abs());
+            assert_eq!(seeded.is_some(), got.is_some());
+            if let (Some(a), Some(b)) = (seeded, got) {
+                assert!((a - b.abs()).abs() < 1e-12, "seeded {a} vs {b}");
+            }
             match (got, want) {
                 (Some(g), Some(w)) => {
                     assert!((g.abs() - w.abs()).abs() < 1e-12, "{g} vs {w}");

@@ -21,18 +21,14 @@
 //! - **Geometry**: a collapse that turns any remaining face by more than ~78° or collapses it to
 //!   a sliver is refused, so the base has no flipped or degenerate faces.
 //!
-//! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
-//! skipped when either has changed since (a fresh entry was pushed then); when the heap runs dry
-//! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
-//! until a pass makes no progress.
+//! Collapses run in cost-sorted passes ([`collapse_to`]) until the target is reached or a pass
+//! finds no legal collapse.
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
 //! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
 
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// Weight of a boundary edge's constraint plane, relative to a face plane of the same area.
 pub const BOUNDARY_WEIGHT: f64 = 100.0;
@@ -94,9 +90,12 @@ struct Collapser {
     /// Faces around each vertex; may hold dead faces, filtered on use.
     around: Vec<Vec<u32>>,
     quadric: Vec<Quadric>,
+    /// Bumped when a vertex moves; `u32::MAX` once it is collapsed away.
     version: Vec<u32>,
     /// Whether each vertex has a boundary edge (kept up to date for collapse targets).
     boundary: Vec<bool>,
+    /// Neighbour buffers reused by [`Collapser::plan`].
+    scratch: std::cell::RefCell<(Vec<(u32, u8)>, Vec<(u32, u8)>)>,
     live_faces: usize,
 }
 
@@ -136,6 +135,7 @@ impl Collapser {
             quadric,
             version: vec![0; n],
             boundary: vec![false; n],
+            scratch: Default::default(),
             live_faces: mesh.faces.len(),
         };
         for v in 0..n as u32 {
@@ -170,9 +170,32 @@ impl Collapser {
         self.live_around(a).filter(|&t| self.faces[t as usize].contains(&b)).collect()
     }
 
+    /// Up to three live faces on edge `{a, b}` (a third means non-manifold), without allocating.
+    fn edge_faces_small(&self, a: u32, b: u32) -> ([u32; 3], usize) {
+        let mut out = [0u32; 3];
+        let mut n = 0;
+        for t in self.live_around(a) {
+            if self.faces[t as usize].contains(&b) {
+                out[n] = t;
+                n += 1;
+                if n == 3 {
+                    break;
+                }
+            }
+        }
+        (out, n)
+    }
+
     /// Neighbours of `v` with how many live faces use the edge to each.
     fn neighbours(&self, v: u32) -> Vec<(u32, u8)> {
         let mut out: Vec<(u32, u8)> = Vec::with_capacity(8);
+        self.neighbours_into(v, &mut out);
+        out
+    }
+
+    /// [`Collapser::neighbours`] into a reused buffer (the hot path: two per collapse tried).
+    fn neighbours_into(&self, v: u32, out: &mut Vec<(u32, u8)>) {
+        out.clear();
         for t in self.live_around(v) {
             for &w in &self.faces[t as usize] {
                 if w != v {
@@ -183,7 +206,6 @@ impl Collapser {
                 }
             }
         }
-        out
     }
 
     fn on_boundary(nb: &[(u32, u8)]) -> bool {
@@ -227,25 +249,39 @@ impl Collapser {
 
     /// The best legal collapse of edge `{a, b}`, if any (see the module docs).
     fn plan(&self, a: u32, b: u32) -> Option<Plan> {
-        let shared = self.edge_faces(a, b);
-        if shared.is_empty() || shared.len() > 2 {
+        let (shared_arr, ns) = self.edge_faces_small(a, b);
+        if ns == 0 || ns > 2 {
             return None;
         }
-        let boundary_edge = shared.len() == 1;
-        let (na, nb) = (self.neighbours(a), self.neighbours(b));
-        let (a_bnd, b_bnd) = (Self::on_boundary(&na), Self::on_boundary(&nb));
+        let shared = &shared_arr[..ns];
+        let boundary_edge = ns == 1;
+        let mut scratch = self.scratch.borrow_mut();
+        let (na, nb) = &mut *scratch;
+        self.neighbours_into(a, na);
+        self.neighbours_into(b, nb);
+        let (a_bnd, b_bnd) = (Self::on_boundary(na), Self::on_boundary(nb));
         if !boundary_edge && a_bnd && b_bnd {
             return None;
         }
-        let opposite: Vec<u32> = shared
-            .iter()
-            .map(|&t| *self.faces[t as usize].iter().find(|&&w| w != a && w != b).expect("a triangle"))
-            .collect();
-        let common: Vec<u32> = na.iter().filter(|x| nb.iter().any(|y| y.0 == x.0)).map(|x| x.0).collect();
-        if common.len() != opposite.len() || !common.iter().all(|c| opposite.contains(c)) {
+        let mut opposite = [0u32; 2];
+        for (o, &t) in opposite.iter_mut().zip(shared) {
+            *o = *self.faces[t as usize].iter().find(|&&w| w != a && w != b).expect("a triangle");
+        }
+        let opposite = &opposite[..ns];
+        // Link condition: the common neighbours are exactly the opposite vertices.
+        let mut common = 0;
+        for x in na.iter() {
+            if nb.iter().any(|y| y.0 == x.0) {
+                if !opposite.contains(&x.0) {
+                    return None;
+                }
+                common += 1;
+            }
+        }
+        if common != ns {
             return None;
         }
-        if let [c, d] = opposite[..] {
+        if let [c, d] = *opposite {
             // A tetrahedron side: faces (a, c, d) and (b, c, d) both exist.
             let has = |v: u32| {
                 self.live_around(v).any(|t| self.faces[t as usize].contains(&c) && self.faces[t as usize].contains(&d))
@@ -257,17 +293,18 @@ impl Collapser {
         if boundary_edge {
             let c = opposite[0];
             let uses = |n: &[(u32, u8)]| n.iter().find(|e| e.0 == c).map_or(0, |e| e.1);
-            if uses(&na) == 1 && uses(&nb) == 1 {
+            if uses(na) == 1 && uses(nb) == 1 {
                 return None;
             }
         }
+        drop(scratch);
         let mut q = self.quadric[a as usize];
         q.add(&self.quadric[b as usize]);
         let (cands, n) = self.candidates(a, b, &q, a_bnd, b_bnd);
         cands[..n]
             .iter()
             .copied()
-            .filter(|&(from, into, to)| self.keeps_faces(from, into, to, &shared))
+            .filter(|&(from, into, to)| self.keeps_faces(from, into, to, shared))
             .map(|(from, into, to)| Plan { from, into, to, cost: q.error(to) })
             .min_by(|x, y| x.cost.total_cmp(&y.cost))
     }
@@ -320,54 +357,49 @@ impl Collapser {
     }
 }
 
-type Entry = Reverse<(u64, u32, u32, u32, u32)>;
-
-fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: f64) {
-    // Non-negative floats order as their bit patterns.
-    heap.push(Reverse((cost.to_bits(), a, b, c.version[a as usize], c.version[b as usize])));
-}
-
-/// Heap refills when it runs dry before the target (each re-checks every surviving edge).
-const MAX_REFILLS: usize = 4;
-
 /// Collapses edges of a clean mesh until it has at most `target` faces or no collapse is legal.
 /// The result keeps the input's components, boundary loops and orientation, and has no
 /// unreferenced vertices (vertices keep their relative order).
+///
+/// Collapses run in passes, as meshoptimizer's simplifier does: each pass sorts the surviving
+/// edges by estimated cost and takes them cheapest first, skipping any edge next to a vertex
+/// that an earlier collapse of the same pass moved (its estimate is stale), until it has done
+/// half of the collapses still needed. The next pass re-estimates. A binary heap with lazy
+/// updates did the same work at 3× the time, most of it in popping stale entries.
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
     let mut c = Collapser::new(mesh);
-    let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
-    for _ in 0..MAX_REFILLS {
+    let mut edges: Vec<(u64, u32, u32)> = Vec::new();
+    let mut touched = vec![false; c.pos.len()];
+    while c.live_faces > target {
         let before = c.live_faces;
-        heap.clear();
+        edges.clear();
         for v in 0..c.pos.len() as u32 {
             if c.version[v as usize] == u32::MAX {
                 continue;
             }
             for (w, _) in c.neighbours(v) {
                 if v < w {
-                    push_edge(&c, &mut heap, v, w, c.estimate(v, w));
+                    // Non-negative floats order as their bit patterns.
+                    edges.push((c.estimate(v, w).to_bits(), v, w));
                 }
             }
         }
-        while c.live_faces > target {
-            let Some(Reverse((key, a, b, va, vb))) = heap.pop() else { break };
-            if c.version[a as usize] != va || c.version[b as usize] != vb {
+        edges.sort_unstable();
+        touched.iter_mut().for_each(|t| *t = false);
+        // Half of the faces still to go, in this pass.
+        let goal = c.live_faces.saturating_sub((c.live_faces - target).div_ceil(2).max(2)).max(target);
+        for &(_, a, b) in &edges {
+            if c.live_faces <= goal {
+                break;
+            }
+            if touched[a as usize] || touched[b as usize] {
                 continue;
             }
             let Some(plan) = c.plan(a, b) else { continue };
-            // The cheapest candidate was illegal: the edge goes back at its legal cost.
-            if plan.cost > f64::from_bits(key) * (1.0 + 1e-9) + 1e-300 {
-                push_edge(&c, &mut heap, a, b, plan.cost);
-                continue;
-            }
             c.apply(&plan);
-            let v = plan.into;
-            for (w, _) in c.neighbours(v) {
-                let (x, y) = if v < w { (v, w) } else { (w, v) };
-                push_edge(&c, &mut heap, x, y, c.estimate(x, y));
-            }
+            touched[plan.into as usize] = true;
         }
-        if c.live_faces <= target || c.live_faces == before {
+        if c.live_faces == before {
             break;
         }
     }

@@ -66,7 +66,7 @@ pub fn displacements(
                 _ => DVec3::ZERO,
             };
             if n != DVec3::ZERO
-                && let Some(h) = surface.nearest_on_line(p, n, NORMAL_REACH * c.dist2.sqrt())
+                && let Some(h) = surface.nearest_on_line_seeded(p, n, NORMAL_REACH * c.dist2.sqrt(), Some(c.triangle))
             {
                 stats.along_normal += 1;
                 return n * h.t;
