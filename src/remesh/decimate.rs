@@ -83,6 +83,9 @@ impl Quadric {
     }
 }
 
+/// A vertex's neighbours, each with how many live faces use the edge to it.
+type Neighbours = Vec<(u32, u8)>;
+
 struct Collapser {
     pos: Vec<DVec3>,
     faces: Vec<[u32; 3]>,
@@ -95,7 +98,7 @@ struct Collapser {
     /// Whether each vertex has a boundary edge (kept up to date for collapse targets).
     boundary: Vec<bool>,
     /// Neighbour buffers reused by [`Collapser::plan`].
-    scratch: std::cell::RefCell<(Vec<(u32, u8)>, Vec<(u32, u8)>)>,
+    scratch: std::cell::RefCell<(Neighbours, Neighbours)>,
     live_faces: usize,
 }
 
