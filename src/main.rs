@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use ztmesh::bitstream::FrameParts;
 use ztmesh::codec::{info, sequence};
 use ztmesh::container::truncate::{self, Budget};
-use ztmesh::container::{self, ContainerFormat, DemuxedFrame, SequenceInfo};
+use ztmesh::container::{self, ContainerFormat, DemuxedFrame, RateNote, RateTarget, SequenceInfo};
 use ztmesh::io::frames;
 use ztmesh::metrics;
 use ztmesh::remesh::BaseTarget;
@@ -33,6 +33,14 @@ enum Command {
         /// Frame rate stored in the sequence header.
         #[arg(long, default_value_t = 30)]
         fps: u32,
+        /// Rate control: pick each frame's QP and passes for at most N container bytes (--qp
+        /// and --passes are then ignored).
+        #[arg(long, conflicts_with = "target_psnr")]
+        target_bytes: Option<u64>,
+        /// Rate control: pick each frame's QP and passes for at least this D1 PSNR (dB) against
+        /// the input, in the fewest bytes (--qp and --passes are then ignored).
+        #[arg(long)]
+        target_psnr: Option<f64>,
         #[command(flatten)]
         codec: CodecArgs,
     },
@@ -293,7 +301,7 @@ fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, V
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
         let parts = FrameParts::split(&bytes)?;
         let n = parts.passes.len() as u32;
-        let f = DemuxedFrame { index: 0, parts: Some(parts), declared_passes: Some(n), issues: Vec::new() };
+        let f = DemuxedFrame { index: 0, parts: Some(parts), declared_passes: Some(n), issues: Vec::new(), rate: None };
         return Ok((None, vec![f], Vec::new()));
     }
     container::read_all(bytes).map_err(|e| match e {
@@ -310,8 +318,13 @@ fn output_format(output: &Path) -> Result<ContainerFormat> {
 fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
     let matches = matches.and_then(|m| m.subcommand_matches("serve").cloned());
     match cli.command {
-        Command::Encode { input, output, fps, codec } => {
+        Command::Encode { input, output, fps, target_bytes, target_psnr, codec } => {
             let cfg = codec.config()?;
+            let target = match (target_bytes, target_psnr) {
+                (Some(n), _) => Some(RateTarget::Bytes(n)),
+                (_, Some(p)) => Some(RateTarget::D1Psnr(p)),
+                _ => None,
+            };
             let files = frames::expand_inputs(&input)?;
             let format = output_format(&output)?;
             let seq = sequence::sequence_info(&cfg, files.len() as u32, (fps, 1));
@@ -320,15 +333,16 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             let mut mux = format.muxer(std::io::BufWriter::new(file), &seq)?;
             let n = files.len();
             let mut total = 0usize;
-            sequence::encode_files(&files, &cfg, mux.as_mut(), |i, path, enc| {
+            sequence::encode_files_to(&files, &cfg, target, mux.as_mut(), |i, path, enc, note| {
                 let r = &enc.report;
                 total += enc.bytes.len();
                 let fit = r.fit.map_or("no fit".to_string(), |f| {
                     format!("fit {:.2} -> {:.2} rms, {} held", f.rms_first, f.rms_last, f.reverted)
                 });
+                let rate = note.map_or(String::new(), |n| format!("; rate control: {}", rate_line(n)));
                 eprintln!(
                     "[{}/{n}] {}: {} vertices, {} faces (cleaned: {}) -> base {} faces ({fit}); \
-                     {} along the normal, {} to the closest point; {} passes, {} bytes ({:.0} + {:.0} ms)",
+                     {} along the normal, {} to the closest point; {} passes, {} bytes ({:.0} + {:.0} ms){rate}",
                     i + 1,
                     path.display(),
                     r.input_vertices,
@@ -385,7 +399,8 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 .map(|f| {
                     let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
                     serde_json::json!({"frame": f.index, "passes": f.parts.as_ref().map(|p| p.passes.len()),
-                        "declared_passes": f.declared_passes, "bytes": bytes, "issues": f.issues})
+                        "declared_passes": f.declared_passes, "bytes": bytes, "issues": f.issues,
+                        "rate_control": f.rate.as_ref().map(ztmesh::eval::rate_json)})
                 })
                 .collect();
             let chosen = frames.iter().find(|f| f.index == frame);
@@ -662,6 +677,15 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
     Ok(())
 }
 
+/// A rate-control note in one line: target, landing, and the choice.
+fn rate_line(n: &RateNote) -> String {
+    let landed = match n.target {
+        RateTarget::Bytes(b) => format!("{} of {b} bytes ({:+.1}%)", n.achieved, 100.0 * (n.achieved / b as f64 - 1.0)),
+        RateTarget::D1Psnr(p) => format!("D1 {:.2} dB for {p} dB ({:+.2} dB)", n.achieved, n.achieved - p),
+    };
+    format!("{landed}, {} at QP {} with {} passes", if n.met { "met" } else { "MISSED" }, n.qp, n.passes)
+}
+
 fn print_info(v: &serde_json::Value) {
     if let Some(seq) = v["sequence"].as_object() {
         println!("sequence: {}", serde_json::Value::Object(seq.clone()));
@@ -674,6 +698,20 @@ fn print_info(v: &serde_json::Value) {
         println!("{:>6} {:>7} {:>9} {:>9}", s("frame"), s("passes"), s("declared_passes"), s("bytes"));
         for i in f["issues"].as_array().into_iter().flatten() {
             println!("       {}", i.as_str().unwrap_or("?"));
+        }
+        if let Some(r) = f["rate_control"].as_object() {
+            let g = |k: &str| r.get(k).cloned().unwrap_or_default();
+            let relative = g("relative").as_f64().unwrap_or(0.0);
+            println!(
+                "       rate control: {} target {}, achieved {} ({:+.2}%), {} at QP {} with {} passes",
+                g("target").as_str().unwrap_or("?"),
+                g("value"),
+                g("achieved"),
+                100.0 * relative,
+                if g("met").as_bool() == Some(true) { "met" } else { "missed" },
+                g("qp"),
+                g("passes")
+            );
         }
     }
     for i in v["stream_issues"].as_array().into_iter().flatten() {

@@ -36,6 +36,15 @@ pub struct EvalArgs {
     /// psnr, optionally d2_psnr; rd.csv files work too). Use the same rate unit (kbps).
     #[arg(long)]
     compare: Vec<String>,
+    /// Rate control: each frame's QP and passes for at most N container bytes (the rate points
+    /// still fix base ratio, levels and bit depth). rd.json and the summary say how close every
+    /// frame landed.
+    #[arg(long, conflicts_with = "target_psnr")]
+    target_bytes: Option<u64>,
+    /// Rate control: each frame's QP and passes for at least this D1 PSNR (dB), in the fewest
+    /// bytes.
+    #[arg(long)]
+    target_psnr: Option<f64>,
     /// Worker threads (default: one per core).
     #[arg(long)]
     threads: Option<usize>,
@@ -172,6 +181,11 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     cfg.metrics = MetricsConfig { sampling: Sampling::Grid(a.grid), peak: a.peak, ..MetricsConfig::default() };
     cfg.fps = a.fps;
     cfg.workers = a.threads;
+    cfg.target = match (a.target_bytes, a.target_psnr) {
+        (Some(n), _) => Some(ztmesh::container::RateTarget::Bytes(n)),
+        (_, Some(p)) => Some(ztmesh::container::RateTarget::D1Psnr(p)),
+        _ => None,
+    };
     let jobs = files.len() * cfg.rate_points.len();
     eprintln!(
         "eval: {} frames x {} rate points ({}) from {}",
@@ -240,6 +254,15 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
             r.d2_psnr,
             r.encode_ms,
             r.decode_ms
+        );
+    }
+    if let Some(r) = report.rate_summary() {
+        println!(
+            "rate control: {} of {} frames met the target; achieved / target - 1: mean {:+.2}%, worst {:+.2}%",
+            r.met,
+            r.frames,
+            100.0 * r.mean_relative,
+            100.0 * r.worst_relative
         );
     }
     eprintln!(

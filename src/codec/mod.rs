@@ -7,6 +7,7 @@
 pub mod decode;
 pub mod encode;
 pub mod info;
+pub mod rate;
 pub mod sequence;
 
 pub use decode::{DecodeOptions, DecodedFrame, decode_frame};

@@ -1,7 +1,7 @@
 //! Sequences: frames in, container out, and back; `verify` and `truncate` over containers.
 
 use crate::bitstream::FrameParts;
-use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, SequenceInfo, truncate};
+use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, RateNote, RateTarget, SequenceInfo, truncate};
 use crate::error::Result;
 use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
 use std::ops::ControlFlow;
@@ -32,19 +32,39 @@ pub fn encode_files(
     mux: &mut dyn Muxer,
     mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame),
 ) -> Result<()> {
+    encode_files_to(files, cfg, None, mux, |i, p, e, _| progress(i, p, e))
+}
+
+/// [`encode_files`] with rate control: with a `target`, each frame's QP and passes are chosen
+/// by [`super::rate::encode_to_target`], and its note goes into the container beside it.
+pub fn encode_files_to(
+    files: &[PathBuf],
+    cfg: &EncoderConfig,
+    target: Option<RateTarget>,
+    mux: &mut dyn Muxer,
+    mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame, Option<&RateNote>),
+) -> Result<()> {
     let mut pending = std::collections::BTreeMap::new();
     let mut want = 0;
     let mut result = Ok(());
     crate::parallel::run_jobs(
         files.len(),
         crate::parallel::default_workers(files.len()),
-        |i| mesh::load(&files[i]).and_then(|m| encode_frame(&m, cfg)),
+        |i| {
+            let m = mesh::load(&files[i])?;
+            match target {
+                None => encode_frame(&m, cfg).map(|e| (e, None)),
+                Some(t) => {
+                    super::rate::encode_to_target(&m, cfg, t, i as u32, &Default::default()).map(|(e, n)| (e, Some(n)))
+                }
+            }
+        },
         |i, r| {
             pending.insert(i, r);
             while let Some(r) = pending.remove(&want) {
-                let step = r.and_then(|enc| {
-                    mux.write_frame(want as u32, &FrameParts::split(&enc.bytes)?)?;
-                    progress(want, &files[want], &enc);
+                let step = r.and_then(|(enc, note)| {
+                    mux.write_frame_noted(want as u32, &FrameParts::split(&enc.bytes)?, note.as_ref())?;
+                    progress(want, &files[want], &enc, note.as_ref());
                     Ok(())
                 });
                 if let Err(e) = step {
@@ -159,7 +179,8 @@ pub fn truncate_container(
             continue;
         };
         let k = truncate::passes_to_keep(f.index, parts, budget);
-        mux.write_frame(f.index, &truncate::cut(parts, k))?;
+        // The rate note says what the encoder chose; it goes along unchanged.
+        mux.write_frame_noted(f.index, &truncate::cut(parts, k), f.rate.as_ref())?;
         report.frames.push((f.index, k, parts.passes.len(), truncate::frame_bytes(f.index, parts, k)));
     }
     mux.finish()?;

@@ -41,6 +41,8 @@ pub enum ChunkType {
     FrameEnd,
     Index,
     IndexPointer,
+    /// Informative rate-control note of a frame (ancillary).
+    RateControl,
     Unknown(u8),
 }
 
@@ -54,6 +56,7 @@ impl ChunkType {
             ChunkType::FrameEnd => 0x05,
             ChunkType::Index => 0x81,
             ChunkType::IndexPointer => 0x82,
+            ChunkType::RateControl => 0x83,
             ChunkType::Unknown(c) => c,
         }
     }
@@ -67,6 +70,7 @@ impl ChunkType {
             0x05 => ChunkType::FrameEnd,
             0x81 => ChunkType::Index,
             0x82 => ChunkType::IndexPointer,
+            0x83 => ChunkType::RateControl,
             c => ChunkType::Unknown(c),
         }
     }

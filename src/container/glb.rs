@@ -165,7 +165,7 @@ impl GlbDemuxer {
                 Err(what) => (None, vec![format!("frame {index} (node {n}): {what}")]),
             };
             let declared = parts.as_ref().map(|p| p.passes.len() as u32);
-            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues });
+            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues, rate: None });
         }
         Ok(GlbDemuxer { seq: Some(seq), frames })
     }

@@ -36,8 +36,71 @@ pub struct SequenceInfo {
     pub qp: Vec<u8>,
 }
 
+/// What rate control was asked for a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RateTarget {
+    /// At most this many container bytes for the frame.
+    Bytes(u64),
+    /// At least this D1 PSNR (dB) against the input frame.
+    D1Psnr(f64),
+}
+
+/// What rate control aimed at and reached for one frame: the RATE_CONTROL chunk (spec §11.3).
+/// Informative: decoding never needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateNote {
+    pub target: RateTarget,
+    /// The frame's container bytes (a byte target) or its D1 PSNR in dB (a PSNR target), as
+    /// encoded.
+    pub achieved: f64,
+    pub qp: u8,
+    /// Passes the encoder kept.
+    pub passes: u32,
+    /// Whether the target was reached.
+    pub met: bool,
+}
+
+impl RateNote {
+    /// The chunk payload: `kind` u8 (1 bytes, 2 D1 PSNR), `met` u8, `qp` u8, `passes` uv,
+    /// `target` f64 LE, `achieved` f64 LE.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let (kind, target) = match self.target {
+            RateTarget::Bytes(n) => (1u8, n as f64),
+            RateTarget::D1Psnr(p) => (2u8, p),
+        };
+        let mut out = vec![kind, self.met as u8, self.qp];
+        crate::bitstream::put_uv(&mut out, self.passes as u64);
+        out.extend_from_slice(&target.to_le_bytes());
+        out.extend_from_slice(&self.achieved.to_le_bytes());
+        out
+    }
+
+    pub fn parse(p: &[u8]) -> Result<RateNote> {
+        let bad = |what: &str| Error::Decode(format!("rate-control chunk: {what}"));
+        let mut r = crate::bitstream::ByteReader::new(p);
+        let kind = r.u8("kind")?;
+        let met = r.u8("met")?;
+        let qp = r.u8("qp")?;
+        let passes = r.uv("passes")?;
+        let target = r.f64("target")?;
+        let achieved = r.f64("achieved")?;
+        if !r.is_empty() {
+            return Err(bad("trailing bytes"));
+        }
+        if met > 1 || qp > 51 || !target.is_finite() || !achieved.is_finite() {
+            return Err(bad("field out of range"));
+        }
+        let target = match kind {
+            1 if target >= 0.0 && target <= u64::MAX as f64 => RateTarget::Bytes(target as u64),
+            2 => RateTarget::D1Psnr(target),
+            _ => return Err(bad("unknown target kind")),
+        };
+        Ok(RateNote { target, achieved, qp, passes, met: met == 1 })
+    }
+}
+
 /// A frame as a demuxer delivers it.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DemuxedFrame {
     pub index: u32,
     /// The frame's parts, with the passes that arrived whole and in order; `None` when the header
@@ -47,6 +110,8 @@ pub struct DemuxedFrame {
     pub declared_passes: Option<u32>,
     /// What was wrong with this frame's chunks (CRC failures, gaps, strays).
     pub issues: Vec<String>,
+    /// The rate-control note, if the encoder wrote one.
+    pub rate: Option<RateNote>,
 }
 
 impl DemuxedFrame {
@@ -60,6 +125,12 @@ impl DemuxedFrame {
 pub trait Muxer {
     /// Appends frame `index` with all of its passes.
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()>;
+    /// [`Muxer::write_frame`] with a rate-control note; a format without a place for notes
+    /// (GLB) drops it.
+    fn write_frame_noted(&mut self, index: u32, frame: &FrameParts, note: Option<&RateNote>) -> Result<()> {
+        let _ = note;
+        self.write_frame(index, frame)
+    }
     /// Completes the container (index, trailer, flush). No frame may follow.
     fn finish(&mut self) -> Result<()>;
 }

@@ -16,7 +16,7 @@
 //! anywhere; a finished file gets the index so a player can seek.
 
 use super::chunk::{self, ChunkType, Parsed, SIGNATURE};
-use super::{DemuxedFrame, Demuxer, Muxer, SequenceInfo};
+use super::{DemuxedFrame, Demuxer, Muxer, RateNote, SequenceInfo};
 use crate::bitstream::{ByteReader, FrameParts, put_uv};
 use crate::error::{Error, Result, decode_error};
 use std::collections::VecDeque;
@@ -87,7 +87,15 @@ impl<W: Write> ZtmMuxer<W> {
 
     /// The chunks of one frame, as bytes (also what a relay sends per frame).
     pub fn frame_chunks(index: u32, frame: &FrameParts, out: &mut Vec<u8>) {
+        Self::frame_chunks_noted(index, frame, None, out)
+    }
+
+    /// [`ZtmMuxer::frame_chunks`] with a rate-control note, right after the frame header.
+    pub fn frame_chunks_noted(index: u32, frame: &FrameParts, note: Option<&RateNote>, out: &mut Vec<u8>) {
         chunk::write(out, ChunkType::FrameHeader, index, 0, &frame.header);
+        if let Some(n) = note {
+            chunk::write(out, ChunkType::RateControl, index, 0, &n.to_bytes());
+        }
         chunk::write(out, ChunkType::BaseMesh, index, 0, &frame.base);
         for (n, p) in frame.passes.iter().enumerate() {
             chunk::write(out, ChunkType::Pass, index, n as u32, p);
@@ -109,11 +117,15 @@ impl<W: Write> ZtmMuxer<W> {
 
 impl<W: Write> Muxer for ZtmMuxer<W> {
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+        self.write_frame_noted(index, frame, None)
+    }
+
+    fn write_frame_noted(&mut self, index: u32, frame: &FrameParts, note: Option<&RateNote>) -> Result<()> {
         if self.finished {
             return Err(Error::Config("ztm: write_frame after finish".into()));
         }
         self.index.push((index, self.pos));
-        Self::frame_chunks(index, frame, &mut self.buf);
+        Self::frame_chunks_noted(index, frame, note, &mut self.buf);
         self.flush_buf()
     }
 
@@ -222,6 +234,7 @@ struct Assembly {
     /// A pass was lost: later passes of this frame cannot be used.
     broken: bool,
     issues: Vec<String>,
+    rate: Option<RateNote>,
 }
 
 impl Assembly {
@@ -234,7 +247,7 @@ impl Assembly {
                 None
             }
         };
-        DemuxedFrame { index: self.index, parts, declared_passes: self.declared, issues }
+        DemuxedFrame { index: self.index, parts, declared_passes: self.declared, issues, rate: self.rate }
     }
 }
 
@@ -326,6 +339,7 @@ impl<R: Read> ZtmDemuxer<R> {
                 parts: None,
                 declared_passes: None,
                 issues: vec![format!("frame {frame}: {what} chunk without its frame header (header lost)")],
+                rate: None,
             });
         }
     }
@@ -351,6 +365,7 @@ impl<R: Read> ZtmDemuxer<R> {
                     declared: None,
                     broken: false,
                     issues: Vec::new(),
+                    rate: None,
                 });
             }
             ChunkType::BaseMesh => match &mut self.current {
@@ -391,6 +406,14 @@ impl<R: Read> ZtmDemuxer<R> {
                     self.finish_current();
                 }
                 _ => self.stray(c.frame, "frame-end"),
+            },
+            ChunkType::RateControl => match &mut self.current {
+                Some(a) if a.index == c.frame => match RateNote::parse(c.payload) {
+                    Ok(n) => a.rate = Some(n),
+                    Err(e) => a.issues.push(format!("frame {}: {e}", c.frame)),
+                },
+                // Ancillary: a stray note is dropped without a word.
+                _ => {}
             },
             ChunkType::Index | ChunkType::IndexPointer => {}
             ChunkType::Unknown(code) => {

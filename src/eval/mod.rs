@@ -17,6 +17,7 @@ pub use rate_points::RatePoint;
 
 use crate::bitstream::FrameParts;
 use crate::container::truncate::frame_bytes;
+use crate::container::{RateNote, RateTarget};
 use crate::error::{Error, Result};
 use crate::metrics::{self, MetricsConfig};
 use crate::{DecodeOptions, EncoderConfig, decode_frame, encode_frame, mesh};
@@ -36,6 +37,9 @@ pub struct EvalConfig {
     pub fps: f64,
     /// Worker threads; default one per core.
     pub workers: Option<usize>,
+    /// Rate control: each frame's QP and passes are chosen for this target (the rate points
+    /// still fix the base ratio, levels and bit depth); every frame's landing is reported.
+    pub target: Option<RateTarget>,
 }
 
 impl EvalConfig {
@@ -46,6 +50,7 @@ impl EvalConfig {
             metrics: MetricsConfig::default(),
             fps: 30.0,
             workers: None,
+            target: None,
         }
     }
 }
@@ -75,6 +80,8 @@ pub struct FrameResult {
     /// `points[k - 1]`: cut after k passes. Never empty: a frame with no pass has one point,
     /// the base-only frame.
     pub points: Vec<PassPoint>,
+    /// What rate control aimed at and reached, under [`EvalConfig::target`].
+    pub rate: Option<RateNote>,
 }
 
 /// One (rate point, pass) row of `rd.csv`.
@@ -125,15 +132,22 @@ pub struct Progress<'a> {
     pub result: &'a FrameResult,
 }
 
-/// Measures one frame at one rate point.
+/// Measures one frame at one rate point (with rate control to `target`, if given).
 pub fn measure_frame(
     input: &mesh::Mesh,
     cfg: &EncoderConfig,
     metrics_cfg: &MetricsConfig,
     index: u32,
-) -> Result<(f64, Vec<PassPoint>)> {
+    target: Option<RateTarget>,
+) -> Result<(f64, Vec<PassPoint>, Option<RateNote>)> {
     let t = Instant::now();
-    let enc = encode_frame(input, cfg)?;
+    let (enc, rate) = match target {
+        None => (encode_frame(input, cfg)?, None),
+        Some(t) => {
+            let (e, n) = crate::codec::rate::encode_to_target(input, cfg, t, index, metrics_cfg)?;
+            (e, Some(n))
+        }
+    };
     let encode_ms = t.elapsed().as_secs_f64() * 1e3;
     let parts = FrameParts::split(&enc.bytes)?;
     let base_bits = parts.base.len() as u64 * 8;
@@ -173,7 +187,7 @@ pub fn measure_frame(
             decode_ms: 0.0,
         });
     }
-    Ok((encode_ms, points))
+    Ok((encode_ms, points, rate))
 }
 
 /// Encodes, cuts, decodes and measures every frame at every rate point, on one worker per core.
@@ -202,8 +216,8 @@ pub fn run(frames: &[PathBuf], cfg: &EvalConfig, progress: &mut dyn FnMut(Progre
         |j| {
             let (r, f) = (j / frames.len(), j % frames.len());
             let input = mesh::load(&frames[f])?;
-            let (encode_ms, points) = measure_frame(&input, &configs[r], &cfg.metrics, f as u32)?;
-            Ok::<_, Error>(FrameResult { rate_point: r, frame: f, encode_ms, points })
+            let (encode_ms, points, rate) = measure_frame(&input, &configs[r], &cfg.metrics, f as u32, cfg.target)?;
+            Ok::<_, Error>(FrameResult { rate_point: r, frame: f, encode_ms, points, rate })
         },
         |j, res| {
             let (r, f) = (j / frames.len(), j % frames.len());
@@ -360,6 +374,7 @@ impl EvalReport {
                     "rate_point": self.rate_points[f.rate_point].name,
                     "frame": self.frames[f.frame].display().to_string(),
                     "encode_ms": f.encode_ms,
+                    "rate_control": f.rate.map(|n| rate_json(&n)),
                     "passes": f.points.iter().map(|p| json!({
                         "pass": p.passes, "total_bits": p.total_bits, "base_bits": p.base_bits,
                         "displacement_bits": p.displacement_bits, "container_bits": p.container_bits,
@@ -382,7 +397,54 @@ impl EvalReport {
             "fps": self.fps,
             "wall_s": self.wall_s,
             "rows": rows,
+            "rate_control": self.rate_summary().map(|r| json!({
+                "frames": r.frames, "met": r.met, "mean_relative": r.mean_relative, "worst_relative": r.worst_relative,
+            })),
             "per_frame": frames,
         })
     }
+
+    /// How close rate control landed over all frames, when it ran.
+    pub fn rate_summary(&self) -> Option<RateSummary> {
+        let notes: Vec<RateNote> = self.results.iter().filter_map(|f| f.rate).collect();
+        if notes.is_empty() {
+            return None;
+        }
+        let rel: Vec<f64> = notes.iter().map(relative).collect();
+        Some(RateSummary {
+            frames: notes.len(),
+            met: notes.iter().filter(|n| n.met).count(),
+            mean_relative: rel.iter().sum::<f64>() / rel.len() as f64,
+            worst_relative: rel.iter().copied().fold(0.0, |w: f64, r| if r.abs() > w.abs() { r } else { w }),
+        })
+    }
+}
+
+/// Rate control over an eval run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateSummary {
+    pub frames: usize,
+    /// Frames that reached their target.
+    pub met: usize,
+    /// Mean and largest (by size) of achieved / target − 1.
+    pub mean_relative: f64,
+    pub worst_relative: f64,
+}
+
+/// achieved / target − 1 of a note.
+pub fn relative(n: &RateNote) -> f64 {
+    match n.target {
+        RateTarget::Bytes(b) => n.achieved / (b.max(1) as f64) - 1.0,
+        RateTarget::D1Psnr(p) => n.achieved / p - 1.0,
+    }
+}
+
+/// A rate-control note as JSON (`rd.json`, `info --json`).
+pub fn rate_json(n: &RateNote) -> Value {
+    let (kind, target) = match n.target {
+        RateTarget::Bytes(b) => ("bytes", b as f64),
+        RateTarget::D1Psnr(p) => ("d1_psnr", p),
+    };
+    json!({"target": kind, "value": target, "achieved": n.achieved, "met": n.met,
+        "qp": n.qp, "passes": n.passes, "relative": relative(n)})
 }
