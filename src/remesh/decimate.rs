@@ -21,14 +21,20 @@
 //! - **Geometry**: a collapse that turns any remaining face by more than ~78° or collapses it to
 //!   a sliver is refused, so the base has no flipped or degenerate faces.
 //!
-//! Collapses run in cost-sorted passes ([`collapse_to`]) until the target is reached or a pass
-//! finds no legal collapse.
+//! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
+//! skipped when either has changed since (a fresh entry was pushed then); when the heap runs dry
+//! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
+//! until a pass makes no progress. (Cost-sorted passes with locked end points, as meshoptimizer
+//! runs them, were 20% faster here but left worse bases: up to 6.5% more coded bits at 3%, on
+//! basketball_player, because later collapses in a pass work from stale costs.)
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
 //! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
 
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// Weight of a boundary edge's constraint plane, relative to a face plane of the same area.
 pub const BOUNDARY_WEIGHT: f64 = 100.0;
@@ -360,49 +366,54 @@ impl Collapser {
     }
 }
 
+type Entry = Reverse<(u64, u32, u32, u32, u32)>;
+
+fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: f64) {
+    // Non-negative floats order as their bit patterns.
+    heap.push(Reverse((cost.to_bits(), a, b, c.version[a as usize], c.version[b as usize])));
+}
+
+/// Heap refills when it runs dry before the target (each re-checks every surviving edge).
+const MAX_REFILLS: usize = 4;
+
 /// Collapses edges of a clean mesh until it has at most `target` faces or no collapse is legal.
 /// The result keeps the input's components, boundary loops and orientation, and has no
 /// unreferenced vertices (vertices keep their relative order).
-///
-/// Collapses run in passes, as meshoptimizer's simplifier does: each pass sorts the surviving
-/// edges by estimated cost and takes them cheapest first, skipping any edge next to a vertex
-/// that an earlier collapse of the same pass moved (its estimate is stale), until it has done
-/// half of the collapses still needed. The next pass re-estimates. A binary heap with lazy
-/// updates did the same work at 3× the time, most of it in popping stale entries.
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
     let mut c = Collapser::new(mesh);
-    let mut edges: Vec<(u64, u32, u32)> = Vec::new();
-    let mut touched = vec![false; c.pos.len()];
-    while c.live_faces > target {
+    let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
+    for _ in 0..MAX_REFILLS {
         let before = c.live_faces;
-        edges.clear();
+        heap.clear();
         for v in 0..c.pos.len() as u32 {
             if c.version[v as usize] == u32::MAX {
                 continue;
             }
             for (w, _) in c.neighbours(v) {
                 if v < w {
-                    // Non-negative floats order as their bit patterns.
-                    edges.push((c.estimate(v, w).to_bits(), v, w));
+                    push_edge(&c, &mut heap, v, w, c.estimate(v, w));
                 }
             }
         }
-        edges.sort_unstable();
-        touched.iter_mut().for_each(|t| *t = false);
-        // Half of the faces still to go, in this pass.
-        let goal = c.live_faces.saturating_sub((c.live_faces - target).div_ceil(2).max(2)).max(target);
-        for &(_, a, b) in &edges {
-            if c.live_faces <= goal {
-                break;
-            }
-            if touched[a as usize] || touched[b as usize] {
+        while c.live_faces > target {
+            let Some(Reverse((key, a, b, va, vb))) = heap.pop() else { break };
+            if c.version[a as usize] != va || c.version[b as usize] != vb {
                 continue;
             }
             let Some(plan) = c.plan(a, b) else { continue };
+            // The cheapest candidate was illegal: the edge goes back at its legal cost.
+            if plan.cost > f64::from_bits(key) * (1.0 + 1e-9) + 1e-300 {
+                push_edge(&c, &mut heap, a, b, plan.cost);
+                continue;
+            }
             c.apply(&plan);
-            touched[plan.into as usize] = true;
+            let v = plan.into;
+            for (w, _) in c.neighbours(v) {
+                let (x, y) = if v < w { (v, w) } else { (w, v) };
+                push_edge(&c, &mut heap, x, y, c.estimate(x, y));
+            }
         }
-        if c.live_faces == before {
+        if c.live_faces <= target || c.live_faces == before {
             break;
         }
     }
