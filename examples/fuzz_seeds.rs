@@ -8,8 +8,9 @@ use std::path::Path;
 use ztmesh::bitstream::FrameParts;
 use ztmesh::bitstream::{BaseMesh, ByteReader, FrameHeader};
 use ztmesh::codec::info::coefficient_arrays;
+use ztmesh::codec::rate::encode_to_target;
 use ztmesh::codec::sequence::{SharedBuf, sequence_info};
-use ztmesh::container::ContainerFormat;
+use ztmesh::container::{ContainerFormat, RateTarget};
 use ztmesh::mesh::{self, MeshFormat, ply, synth};
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
@@ -66,6 +67,18 @@ fn main() {
         }
         put("demux", name, &bytes);
     }
+    // A .ztm with rate-control notes (the RATE_CONTROL chunk, spec §11.8).
+    let out = SharedBuf::default();
+    let mut mux = ContainerFormat::Ztm.muxer(out.clone(), &sequence_info(&cfg, 2, (30, 1))).expect("muxer");
+    for (i, target) in [RateTarget::Bytes(900), RateTarget::D1Psnr(50.0)].into_iter().enumerate() {
+        let (enc, note) =
+            encode_to_target(&synth::remeshed_blob(2, i as u32), &cfg, target, i as u32, &Default::default())
+                .expect("rate control");
+        mux.write_frame_noted(i as u32, &FrameParts::split(&enc.bytes).expect("split"), Some(&note)).expect("write");
+    }
+    mux.finish().expect("finish");
+    drop(mux);
+    put("demux", "rate.ztm", &out.take());
     let small = synth::blob(1, 0.0);
     put("mesh_parsers", "obj", &[&[0u8][..], &mesh::to_bytes(&small, MeshFormat::Obj)].concat());
     put("mesh_parsers", "ply_ascii", &[&[1u8][..], &ply::write(&small, ply::Encoding::Ascii)].concat());

@@ -24,14 +24,16 @@
 //! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
 //! skipped when either has changed since (a fresh entry was pushed then); when the heap runs dry
 //! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
-//! until a pass makes no progress. While the mesh still has more than [`COARSE_FACTOR`] times the
-//! target's faces, cost-sorted passes do the work instead (each pass estimates every edge, sorts,
-//! and collapses cheapest first, skipping edges at a vertex the pass already moved, up to half
-//! the faces), as meshoptimizer does. Passes all the way were 20% faster but left worse bases
-//! (up to 6.5% more coded bits at 3% on basketball_player, from stale costs late in a pass); the
-//! hybrid costs 0.5–1.2% more or 0.6–1.0% fewer bits than the heap alone (basketball_player and
-//! mitch, 3% and 6%, L = 2 and 3) and takes 59 instead of 79 ms on a basketball_player frame,
-//! 0.7–0.9 s instead of 1.3–1.6 s on igea_134k.
+//! until a pass makes no progress.
+//!
+//! Measured and dropped (basketball_player and mitch, 3% and 6%, L = 2 and 3):
+//! - cost-sorted passes with locked end points, as meshoptimizer runs them: 20% faster, but the
+//!   bases cost up to 6.5% more coded bits, from stale costs late in a pass;
+//! - such passes down to 4× the target, then the heap: 59 instead of 79 ms on a basketball_player
+//!   frame and half the time on igea_134k, bits within ±1.2%, but fitting then no longer beat no
+//!   fitting on every row (+1.4% BD-rate on mitch at 3%, L = 2);
+//! - a lazy heap that keeps old costs as lower bounds: no faster (the re-pushes at pop cost what
+//!   the saved pushes did).
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
 //! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
@@ -378,9 +380,6 @@ fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: 
     heap.push(Reverse((cost.to_bits(), a, b, c.version[a as usize], c.version[b as usize])));
 }
 
-/// Cost-sorted passes run while the mesh has more than this many times the target faces.
-const COARSE_FACTOR: usize = 4;
-
 /// Heap refills when it runs dry before the target (each re-checks every surviving edge).
 const MAX_REFILLS: usize = 4;
 
@@ -389,46 +388,6 @@ const MAX_REFILLS: usize = 4;
 /// unreferenced vertices (vertices keep their relative order).
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
     let mut c = Collapser::new(mesh);
-    // Phase 1, while the mesh is much finer than the target: cost-sorted passes.
-    let coarse = target.saturating_mul(COARSE_FACTOR);
-    let mut edges: Vec<(u64, u32, u32)> = Vec::new();
-    let mut touched = vec![false; c.pos.len()];
-    while c.live_faces > coarse {
-        let before = c.live_faces;
-        edges.clear();
-        let mut nb: Neighbours = Vec::new();
-        for v in 0..c.pos.len() as u32 {
-            if c.version[v as usize] == u32::MAX {
-                continue;
-            }
-            c.neighbours_into(v, &mut nb);
-            for &(w, _) in &nb {
-                if v < w {
-                    edges.push((c.estimate(v, w).to_bits(), v, w));
-                }
-            }
-        }
-        edges.sort_unstable();
-        touched.iter_mut().for_each(|t| *t = false);
-        // At most half the faces per pass, so costs are re-estimated as the mesh coarsens.
-        let goal = (c.live_faces / 2).max(coarse);
-        for &(_, a, b) in &edges {
-            if c.live_faces <= goal {
-                break;
-            }
-            if touched[a as usize] || touched[b as usize] {
-                continue;
-            }
-            let Some(plan) = c.plan(a, b) else { continue };
-            c.apply(&plan);
-            touched[plan.into as usize] = true;
-        }
-        // Locks stop a pass short of its goal; once that is within a tenth, the heap finishes.
-        if c.live_faces == before || c.live_faces <= coarse + coarse / 10 {
-            break;
-        }
-    }
-    // Phase 2: the exact greedy order from the heap.
     let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
     for _ in 0..MAX_REFILLS {
         let before = c.live_faces;
