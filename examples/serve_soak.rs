@@ -1,6 +1,6 @@
 //! Soak and throughput measurement of `ztmesh serve` (the README's daemon table).
 //!
-//! `cargo build --release && cargo run --release --example serve_soak -- SECONDS CLIENTS`
+//! `cargo build --release && cargo run --release --example serve_soak -- SECONDS CLIENTS [SERVE FLAGS]`
 //!
 //! Starts the release binary with TCP ingest, feeds the frames of basketball_player and mitch
 //! (cycled) as fast as the daemon's backpressure lets it, keeps CLIENTS slow live clients
@@ -51,6 +51,8 @@ fn main() {
     let mut child = Command::new(root.join("target/release/ztmesh"))
         .args(["serve", "--tcp", &ingest.to_string(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
         .args(["--segment-frames", "300", "--relay-buffer", "32"])
+        // Anything after SECONDS CLIENTS goes to `ztmesh serve` (encoder flags, say).
+        .args(std::env::args().skip(3))
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
