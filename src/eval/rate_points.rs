@@ -49,8 +49,9 @@ pub const PRESETS: &[&str] = &["ctc", "ctc-basketball", "ctc-mitch", "default", 
 ///
 /// The CTC rows give QP / decimation / bit depth with two subdivision levels. ztmesh's QP is
 /// relative to the grid, like the TM's, so a row means the same step in world units here; the
-/// CTC's 1-D mode is not used (every component is coded, in the local frame), since the front
-/// end has no base-mesh fitting yet to make the tangential components vanish.
+/// CTC's 1-D mode is not used (every component is coded, in the local frame). With normal
+/// projection the tangential components carry about 1% of the displacement energy (README,
+/// "Front-end measurements"); a CSV rate point with `frame` = `normal` drops them.
 pub fn preset(name: &str, sequence: &str) -> Option<Vec<RatePoint>> {
     let seq = sequence.to_ascii_lowercase();
     Some(match name {
