@@ -162,7 +162,7 @@ impl Collapser {
             let f = c.faces[t];
             for k in 0..3 {
                 let (a, b) = (f[k], f[(k + 1) % 3]);
-                if c.edge_faces(a, b).len() == 1 {
+                if c.edge_faces(a, b).1 == 1 {
                     let (pa, pb, pc) = (c.pos[a as usize], c.pos[b as usize], c.pos[f[(k + 2) % 3] as usize]);
                     let fnrm = (pb - pa).cross(pc - pa);
                     let side = (pb - pa).cross(fnrm).normalize_or_zero();
@@ -182,12 +182,8 @@ impl Collapser {
         self.around[v as usize].iter().copied().filter(|&t| self.alive[t as usize])
     }
 
-    fn edge_faces(&self, a: u32, b: u32) -> Vec<u32> {
-        self.live_around(a).filter(|&t| self.faces[t as usize].contains(&b)).collect()
-    }
-
     /// Up to three live faces on edge `{a, b}` (a third means non-manifold), without allocating.
-    fn edge_faces_small(&self, a: u32, b: u32) -> ([u32; 3], usize) {
+    fn edge_faces(&self, a: u32, b: u32) -> ([u32; 3], usize) {
         let mut out = [0u32; 3];
         let mut n = 0;
         for t in self.live_around(a) {
@@ -265,7 +261,7 @@ impl Collapser {
 
     /// The best legal collapse of edge `{a, b}`, if any (see the module docs).
     fn plan(&self, a: u32, b: u32) -> Option<Plan> {
-        let (shared_arr, ns) = self.edge_faces_small(a, b);
+        let (shared_arr, ns) = self.edge_faces(a, b);
         if ns == 0 || ns > 2 {
             return None;
         }
@@ -349,7 +345,8 @@ impl Collapser {
 
     fn apply(&mut self, p: &Plan) {
         let (from, into) = (p.from, p.into);
-        for t in self.edge_faces(from, into) {
+        let (shared, ns) = self.edge_faces(from, into);
+        for &t in &shared[..ns] {
             self.alive[t as usize] = false;
             self.live_faces -= 1;
         }
