@@ -85,12 +85,7 @@ fn main() {
     );
     println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
     for dir in &dirs {
-        let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-            .expect("sequence dir")
-            .map(|e| e.expect("entry").path())
-            .filter(|p| p.extension().is_some_and(|e| e == "ply" || e == "obj" || e == "glb"))
-            .collect();
-        paths.sort();
+        let mut paths = ztmesh::io::frames::expand_inputs(dir).expect("sequence dir");
         paths.truncate(frames);
         let meshes: Vec<ztmesh::Mesh> = paths.iter().map(|p| ztmesh::mesh::load(p).expect("load")).collect();
         let seq = dir.file_name().map_or("?".into(), |n| n.to_string_lossy().into_owned());

@@ -45,12 +45,7 @@ fn work_dir() -> PathBuf {
 }
 
 fn frames_of(dir: &Path, n: usize) -> Vec<Mesh> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .expect("sequence")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
-        .collect();
-    paths.sort();
+    let paths = ztmesh::io::frames::expand_inputs(dir).expect("sequence");
     paths.into_iter().take(n).map(|p| ztmesh::mesh::load(&p).expect("load")).collect()
 }
 

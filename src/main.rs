@@ -680,7 +680,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
 /// A rate-control note in one line: target, landing, and the choice.
 fn rate_line(n: &RateNote) -> String {
     let landed = match n.target {
-        RateTarget::Bytes(b) => format!("{} of {b} bytes ({:+.1}%)", n.achieved, 100.0 * (n.achieved / b as f64 - 1.0)),
+        RateTarget::Bytes(b) => format!("{} of {b} bytes ({:+.1}%)", n.achieved, 100.0 * ztmesh::eval::relative(n)),
         RateTarget::D1Psnr(p) => format!("D1 {:.2} dB for {p} dB ({:+.2} dB)", n.achieved, n.achieved - p),
     };
     format!("{landed}, {} at QP {} with {} passes", if n.met { "met" } else { "MISSED" }, n.qp, n.passes)
