@@ -1,14 +1,11 @@
 //! The `ztmesh` binary end to end: a numbered sequence in, a stream out, verify, truncate,
 //! decode to one file per frame, info, and clear failures.
 
-use std::path::Path;
-use std::process::Command;
-use ztmesh::mesh::{self, synth};
+mod common;
 
-fn ztmesh(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().expect("run ztmesh");
-    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
-}
+use common::ztmesh;
+use std::path::Path;
+use ztmesh::mesh::{self, synth};
 
 #[test]
 fn sequence_encode_verify_truncate_decode() {

@@ -2,7 +2,6 @@
 //! frame, the choice lands where the note says, and the note travels in the container.
 mod common;
 
-use std::process::Command;
 use ztmesh::codec::rate::{container_bytes, encode_to_target};
 use ztmesh::container::{self, RateNote, RateTarget};
 use ztmesh::mesh::synth;
@@ -104,13 +103,7 @@ fn cli_encode_with_target_then_info_and_truncate_keep_the_note() {
         ztmesh::mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i:04}.ply"))).unwrap();
     }
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    let run = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().unwrap();
-        (
-            out.status.success(),
-            format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)),
-        )
-    };
+    let run = common::ztmesh;
     let (ok, log) =
         run(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2", "--base-faces", "120", "--target-bytes", "1500"]);
     assert!(ok, "{log}");

@@ -23,6 +23,12 @@ pub fn anchors() -> Option<PathBuf> {
     shared_data().map(|d| d.join("../anchors/vdmc-tm-v4"))
 }
 
+/// Runs the `ztmesh` binary: (exit status success, stdout then stderr).
+pub fn ztmesh(args: &[&str]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().expect("run ztmesh");
+    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
 pub fn load(rel: &str) -> Option<Mesh> {
     let p = shared_data()?.join(rel);
     Some(mesh::load(&p).unwrap_or_else(|e| panic!("{e}")))
