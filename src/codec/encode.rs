@@ -205,14 +205,30 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
 
 /// The wavelet stage: displacement frame, forward lifting, quantization.
 pub fn wavelet_stage(r: Remeshed, cfg: &EncoderConfig) -> Result<Analysis> {
-    let Remeshed { grid, base, base_unit, geometry, mut displacements, mut report, started } = r;
-    let h = &geometry.hierarchy;
-    if let Some(f) = &geometry.frames {
-        f.to_local(cfg.frame, &mut displacements);
+    let lifted = lifted_displacements(&r, cfg);
+    let (header, coefficients) = quantized(&r, &lifted, cfg)?;
+    let Remeshed { base, base_unit, geometry, mut report, started, .. } = r;
+    report.front_end_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(Analysis { header, base, base_unit, geometry, coefficients, report })
+}
+
+/// The QP-independent half of [`wavelet_stage`]: the displacements in the coded frame (§9.7),
+/// forward lifted (§9.8). Rate control computes it once for all its candidate QPs.
+pub fn lifted_displacements(r: &Remeshed, cfg: &EncoderConfig) -> Vec<glam::DVec3> {
+    let mut d = r.displacements.clone();
+    if let Some(f) = &r.geometry.frames {
+        f.to_local(cfg.frame, &mut d);
     }
-    lifting::forward(h, &mut displacements, cfg.update_weight as f64);
+    lifting::forward(&r.geometry.hierarchy, &mut d, cfg.update_weight as f64);
+    d
+}
+
+/// The QP-dependent half of [`wavelet_stage`]: quantization (§9.6), the zerotree plans and the
+/// frame header, for `cfg.qp`.
+pub fn quantized(r: &Remeshed, lifted: &[glam::DVec3], cfg: &EncoderConfig) -> Result<(FrameHeader, Coefficients)> {
+    let h = &r.geometry.hierarchy;
     let ncomp = cfg.frame.components();
-    let coefficients = quantize(h, &displacements, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
+    let coefficients = quantize(h, lifted, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
     let plans = crate::zerotree::plan(&coefficients, h.base_vertices());
     let header = FrameHeader {
         profile: cfg.profile,
@@ -220,13 +236,12 @@ pub fn wavelet_stage(r: Remeshed, cfg: &EncoderConfig) -> Result<Analysis> {
         bitdepth: cfg.bitdepth,
         frame: cfg.frame,
         update_weight: cfg.update_weight,
-        origin: grid.origin,
-        scale: grid.scale,
+        origin: r.grid.origin,
+        scale: r.grid.scale,
         qp: cfg.qp[..ncomp].to_vec(),
         plans,
     };
-    report.front_end_ms = started.elapsed().as_secs_f64() * 1e3;
-    Ok(Analysis { header, base, base_unit, geometry, coefficients, report })
+    Ok((header, coefficients))
 }
 
 /// Runs the front end: [`remesh_stage`] then [`wavelet_stage`].

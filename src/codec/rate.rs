@@ -22,7 +22,9 @@
 //! The result is a normal frame; what was asked and what was reached travel beside it in the
 //! container as a RATE_CONTROL chunk (spec §11.3), which `info` shows.
 
-use super::encode::{EncodedFrame, EncoderConfig, encode_analysis, remesh_stage, wavelet_stage};
+use super::encode::{
+    EncodedFrame, EncoderConfig, encode_analysis, lifted_displacements, quantized, remesh_stage, wavelet_stage,
+};
 use super::reconstruct;
 use crate::bitstream::{FrameParts, pass};
 use crate::container::truncate::frame_bytes;
@@ -65,6 +67,8 @@ pub fn encode_to_target(
     // Target points, grid units: where an infinitely fine quantizer would put every vertex.
     let targets: Vec<glam::DVec3> =
         remeshed.geometry.positions.iter().zip(&remeshed.displacements).map(|(p, d)| *p + *d).collect();
+    // Local frame and lifting do not depend on the QP: once for every candidate.
+    let lifted = lifted_displacements(&remeshed, cfg);
     let mut cands: Vec<Candidate> = Vec::new();
     let mut tried = [false; 52];
     let mut run = |qp: i32, cands: &mut Vec<Candidate>| -> Result<()> {
@@ -72,16 +76,17 @@ pub fn encode_to_target(
             return Ok(());
         }
         tried[qp as usize] = true;
-        let a = wavelet_stage(remeshed.clone(), &EncoderConfig { qp: [qp; 3], ..cfg.clone() })?;
+        let (header, coefficients) = quantized(&remeshed, &lifted, &EncoderConfig { qp: [qp; 3], ..cfg.clone() })?;
+        let geometry = &remeshed.geometry;
         let mut bytes = Vec::new();
-        a.header.write(&mut bytes);
-        let mut parts = FrameParts { header: bytes, base: a.base_unit.clone(), passes: Vec::new() };
-        let n0 = a.geometry.hierarchy.base_vertices();
-        let mut zt = ZerotreeEncoder::new(&a.geometry.tree, &a.coefficients, n0, a.header.profile);
+        header.write(&mut bytes);
+        let mut parts = FrameParts { header: bytes, base: remeshed.base_unit.clone(), passes: Vec::new() };
+        let n0 = geometry.hierarchy.base_vertices();
+        let mut zt = ZerotreeEncoder::new(&geometry.tree, &coefficients, n0, header.profile);
         loop {
-            let rec = reconstruct(&a.geometry, &a.header, &zt.reconstruction(), None);
+            let rec = reconstruct(geometry, &header, &zt.reconstruction(), None);
             let mse: f64 = (rec.positions.iter().zip(&targets))
-                .map(|(r, t)| ((*r - a.header.origin) * scale - *t).length_squared())
+                .map(|(r, t)| ((*r - header.origin) * scale - *t).length_squared())
                 .sum::<f64>()
                 / targets.len().max(1) as f64;
             let k = parts.passes.len();
