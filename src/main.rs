@@ -1,6 +1,7 @@
 //! The `ztmesh` command line: parses arguments and calls the library.
 
 mod cli;
+use cli::out;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -416,7 +417,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 "frame_detail": detail,
             });
             if json {
-                println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+                out!("{}", serde_json::to_string_pretty(&v).expect("json"));
             } else {
                 print_info(&v);
             }
@@ -447,16 +448,16 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             for f in &v.frames {
                 let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
                 let total = f.total_passes.map_or("?".to_string(), |t| t.to_string());
-                println!("frame {}: {status}, {} of {total} passes, {} bytes", f.index, f.passes, f.bytes);
+                out!("frame {}: {status}, {} of {total} passes, {} bytes", f.index, f.passes, f.bytes);
                 for i in &f.issues {
-                    println!("  {i}");
+                    out!("  {i}");
                 }
             }
             for i in &v.stream_issues {
-                println!("stream: {i}");
+                out!("stream: {i}");
             }
             let bad = v.frames.iter().filter(|f| !f.issues.is_empty() || !f.decodes).count();
-            println!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
+            out!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
             if !v.is_clean() {
                 return Err(Error::Decode(format!("{}: damaged", input.display())));
             }
@@ -505,19 +506,26 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 "b_to_a": {"samples": r.b_to_a.samples, "d1_mse": r.b_to_a.d1_mse, "d2_mse": r.b_to_a.d2_mse, "max": r.b_to_a.max_distance},
             });
             if json {
-                println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+                out!("{}", serde_json::to_string_pretty(&v).expect("json"));
             } else {
-                println!(
+                out!(
                     "D1 PSNR {:.4} dB   D2 PSNR {:.4} dB   Hausdorff {:.6}   (peak {}, symmetric: worse direction)",
-                    r.d1_psnr, r.d2_psnr, r.hausdorff, r.peak
+                    r.d1_psnr,
+                    r.d2_psnr,
+                    r.hausdorff,
+                    r.peak
                 );
-                println!(
+                out!(
                     "A->B: {} samples, D1 MSE {:.6e}, D2 MSE {:.6e}",
-                    r.a_to_b.samples, r.a_to_b.d1_mse, r.a_to_b.d2_mse
+                    r.a_to_b.samples,
+                    r.a_to_b.d1_mse,
+                    r.a_to_b.d2_mse
                 );
-                println!(
+                out!(
                     "B->A: {} samples, D1 MSE {:.6e}, D2 MSE {:.6e}",
-                    r.b_to_a.samples, r.b_to_a.d1_mse, r.b_to_a.d2_mse
+                    r.b_to_a.samples,
+                    r.b_to_a.d1_mse,
+                    r.b_to_a.d2_mse
                 );
             }
         }
@@ -660,7 +668,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 any = true;
                 let rate = bdrate::bd_rate(&a.rate, ap, &t.rate, tp, fit).map_err(|e| Error::Config(e.to_string()))?;
                 let psnr = bdrate::bd_psnr(&a.rate, ap, &t.rate, tp, fit).map_err(|e| Error::Config(e.to_string()))?;
-                println!("{name}: BD-rate {:+.2}%, BD-PSNR {psnr:+.3} dB", 100.0 * rate);
+                out!("{name}: BD-rate {:+.2}%, BD-PSNR {psnr:+.3} dB", 100.0 * rate);
             }
             if !any {
                 return Err(Error::Config("bdrate: the two CSV files share no PSNR column".into()));
@@ -671,7 +679,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
         Command::Render(a) => cli::eval::run_render(a)?,
         Command::Demo { output } => {
             let table = ztmesh::demo::run(&output)?;
-            println!("{table}");
+            out!("{table}");
         }
     }
     Ok(())
@@ -688,21 +696,21 @@ fn rate_line(n: &RateNote) -> String {
 
 fn print_info(v: &serde_json::Value) {
     if let Some(seq) = v["sequence"].as_object() {
-        println!("sequence: {}", serde_json::Value::Object(seq.clone()));
+        out!("sequence: {}", serde_json::Value::Object(seq.clone()));
     }
     let frames = v["frames"].as_array().cloned().unwrap_or_default();
-    println!("{} frames", frames.len());
-    println!("{:>6} {:>7} {:>9} {:>9}", "frame", "passes", "declared", "bytes");
+    out!("{} frames", frames.len());
+    out!("{:>6} {:>7} {:>9} {:>9}", "frame", "passes", "declared", "bytes");
     for f in &frames {
         let s = |k: &str| f[k].to_string();
-        println!("{:>6} {:>7} {:>9} {:>9}", s("frame"), s("passes"), s("declared_passes"), s("bytes"));
+        out!("{:>6} {:>7} {:>9} {:>9}", s("frame"), s("passes"), s("declared_passes"), s("bytes"));
         for i in f["issues"].as_array().into_iter().flatten() {
-            println!("       {}", i.as_str().unwrap_or("?"));
+            out!("       {}", i.as_str().unwrap_or("?"));
         }
         if let Some(r) = f["rate_control"].as_object() {
             let g = |k: &str| r.get(k).cloned().unwrap_or_default();
             let relative = g("relative").as_f64().unwrap_or(0.0);
-            println!(
+            out!(
                 "       rate control: {} target {}, achieved {} ({:+.2}%), {} at QP {} with {} passes",
                 g("target").as_str().unwrap_or("?"),
                 g("value"),
@@ -715,10 +723,10 @@ fn print_info(v: &serde_json::Value) {
         }
     }
     for i in v["stream_issues"].as_array().into_iter().flatten() {
-        println!("stream: {}", i.as_str().unwrap_or("?"));
+        out!("stream: {}", i.as_str().unwrap_or("?"));
     }
     if !v["frame_detail"].is_null() {
-        println!();
+        out!();
         print_frame(&v["frame_detail"]);
     }
 }
@@ -729,7 +737,7 @@ fn print_frame(v: &serde_json::Value) {
         serde_json::Value::String(s) => s.clone(),
         other => other.to_string(),
     };
-    println!(
+    out!(
         "ztmesh frame: {} bytes, profile {}, levels {}, bitdepth {}, frame {}, update weight {}",
         s(&v["bytes"]),
         s(&v["profile"]),
@@ -738,7 +746,7 @@ fn print_frame(v: &serde_json::Value) {
         s(&v["frame"]),
         s(&v["update_weight"])
     );
-    println!(
+    out!(
         "base mesh: {} vertices, {} faces ({}, {} bytes); subdivided: {} vertices, {} faces",
         s(&v["base_vertices"]),
         s(&v["base_faces"]),
@@ -748,24 +756,27 @@ fn print_frame(v: &serde_json::Value) {
         s(&v["subdivided_faces"])
     );
     for c in v["components"].as_array().into_iter().flatten() {
-        println!(
-            "component {}: qp {}, lod0 coded {}, T0 {}",
-            s(&c["name"]),
-            s(&c["qp"]),
-            s(&c["lod0_coded"]),
-            s(&c["t0"])
-        );
+        out!("component {}: qp {}, lod0 coded {}, T0 {}", s(&c["name"]), s(&c["qp"]), s(&c["lod0_coded"]), s(&c["t0"]));
     }
     let tail = if v["truncated_bytes"].as_u64().unwrap_or(0) > 0 { " (incomplete final pass ignored)" } else { "" };
-    println!("passes: {} of {}{tail}", s(&v["passes_present"]), s(&v["passes_total"]));
-    println!(
+    out!("passes: {} of {}{tail}", s(&v["passes_present"]), s(&v["passes_total"]));
+    out!(
         "{:>4} {:>4} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>5}",
-        "pass", "comp", "bytes", "lod0", "POS", "NEG", "ZTR", "IZ", "refine", "RLGR"
+        "pass",
+        "comp",
+        "bytes",
+        "lod0",
+        "POS",
+        "NEG",
+        "ZTR",
+        "IZ",
+        "refine",
+        "RLGR"
     );
     for p in v["passes"].as_array().into_iter().flatten() {
         for c in p["components"].as_array().into_iter().flatten() {
             let rlgr = if c["rlgr"].as_bool().unwrap_or(false) { "yes" } else { "no" };
-            println!(
+            out!(
                 "{:>4} {:>4} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>5}",
                 s(&p["pass"]),
                 s(&c["component"]),

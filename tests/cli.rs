@@ -52,3 +52,34 @@ fn sequence_encode_verify_truncate_decode() {
     let (ok, log) = ztmesh(&["encode", &p("in/missing.ply"), "-o", &p("x.ztm")]);
     assert!(!ok && log.contains("missing.ply"), "{log}");
 }
+
+/// `ztmesh info s.ztm | head` must not panic: a reader that closes its end early (here before
+/// the first line) ends the command quietly with status 0. Until this was fixed, `println!`
+/// panicked with "failed printing to stdout: Broken pipe" and exit status 101.
+#[test]
+fn closed_stdout_ends_quietly() {
+    use std::process::{Command, Stdio};
+    let d = std::env::temp_dir().join(format!("ztmesh-pipe-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let input = d.join("f.ply");
+    mesh::save(&synth::remeshed_blob(3, 0), &input).unwrap();
+    let stream = d.join("s.ztm");
+    let (ok, log) = ztmesh(&["encode", input.to_str().unwrap(), "-o", stream.to_str().unwrap(), "--levels", "2"]);
+    assert!(ok, "{log}");
+    for args in [vec!["info", stream.to_str().unwrap()], vec!["info", stream.to_str().unwrap(), "--json"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the read end at once: the child is still reading the stream when it first prints.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: status {:?}, stderr {stderr}", out.status);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -237,13 +237,21 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     for ext in ["svg", "png"] {
         write_plot(&curves, &title, "kbps", &a.output.join(format!("rd.{ext}")), (1200, 520))?;
     }
-    println!(
+    out!(
         "{:<10} {:>5} {:>12} {:>11} {:>11} {:>9} {:>9} {:>10} {:>10}",
-        "rate_point", "passes", "bits/frame", "base", "displ.", "D1 dB", "D2 dB", "enc ms", "dec ms"
+        "rate_point",
+        "passes",
+        "bits/frame",
+        "base",
+        "displ.",
+        "D1 dB",
+        "D2 dB",
+        "enc ms",
+        "dec ms"
     );
     for r in report.rows.iter().filter(|r| r.last) {
         let n = r.frames.max(1) as u64;
-        println!(
+        out!(
             "{:<10} {:>5} {:>12} {:>11} {:>11} {:>9.3} {:>9.3} {:>10.1} {:>10.1}",
             r.rate_point,
             r.pass,
@@ -257,7 +265,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
         );
     }
     if let Some(r) = report.rate_summary() {
-        println!(
+        out!(
             "rate control: {} of {} frames met the target; achieved / target - 1: mean {:+.2}%, worst {:+.2}%",
             r.met,
             r.frames,
