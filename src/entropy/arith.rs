@@ -286,7 +286,8 @@ impl<'a> RangeDecoder<'a> {
             return Ok(0);
         }
         let r = self.range >> n;
-        let v = self.code / r;
+        // One bit (signs) needs no division: `code / r` is 0 or 1 below `2r`.
+        let v = if n == 1 { (self.code >= r) as u32 + (self.code >= 2 * r) as u32 * 2 } else { self.code / r };
         if v >> n != 0 {
             return decode_error("arith: bypass value out of range (corrupt data)");
         }
@@ -348,17 +349,22 @@ impl<'a> RangeDecoder<'a> {
     #[inline]
     pub fn get<const N: usize>(&mut self, model: &mut AdaptiveModel<N>) -> Result<usize> {
         let r = self.range / model.total;
-        let v = self.code / r;
-        if v >= model.total {
+        // `code / r` compared with a cumulative count c is `code >= r·c` (c ≤ total, and
+        // r·total ≤ range fits in 32 bits), so the symbol search needs no second division.
+        if self.code >= r * model.total {
             return decode_error("arith: code value outside the model's range (corrupt pass data)");
         }
         let mut s = 0;
-        let mut cum = 0;
-        while s + 1 < N && cum + model.freq[s] <= v {
-            cum += model.freq[s];
+        let mut low = 0u32;
+        while s + 1 < N {
+            let high = low + r * model.freq[s];
+            if high > self.code {
+                break;
+            }
+            low = high;
             s += 1;
         }
-        self.code -= r * cum;
+        self.code -= low;
         self.range = r * model.freq[s];
         while self.range < TOP {
             self.code = (self.code << 8) | self.next_byte() as u32;
