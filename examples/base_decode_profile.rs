@@ -12,13 +12,15 @@ fn main() {
     let grid = GridTransform::fit(&m, bd).expect("grid");
     let base = BaseMesh { positions: m.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: m.faces.clone() };
     let body = cutborder::encode(&base, bd).expect("cut-border");
-    let t = std::time::Instant::now();
+    // Best of `reps`: the least disturbed run on a shared machine.
+    let mut s = f64::INFINITY;
     for _ in 0..reps {
+        let t = std::time::Instant::now();
         std::hint::black_box(cutborder::decode(&body, base.positions.len(), base.faces.len(), bd).unwrap());
+        s = s.min(t.elapsed().as_secs_f64());
     }
-    let s = t.elapsed().as_secs_f64() / reps as f64;
     println!(
-        "{} vertices, {:.2} ms per decode, {:.2} Mv/s",
+        "{} vertices, {:.2} ms per decode (best of the runs), {:.2} Mv/s",
         base.positions.len(),
         s * 1e3,
         base.positions.len() as f64 / s / 1e6

@@ -4,6 +4,12 @@
 //! [`LEAF_SIZE`] triangles, nodes in one flat array, depth-first, for cache locality). A query
 //! descends nearer child first and prunes boxes farther than the best distance found so far.
 //!
+//! Measured on a basketball_player frame (75,782 level-3 points, about 0.8 µs per query: 26
+//! nodes and 9 triangles visited, close to the floor of a root-to-leaf descent) and not kept:
+//! f32 node boxes rounded outwards (32-byte nodes, half the traffic: no faster, so the cost is
+//! the work per node, not memory), and starting each subdivided vertex from the nearer of its
+//! two parents' triangles instead of the previous point's (1% faster).
+//!
 //! This work is based on: C. Ericson, *Real-Time Collision Detection*, §5.1.5 (closest point on
 //! a triangle, Voronoi-region tests).
 

@@ -440,6 +440,31 @@ fn class_of(m: u64) -> usize {
     (64 - m.leading_zeros()) as usize
 }
 
+/// Per axis, the class of the spread (max − min) of the parallelograms predicting a vertex of
+/// kind 3, bucketed (§9.10.3); 0 for other kinds. Where the parallelograms disagree the surface
+/// is not locally flat and the residual is likely large: on the shared meshes this context
+/// predicts the residual class better than the previous position's does.
+fn spread_buckets(quads: &[[i64; 3]]) -> [usize; 3] {
+    if quads.len() < 2 {
+        return [0; 3];
+    }
+    std::array::from_fn(|ax| {
+        let (lo, hi) = quads.iter().fold((i64::MAX, i64::MIN), |(lo, hi), q| (lo.min(q[ax]), hi.max(q[ax])));
+        match class_of((hi - lo) as u64) {
+            0..=2 => 0,
+            3..=4 => 1,
+            5..=6 => 2,
+            _ => 3,
+        }
+    })
+}
+
+/// The residual-class model of axis `ax` (§9.10.3): by kind and axis, then by the spread bucket
+/// for kind 3 and by the previous class's bucket for the others.
+fn class_ctx(kind: usize, ax: usize, prev_class: usize, spread: [usize; 3]) -> usize {
+    (kind * 3 + ax) * 4 + if kind == 3 { spread[ax] } else { bucket(prev_class) }
+}
+
 fn bucket(class: usize) -> usize {
     match class {
         0 => 0,
@@ -504,9 +529,18 @@ fn subset_mean(quads: &[[i64; 3]], mask: usize, max: u32) -> [u32; 3] {
 }
 
 /// `floor((Σ + n div 2) / n)` per axis, clamped to the grid (§9.10.3); n = 0 gives the sum.
+#[inline]
 fn rounded_mean(sum: [i64; 3], n: i64, max: u32) -> [u32; 3] {
-    let n = n.max(1);
-    sum.map(|s| (s + n / 2).div_euclid(n).clamp(0, max as i64) as u32)
+    // The common divisors by shifts and a constant division (the same floors as `div_euclid`):
+    // about 2% of the decoder's time went to one 64-bit division per axis per vertex.
+    let mean = |s: i64| match n {
+        ..=1 => s,
+        2 => (s + 1) >> 1,
+        3 => (s + 1).div_euclid(3),
+        4 => (s + 2) >> 2,
+        _ => (s + n / 2).div_euclid(n),
+    };
+    sum.map(|s| mean(s).clamp(0, max as i64) as u32)
 }
 
 /// Compressed rows: `items[start[i]..start[i + 1]]` for each i.
@@ -649,7 +683,14 @@ fn traverse_positions(
     Ok(pos)
 }
 
-fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
+fn put_position(
+    enc: &mut RangeEncoder,
+    m: &mut Models,
+    kind: usize,
+    spread: [usize; 3],
+    pred: [u32; 3],
+    pos: [u32; 3],
+) -> f64 {
     let mut prev_class = m.last_class;
     let mut largest = 0;
     let mut bits = 0.0;
@@ -657,7 +698,7 @@ fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32;
         let r = pos[ax] as i64 - pred[ax] as i64;
         let c = class_of(r.unsigned_abs());
         largest = largest.max(c);
-        let model = &mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)];
+        let model = &mut m.class[class_ctx(kind, ax, prev_class, spread)];
         bits += model.cost(c);
         enc.put(model, c);
         if c > 0 {
@@ -679,13 +720,13 @@ fn put_position(enc: &mut RangeEncoder, m: &mut Models, kind: usize, pred: [u32;
 }
 
 /// What [`put_position`] would spend, without coding or adapting.
-fn position_cost(m: &Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 {
+fn position_cost(m: &Models, kind: usize, spread: [usize; 3], pred: [u32; 3], pos: [u32; 3]) -> f64 {
     let mut prev_class = m.last_class;
     let mut bits = 0.0;
     for ax in 0..3 {
         let r = pos[ax] as i64 - pred[ax] as i64;
         let c = class_of(r.unsigned_abs());
-        bits += m.class[(kind * 3 + ax) * 4 + bucket(prev_class)].cost(c);
+        bits += m.class[class_ctx(kind, ax, prev_class, spread)].cost(c);
         if c > 0 {
             bits += 1.0;
             if c >= 2 {
@@ -698,12 +739,19 @@ fn position_cost(m: &Models, kind: usize, pred: [u32; 3], pos: [u32; 3]) -> f64 
     bits
 }
 
-fn get_position(dec: &mut RangeDecoder<'_>, m: &mut Models, kind: usize, pred: [u32; 3], max: u32) -> Result<[u32; 3]> {
+fn get_position(
+    dec: &mut RangeDecoder<'_>,
+    m: &mut Models,
+    kind: usize,
+    spread: [usize; 3],
+    pred: [u32; 3],
+    max: u32,
+) -> Result<[u32; 3]> {
     let mut out = [0u32; 3];
     let mut prev_class = m.last_class;
     let mut largest = 0;
     for ax in 0..3 {
-        let c = dec.get(&mut m.class[(kind * 3 + ax) * 4 + bucket(prev_class)])?;
+        let c = dec.get(&mut m.class[class_ctx(kind, ax, prev_class, spread)])?;
         largest = largest.max(c);
         let mut r = 0i64;
         if c > 0 {
@@ -865,6 +913,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
     };
     traverse_positions(nv, &expect.faces, &mach.opposite, max, |v, kind, pred, quads| {
         let target = expect.positions[v];
+        let spread = spread_buckets(quads);
         let pred = match quads.len() {
             0 => pred,
             1 => subset_mean(quads, 1, max),
@@ -874,7 +923,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                 let best = (1..1usize << k)
                     .map(|mask| {
                         let p = subset_mean(quads, mask, max);
-                        (model.cost(mask - 1) + position_cost(&models, kind, p, target), mask)
+                        (model.cost(mask - 1) + position_cost(&models, kind, spread, p, target), mask)
                     })
                     .min_by(|a, b| a.0.total_cmp(&b.0))
                     .map_or(1, |(_, m)| m);
@@ -883,7 +932,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
                 subset_mean(quads, best, max)
             }
         };
-        stats.geometry_bits += put_position(&mut enc, &mut models, kind, pred, target);
+        stats.geometry_bits += put_position(&mut enc, &mut models, kind, spread, pred, target);
         Ok(target)
     })
     .ok()?;
@@ -985,12 +1034,13 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
         return decode_error(format!("base: decoded {vertices} vertices, {nv} declared"));
     }
     let positions = traverse_positions(nv, &mach.faces, &mach.opposite, max, |_, kind, pred, quads| {
+        let spread = spread_buckets(quads);
         let pred = match quads.len() {
             0 => pred,
             1 => subset_mean(quads, 1, max),
             k => subset_mean(quads, dec.get(&mut models.subset[k - 2])? + 1, max),
         };
-        let p = get_position(&mut dec, &mut models, kind, pred, max)?;
+        let p = get_position(&mut dec, &mut models, kind, spread, pred, max)?;
         if dec.overrun() > OVERRUN_SLACK {
             return decode_error("base: cut-border data ends early");
         }
