@@ -48,14 +48,15 @@ fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
     }
     let best = best?;
     let reps = (200_000 / nv.max(1)).clamp(1, 50);
-    let t = Instant::now();
+    let mut dec_s = f64::INFINITY;
     for _ in 0..reps {
+        let t = Instant::now();
         let mut buffer = DecoderBuffer::new(&best);
         let mut m = draco_core::Mesh::new();
         draco_core::MeshDecoder::new().decode(&mut buffer, &mut m).ok()?;
         std::hint::black_box(m);
+        dec_s = dec_s.min(t.elapsed().as_secs_f64());
     }
-    let dec_s = t.elapsed().as_secs_f64() / reps as f64;
     Some((best.len(), nv as f64 / dec_s / 1e6))
 }
 
@@ -126,11 +127,14 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
     };
     let enc_s = t.elapsed().as_secs_f64();
     let reps = (200_000 / nv.max(1)).clamp(1, 50);
-    let t = Instant::now();
+    // Both decoders are timed as the best of their runs: the least disturbed one on a shared
+    // machine.
+    let mut dec_s = f64::INFINITY;
     for _ in 0..reps {
+        let t = Instant::now();
         std::hint::black_box(cutborder::decode(&body, nv, nf, bitdepth).expect("decodes"));
+        dec_s = dec_s.min(t.elapsed().as_secs_f64());
     }
-    let dec_s = t.elapsed().as_secs_f64() / reps as f64;
     let (dbytes, dspeed) = draco(base, bitdepth).unwrap_or((0, 0.0));
     // The unit: counts and the coding byte, then the body.
     let mut unit = Vec::new();
