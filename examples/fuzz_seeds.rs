@@ -36,6 +36,15 @@ fn main() {
             let with_opts = |b: &[u8]| [&[0u8][..], b].concat();
             put("decode_frame", &format!("{name}_{tag}_full"), &with_opts(&enc.bytes));
             put("decode_frame", &format!("{name}_{tag}_pass1"), &with_opts(enc.truncated(1)));
+            // A sub-pass cut (spec §7.4.1): pass 1 and the first section of pass 2.
+            let parts = FrameParts::split(&enc.bytes).expect("split");
+            if parts.passes.len() > 2 {
+                let plans = parts.parse_header().expect("header").plans;
+                let ends = ztmesh::bitstream::pass::section_ends(&parts.passes[1], 1, &plans).expect("sections");
+                let mut cut = ztmesh::container::truncate::cut(&parts, 1);
+                cut.passes.push(parts.passes[1][..ends[0]].to_vec());
+                put("decode_frame", &format!("{name}_{tag}_subpass"), &with_opts(&cut.join(usize::MAX)));
+            }
             let mut r = ByteReader::new(&enc.bytes);
             let header = FrameHeader::read(&mut r).expect("header");
             let unit = r.sized("base").expect("base unit");

@@ -435,8 +435,13 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             };
             let (bytes, report) = sequence::truncate_container(read(&input)?, budget, output_format(&output)?)?;
             write(&output, &bytes)?;
-            for (index, kept, had, b) in &report.frames {
-                eprintln!("frame {index}: {kept} of {had} passes, {b} bytes");
+            for (index, kept, sections, had, b) in &report.frames {
+                let sub = if *sections > 0 {
+                    format!(" and {sections} sections of pass {}", kept + 1)
+                } else {
+                    String::new()
+                };
+                eprintln!("frame {index}: {kept} of {had} passes{sub}, {b} bytes");
             }
             for l in &report.lost {
                 eprintln!("warning: {l}");
@@ -758,7 +763,10 @@ fn print_frame(v: &serde_json::Value) {
     for c in v["components"].as_array().into_iter().flatten() {
         out!("component {}: qp {}, lod0 coded {}, T0 {}", s(&c["name"]), s(&c["qp"]), s(&c["lod0_coded"]), s(&c["t0"]));
     }
-    let tail = if v["truncated_bytes"].as_u64().unwrap_or(0) > 0 { " (incomplete final pass ignored)" } else { "" };
+    let mut tail = if v["truncated_bytes"].as_u64().unwrap_or(0) > 0 { " (incomplete final pass ignored)" } else { "" };
+    if v["last_pass_partial"].as_bool().unwrap_or(false) {
+        tail = " (the last one partial: a sub-pass cut)";
+    }
     out!("passes: {} of {}{tail}", s(&v["passes_present"]), s(&v["passes_total"]));
     out!(
         "{:>4} {:>4} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>5}",

@@ -228,9 +228,9 @@ fn truncate_keeps_whole_passes_within_budget() {
     for budget in [0u64, 4000, 6000, 9000, 1 << 20] {
         let (out, report) =
             sequence::truncate_container(bytes.clone(), Budget::BytesPerFrame(budget), ContainerFormat::Ztm).unwrap();
-        for &(index, kept, had, b) in &report.frames {
+        for &(index, kept, sections, had, b) in &report.frames {
             let orig = &frames[index as usize];
-            assert!(b <= budget || kept == 0, "frame {index}: {b} > {budget}");
+            assert!(b <= budget || (kept == 0 && sections == 0), "frame {index}: {b} > {budget}");
             if kept < had {
                 assert!(truncate::frame_bytes(index, orig, kept + 1) > budget, "one more pass would have fit");
             }

@@ -29,8 +29,11 @@ pub struct DecodedFrame {
     pub geometry: Geometry,
     /// The reconstructed coefficients (exact when every pass was decoded).
     pub coefficients: Coefficients,
+    /// Passes decoded, the last one partial when [`DecodedFrame::partial`].
     pub passes: u32,
     pub total_passes: u32,
+    /// The last pass decoded was a sub-pass cut (spec §7.4.1): only its first sections.
+    pub partial: bool,
     /// Per decoded pass, per component.
     pub stats: Vec<Vec<PassStats>>,
     /// Bytes of an incomplete final pass unit that were ignored.
@@ -79,6 +82,7 @@ pub fn decode_frame(bytes: &[u8], opts: &DecodeOptions) -> Result<DecodedFrame> 
         base_bytes: base_unit.len(),
         passes: zt.passes_done(),
         total_passes,
+        partial: zt.ended_partial(),
         geometry,
         coefficients,
         stats,

@@ -51,7 +51,8 @@ pub fn describe(frame: &DecodedFrame, total_bytes: usize) -> Value {
                     })
                 })
                 .collect();
-            json!({"pass": n, "components": per})
+            let partial = frame.partial && n + 1 == frame.stats.len();
+            json!({"pass": n, "partial": partial, "components": per})
         })
         .collect();
     let hier = &frame.geometry.hierarchy;
@@ -76,6 +77,7 @@ pub fn describe(frame: &DecodedFrame, total_bytes: usize) -> Value {
         "components": comps,
         "passes_present": frame.passes,
         "passes_total": frame.total_passes,
+        "last_pass_partial": frame.partial,
         "truncated_bytes": frame.truncated_bytes,
         "passes": passes,
     })

@@ -156,8 +156,9 @@ pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
 /// What `truncate` did.
 #[derive(Clone, Debug, Default)]
 pub struct TruncateReport {
-    /// Per kept frame: (index, passes kept, passes before, bytes after).
-    pub frames: Vec<(u32, usize, usize, u64)>,
+    /// Per kept frame: (index, whole passes kept, sections kept of the next pass (a sub-pass
+    /// cut, 0 for none), passes before, bytes after).
+    pub frames: Vec<(u32, usize, usize, usize, u64)>,
     /// Frames that could not be carried over (lost header or base), with the reasons.
     pub lost: Vec<String>,
 }
@@ -178,10 +179,11 @@ pub fn truncate_container(
             report.lost.extend(f.issues);
             continue;
         };
-        let k = truncate::passes_to_keep(f.index, parts, budget);
+        let cut = truncate::cut_to_budget(f.index, parts, budget);
         // The rate note says what the encoder chose; it goes along unchanged.
-        mux.write_frame_noted(f.index, &truncate::cut(parts, k), f.rate.as_ref())?;
-        report.frames.push((f.index, k, parts.passes.len(), truncate::frame_bytes(f.index, parts, k)));
+        mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
+        let bytes = truncate::frame_bytes(f.index, &cut.parts, cut.parts.passes.len());
+        report.frames.push((f.index, cut.passes, cut.sections, parts.passes.len(), bytes));
     }
     mux.finish()?;
     drop(mux);

@@ -1,8 +1,9 @@
 //! Dropping passes without re-encoding (spec §11.7): the per-frame budget rules that
-//! `ztmesh truncate` and the relay share.
+//! `ztmesh truncate` and the relay share. `truncate` also cuts inside a pass, at its sub-pass
+//! boundaries (§7.4.1), where a byte budget ends mid-pass; the relay forwards whole passes.
 
 use super::chunk;
-use crate::bitstream::FrameParts;
+use crate::bitstream::{ByteReader, FrameHeader, FrameParts, pass};
 
 /// How much of each frame to keep.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,5 +51,40 @@ pub fn cut(parts: &FrameParts, k: usize) -> FrameParts {
         header: parts.header.clone(),
         base: parts.base.clone(),
         passes: parts.passes[..k.min(parts.passes.len())].to_vec(),
+    }
+}
+
+/// A frame cut to a budget: whole passes, then possibly a prefix of the next one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cut {
+    pub parts: FrameParts,
+    /// Whole passes kept.
+    pub passes: usize,
+    /// Sections (sub-passes, §7.4.1) kept of the next pass; 0 when it is dropped whole.
+    pub sections: usize,
+}
+
+/// The frame cut to `budget`: the passes [`passes_to_keep`] allows and, for a byte budget, as
+/// many leading sections of the next pass as still fit (a sub-pass cut, §7.4.1). A frame whose
+/// header or next pass does not parse is cut at the pass boundary.
+pub fn cut_to_budget(index: u32, parts: &FrameParts, budget: Budget) -> Cut {
+    let k = passes_to_keep(index, parts, budget);
+    let whole = Cut { parts: cut(parts, k), passes: k, sections: 0 };
+    let Budget::BytesPerFrame(b) = budget else { return whole };
+    let Some(next) = parts.passes.get(k) else { return whole };
+    let Ok(header) = FrameHeader::read(&mut ByteReader::new(&parts.header)) else { return whole };
+    let Ok(ends) = pass::section_ends(next, k as u32, &header.plans) else { return whole };
+    let used = frame_bytes(index, parts, k);
+    // The last end is the whole pass, which did not fit.
+    let fits = ends[..ends.len().saturating_sub(1)]
+        .iter()
+        .rposition(|&e| used + chunk::encoded_len(index, k as u32, e) as u64 <= b);
+    match fits {
+        Some(i) => {
+            let mut out = whole.parts;
+            out.passes.push(next[..ends[i]].to_vec());
+            Cut { parts: out, passes: k, sections: i + 1 }
+        }
+        None => whole,
     }
 }

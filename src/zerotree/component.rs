@@ -81,6 +81,9 @@ pub struct ComponentState {
     child_context: Vec<u8>,
     /// The pass in which each node became significant (`ctx`).
     since: Vec<u8>,
+    /// The last pass stopped after its dominant section (a sub-pass cut, §7.4.1): every
+    /// interval is still as wide as that pass's threshold.
+    unrefined: bool,
     /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
     cur: Vec<u32>,
     next: Vec<u32>,
@@ -103,6 +106,7 @@ impl ComponentState {
             models: vec![AdaptiveModel::new(); models],
             child_context: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            unrefined: false,
             cur: Vec::new(),
             next: Vec::new(),
         }
@@ -124,7 +128,9 @@ impl ComponentState {
             return out;
         }
         let last_t = 1u32 << (self.k0 - (self.passes - 1));
-        let len = (last_t / 2).max(1);
+        // After a whole pass every interval is [lo, lo + T/2); a pass cut before its refinement
+        // leaves them [lo, lo + T), the new ones ([T, 2T)) and the older ones alike.
+        let len = if self.unrefined { last_t } else { (last_t / 2).max(1) };
         let offset = if len > 1 { len / 2 } else { 0 };
         for (&node, &lo) in self.sublist.iter().zip(&self.lo) {
             let m = (lo + offset) as i32;
@@ -256,12 +262,14 @@ pub fn encode_pass(
     (dominant, refinement, stats)
 }
 
-/// Decodes one pass of one component, mirroring [`encode_pass`].
+/// Decodes one pass of one component, mirroring [`encode_pass`]. In a `partial` unit the
+/// refinement section may be missing (§7.4.1).
 pub fn decode_pass(
     state: &mut ComponentState,
     tree: &EdgeTree,
     dominant: &[u8],
     refinement: Option<&Refinement>,
+    partial: bool,
 ) -> Result<PassStats> {
     let t = state.threshold();
     let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
@@ -326,6 +334,7 @@ pub fn decode_pass(
             stats.subordinate_bytes = r.bytes.len() as u32;
         }
         (false, None) => {}
+        (true, None) if partial => state.unrefined = true,
         (true, None) => return decode_error("zerotree: pass lacks its refinement section"),
         (false, Some(_)) => return decode_error("zerotree: refinement section at threshold 1"),
     }

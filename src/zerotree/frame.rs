@@ -68,6 +68,8 @@ pub struct ComponentPass {
 pub struct PassUnit {
     pub index: u32,
     pub comps: Vec<ComponentPass>,
+    /// The unit stops before its last section (a sub-pass cut, spec §7.4.1).
+    pub partial: bool,
 }
 
 /// Produces a frame's passes one at a time.
@@ -138,7 +140,7 @@ impl<'a> ZerotreeEncoder<'a> {
             stats.push(st);
         }
         self.next += 1;
-        Some((PassUnit { index: n, comps }, stats))
+        Some((PassUnit { index: n, comps, partial: false }, stats))
     }
 
     /// The decoder's reconstruction after the passes coded so far, bit for bit.
@@ -182,12 +184,22 @@ pub struct ZerotreeDecoder<'a> {
     lod0: Vec<Vec<i32>>,
     states: Vec<Option<ComponentState>>,
     next: u32,
+    /// The last pass decoded was partial; no pass may follow it.
+    partial: bool,
 }
 
 impl<'a> ZerotreeDecoder<'a> {
     pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize, profile: Profile) -> Self {
         let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k, profile))).collect();
-        ZerotreeDecoder { tree, n0, plans: plans.to_vec(), lod0: vec![Vec::new(); plans.len()], states, next: 0 }
+        ZerotreeDecoder {
+            tree,
+            n0,
+            plans: plans.to_vec(),
+            lod0: vec![Vec::new(); plans.len()],
+            states,
+            next: 0,
+            partial: false,
+        }
     }
 
     pub fn total_passes(&self) -> u32 {
@@ -198,9 +210,18 @@ impl<'a> ZerotreeDecoder<'a> {
         self.next
     }
 
-    /// Decodes the next pass. The unit's sections must be exactly those the plan calls for.
+    /// Whether the last pass decoded was a sub-pass cut (§7.4.1).
+    pub fn ended_partial(&self) -> bool {
+        self.partial
+    }
+
+    /// Decodes the next pass. The unit's sections must be those the plan calls for, or a prefix
+    /// of them in a partial unit (§7.4.1), which must be the last.
     pub fn decode_pass(&mut self, unit: &PassUnit) -> Result<Vec<PassStats>> {
         let n = self.next;
+        if self.partial {
+            return decode_error(format!("zerotree: pass {n} follows a partial pass"));
+        }
         if n >= self.total_passes() {
             return decode_error(format!("zerotree: pass {n} beyond the frame's {} passes", self.total_passes()));
         }
@@ -220,12 +241,13 @@ impl<'a> ZerotreeDecoder<'a> {
                 let state = self.states[c]
                     .as_mut()
                     .ok_or(crate::Error::Decode("zerotree: dominant section for an uncoded component".into()))?;
-                let s = component::decode_pass(state, self.tree, dom, cp.refinement.as_ref())?;
+                let s = component::decode_pass(state, self.tree, dom, cp.refinement.as_ref(), unit.partial)?;
                 st = PassStats { lod0_bytes: st.lod0_bytes, ..s };
             }
             stats.push(st);
         }
         self.next += 1;
+        self.partial = unit.partial;
         Ok(stats)
     }
 
