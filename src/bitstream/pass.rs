@@ -38,64 +38,69 @@ pub fn write(unit: &PassUnit, out: &mut Vec<u8>) {
     }
 }
 
+/// One section of a pass unit.
+#[derive(Clone, Copy)]
+enum Section {
+    Lod0,
+    Dominant,
+    Refinement,
+}
+
+/// The sections pass unit `n` calls for, in order, as (component, section): the one place the
+/// layout above is spelled out, for [`read`] and [`section_ends`] alike.
+fn layout(n: u32, plans: &[ComponentPlan]) -> impl Iterator<Item = (usize, Section)> + '_ {
+    plans.iter().enumerate().flat_map(move |(c, p)| {
+        [
+            (n == 0 && p.lod0).then_some((c, Section::Lod0)),
+            p.has_dominant(n).then_some((c, Section::Dominant)),
+            p.has_refinement(n).then_some((c, Section::Refinement)),
+        ]
+        .into_iter()
+        .flatten()
+    })
+}
+
 /// Reads pass unit `n`. A unit that stops at a section boundary before its last section is a
 /// sub-pass cut (§7.4.1): the missing sections are `None` and the unit is marked partial.
 pub fn read(data: &[u8], n: u32, plans: &[ComponentPlan]) -> Result<PassUnit> {
-    let mut r = ByteReader::new(data);
-    let mut comps = Vec::with_capacity(plans.len());
-    let mut partial = false;
-    for p in plans {
-        let mut cp = ComponentPass::default();
-        if n == 0 && p.lod0 {
-            partial |= r.is_empty();
-            if !partial {
-                cp.lod0 = Some(r.sized("pass: lod0")?.to_vec());
-            }
-        }
-        if p.has_dominant(n) {
-            partial |= r.is_empty();
-            if !partial {
-                cp.dominant = Some(r.sized("pass: dominant")?.to_vec());
-            }
-        }
-        if p.has_refinement(n) {
-            partial |= r.is_empty();
-            if !partial {
-                let field = r.uv("pass: refinement")? as usize;
-                let bytes = r.bytes(field >> 1, "pass: refinement")?.to_vec();
-                cp.refinement = Some(Refinement { rlgr: field & 1 == 1, bytes });
-            }
-        }
-        comps.push(cp);
-    }
-    if !r.is_empty() {
-        return decode_error(format!("pass: {} trailing bytes in pass unit {n}", r.remaining()));
-    }
-    Ok(PassUnit { index: n, comps, partial })
+    read_sections(data, n, plans).map(|(unit, _)| unit)
 }
 
 /// The byte offsets at which pass unit `n` may be cut (§7.4.1): the end of each section, in
 /// order; the last is the unit's length.
 pub fn section_ends(data: &[u8], n: u32, plans: &[ComponentPlan]) -> Result<Vec<usize>> {
+    let (unit, ends) = read_sections(data, n, plans)?;
+    if unit.partial {
+        return decode_error(format!("pass: unit {n} is already partial"));
+    }
+    Ok(ends)
+}
+
+/// [`read`], also returning where each section present ends.
+fn read_sections(data: &[u8], n: u32, plans: &[ComponentPlan]) -> Result<(PassUnit, Vec<usize>)> {
     let mut r = ByteReader::new(data);
+    let mut comps = vec![ComponentPass::default(); plans.len()];
     let mut ends = Vec::new();
-    for p in plans {
-        if n == 0 && p.lod0 {
-            r.sized("pass: lod0")?;
-            ends.push(r.pos());
+    let mut partial = false;
+    for (c, section) in layout(n, plans) {
+        if r.is_empty() {
+            partial = true;
+            break;
         }
-        if p.has_dominant(n) {
-            r.sized("pass: dominant")?;
-            ends.push(r.pos());
+        let cp = &mut comps[c];
+        match section {
+            Section::Lod0 => cp.lod0 = Some(r.sized("pass: lod0")?.to_vec()),
+            Section::Dominant => cp.dominant = Some(r.sized("pass: dominant")?.to_vec()),
+            Section::Refinement => {
+                let field = r.uv("pass: refinement")? as usize;
+                let bytes = r.bytes(field >> 1, "pass: refinement")?.to_vec();
+                cp.refinement = Some(Refinement { rlgr: field & 1 == 1, bytes });
+            }
         }
-        if p.has_refinement(n) {
-            let field = r.uv("pass: refinement")? as usize;
-            r.bytes(field >> 1, "pass: refinement")?;
-            ends.push(r.pos());
-        }
+        ends.push(r.pos());
     }
     if !r.is_empty() {
         return decode_error(format!("pass: {} trailing bytes in pass unit {n}", r.remaining()));
     }
-    Ok(ends)
+    Ok((PassUnit { index: n, comps, partial }, ends))
 }

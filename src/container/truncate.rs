@@ -3,7 +3,7 @@
 //! boundaries (§7.4.1), where a byte budget ends mid-pass; the relay forwards whole passes.
 
 use super::chunk;
-use crate::bitstream::{ByteReader, FrameHeader, FrameParts, pass};
+use crate::bitstream::{FrameParts, pass};
 
 /// How much of each frame to keep.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,7 +72,7 @@ pub fn cut_to_budget(index: u32, parts: &FrameParts, budget: Budget) -> Cut {
     let whole = Cut { parts: cut(parts, k), passes: k, sections: 0 };
     let Budget::BytesPerFrame(b) = budget else { return whole };
     let Some(next) = parts.passes.get(k) else { return whole };
-    let Ok(header) = FrameHeader::read(&mut ByteReader::new(&parts.header)) else { return whole };
+    let Ok(header) = parts.parse_header() else { return whole };
     let Ok(ends) = pass::section_ends(next, k as u32, &header.plans) else { return whole };
     let used = frame_bytes(index, parts, k);
     // The last end is the whole pass, which did not fit.
