@@ -32,13 +32,7 @@ fn vertex_psnr(a: &Mesh, reference: &Mesh) -> f64 {
 
 fn frames(seq: &str, n: usize) -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dynamic").join(seq);
-    let mut v: Vec<_> = std::fs::read_dir(&dir)
-        .expect("../shared/data/dynamic")
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
-        .collect();
-    v.sort();
+    let mut v = ztmesh::io::frames::expand_inputs(&dir).expect("sequence dir");
     v.truncate(n);
     v
 }

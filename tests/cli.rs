@@ -9,8 +9,7 @@ use ztmesh::mesh::{self, synth};
 
 #[test]
 fn sequence_encode_verify_truncate_decode() {
-    let d = std::env::temp_dir().join(format!("ztmesh-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::fresh_dir("cli");
     std::fs::create_dir_all(d.join("in")).unwrap();
     for i in 0..3u32 {
         mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/frame_{:04}.ply", i + 5))).unwrap();
@@ -59,9 +58,7 @@ fn sequence_encode_verify_truncate_decode() {
 #[test]
 fn closed_stdout_ends_quietly() {
     use std::process::{Command, Stdio};
-    let d = std::env::temp_dir().join(format!("ztmesh-pipe-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::fresh_dir("pipe");
     let input = d.join("f.ply");
     mesh::save(&synth::remeshed_blob(3, 0), &input).unwrap();
     let stream = d.join("s.ztm");

@@ -125,8 +125,7 @@ fn frames_of(root: &Path, seq: &str) -> Vec<PathBuf> {
 }
 
 fn dirs(tag: &str) -> (PathBuf, PathBuf) {
-    let d = std::env::temp_dir().join(format!("ztmesh-daemon-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::fresh_dir(&format!("daemon-{tag}"));
     std::fs::create_dir_all(d.join("watch")).unwrap();
     (d.join("watch"), d.join("out"))
 }

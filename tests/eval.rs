@@ -13,8 +13,7 @@ use ztmesh::metrics::{self, MetricsConfig, Sampling};
 use ztmesh::{DecodeOptions, decode_frame, encode_frame};
 
 fn frames_dir(tag: &str, n: u32) -> (PathBuf, Vec<PathBuf>) {
-    let d = std::env::temp_dir().join(format!("ztmesh-eval-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::fresh_dir(&format!("eval-{tag}"));
     std::fs::create_dir_all(d.join("in")).unwrap();
     let files: Vec<PathBuf> = (0..n)
         .map(|i| {

@@ -96,8 +96,7 @@ fn note_round_trips_and_rejects_garbage() {
 
 #[test]
 fn cli_encode_with_target_then_info_and_truncate_keep_the_note() {
-    let d = std::env::temp_dir().join(format!("ztmesh-rate-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::fresh_dir("rate");
     std::fs::create_dir_all(d.join("in")).unwrap();
     for i in 0..2u32 {
         ztmesh::mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i:04}.ply"))).unwrap();
@@ -138,9 +137,7 @@ fn cli_encode_with_target_then_info_and_truncate_keep_the_note() {
 
 #[test]
 fn eval_reports_how_close_each_frame_landed() {
-    let d = std::env::temp_dir().join(format!("ztmesh-rate-eval-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::fresh_dir("rate-eval");
     let mut files = Vec::new();
     for i in 0..2u32 {
         let f = d.join(format!("f_{i:04}.ply"));

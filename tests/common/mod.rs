@@ -18,6 +18,15 @@ pub fn shared_data() -> Option<PathBuf> {
     None
 }
 
+/// An empty scratch directory for one test, `ztmesh-TAG-PID` under the system's temp dir (any
+/// leftover from an earlier run is removed first).
+pub fn fresh_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ztmesh-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
 /// `../shared/anchors/vdmc-tm-v4`, under the same rule as [`shared_data`].
 pub fn anchors() -> Option<PathBuf> {
     shared_data().map(|d| d.join("../anchors/vdmc-tm-v4"))
