@@ -31,6 +31,7 @@
 //! → 14. After T=4: AB [12,14) → 13, BC [4,6) → −5, ACc [6,8) → 7. After T=2 intervals have
 //! length 1: AB 12, BC −5, ACc 6, ABc 2, BCc −3. After T=1: everything exact.
 
+use ztmesh::entropy::arith::BitModel;
 use ztmesh::entropy::{AdaptiveModel, BitReader, RangeDecoder, rlgr};
 use ztmesh::quant::Coefficients;
 use ztmesh::remesh::Hierarchy;
@@ -87,8 +88,8 @@ fn expected(pass: usize, role: Role) -> Option<Symbol> {
 
 const REFINEMENT: [&[i32]; 4] = [&[1], &[0, 0, 1], &[0, 1, 0, 0, 1], &[]];
 
-#[test]
-fn fig5_two_triangles_symbols_and_refinement_bits() {
+/// Fig. 5's mesh, its edge trees, each node's role and the chosen coefficients.
+fn fig5() -> (Hierarchy, EdgeTree, Vec<Role>, Vec<i32>) {
     let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 2).unwrap();
     let tree = EdgeTree::build(&h);
     assert_eq!(h.parents[..5], [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]], "roots AB, AC, BC, BD, CD");
@@ -110,6 +111,13 @@ fn fig5_two_triangles_symbols_and_refinement_bits() {
             }
         }
     }
+    (h, tree, roles, values)
+}
+
+#[test]
+fn fig5_two_triangles_symbols_and_refinement_bits() {
+    let (_h, tree, roles, values) = fig5();
+    let n0 = 4;
     let coeffs = Coefficients { comps: vec![values.clone()] };
     let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, Profile::Paper);
     assert_eq!(enc.plans()[0].k0, Some(3), "T0 = 8");
@@ -174,4 +182,137 @@ fn fig5_two_triangles_symbols_and_refinement_bits() {
     }
     assert!(enc.encode_pass().is_none(), "the encoder stops by itself");
     assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
+}
+
+/// Profile `ctx` on the same coefficients. The test decodes the passes with its own reading of
+/// spec §9.2.1, §9.3.5 and §9.3.6 (binarised symbols, every context index computed here from
+/// the spec's definitions, binary models of §9.5.3) and must find the hand-derived symbols and
+/// refinement bits again. Significant leaves code nothing in `ctx`.
+#[test]
+fn fig5_ctx_binarised_symbols_and_refinement_bits() {
+    let (h, tree, roles, values) = fig5();
+    let n0 = 4;
+    let nodes = tree.len();
+    let coeffs = Coefficients { comps: vec![values.clone()] };
+    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, Profile::Ctx);
+    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0, Profile::Ctx);
+    let level: Vec<usize> = (0..nodes).map(|i| h.level_of(n0 + i)).collect();
+    // §9.2.1: the other two midpoints of every face a node's vertex is a midpoint of.
+    let mut neighbours = vec![Vec::new(); nodes];
+    for mids in h.face_mids.iter().flatten() {
+        for j in 0..3 {
+            let others = [mids[(j + 1) % 3], mids[(j + 2) % 3]].map(|v| v as usize - n0);
+            neighbours[mids[j] as usize - n0].extend(others);
+        }
+    }
+    assert_eq!(neighbours[BC].len(), 4, "the shared edge's midpoint has 4 neighbours");
+    assert_eq!(neighbours[AB].len(), 2, "a boundary midpoint has 2");
+    let (mut significant, mut negative) = (vec![false; nodes], vec![false; nodes]);
+    let (mut since, mut last) = (vec![0usize; nodes], vec![Ztr; nodes]);
+    let mut sig_model = [BitModel::default(); 64];
+    let mut ztr_model = [BitModel::default(); 64];
+    let mut ztr_sig_model = [BitModel::default(); 64];
+    let mut sign_model = [BitModel::default(); 36];
+    let mut ref_model = [BitModel::default(); 12];
+    let mut list: Vec<usize> = Vec::new();
+    for (pass, want_refinement) in REFINEMENT.iter().enumerate() {
+        let (unit, stats) = enc.encode_pass().expect("pass exists");
+        let mut rd = RangeDecoder::new(unit.comps[0].dominant.as_ref().expect("dominant section"));
+        let mut new_now = vec![false; nodes];
+        let mut coded = [0u32; 4];
+        let mut level_nodes: Vec<usize> = (0..tree.roots()).collect();
+        while !level_nodes.is_empty() {
+            let mut next = Vec::new();
+            for &i in &level_nodes {
+                let want = expected(pass, roles[i]).unwrap_or_else(|| panic!("pass {pass}: node {i} visited"));
+                let parent = tree.parent(i);
+                let pi = parent.map_or(0, |p| {
+                    let nu = if significant[p] && negative[p] { 4 } else { 0 };
+                    match last[p] {
+                        Pos | Neg => 1 + nu,
+                        _ if significant[p] && since[p] + 1 == pass => 2 + nu,
+                        _ if significant[p] => 3 + nu,
+                        _ => 4,
+                    }
+                });
+                let beta = parent.is_some_and(|p| {
+                    tree.children(p).iter().take_while(|&&c| c as usize != i).any(|&c| new_now[c as usize])
+                });
+                let lv = (level[i] - 1).min(3);
+                let c = (4 * pi + lv) * 2 + beta as usize;
+                let leaf = tree.children(i).is_empty();
+                let got = if significant[i] {
+                    if leaf { None } else { Some(if rd.get_bit(&mut ztr_sig_model[c]) { Ztr } else { Iz }) }
+                } else if rd.get_bit(&mut sig_model[c]) {
+                    let rho = match pi {
+                        1..=3 => 1,
+                        5..=7 => 2,
+                        _ => 0,
+                    };
+                    let sum: i32 = neighbours[i]
+                        .iter()
+                        .filter(|&&j| significant[j])
+                        .map(|&j| if negative[j] { -1 } else { 1 })
+                        .sum();
+                    let mu = (sum.signum() + 1) as usize;
+                    Some(if rd.get_bit(&mut sign_model[(3 * rho + mu) * 4 + lv]) { Neg } else { Pos })
+                } else if leaf {
+                    Some(Ztr)
+                } else {
+                    Some(if rd.get_bit(&mut ztr_model[c]) { Ztr } else { Iz })
+                };
+                assert_eq!(got.unwrap_or(Ztr), want, "pass {pass}: node {i}");
+                assert_eq!(got.is_none(), significant[i] && leaf, "pass {pass}: only significant leaves code nothing");
+                if let Some(s) = got {
+                    coded[s as usize] += 1;
+                }
+                last[i] = want;
+                if let Pos | Neg = want {
+                    significant[i] = true;
+                    negative[i] = want == Neg;
+                    since[i] = pass;
+                    new_now[i] = true;
+                    list.push(i);
+                }
+                if want != Ztr {
+                    next.extend(tree.children(i).iter().map(|&c| c as usize));
+                }
+            }
+            level_nodes = next;
+        }
+        assert_eq!(stats[0].symbols, coded, "pass {pass}: the coded symbols, no more");
+        match &unit.comps[0].refinement {
+            Some(r) => {
+                assert!(!r.rlgr, "ctx refinement is range coded");
+                let mut rd = RangeDecoder::new(&r.bytes);
+                let bits: Vec<i32> = list
+                    .iter()
+                    .map(|&i| {
+                        let a = (pass - since[i]).min(2);
+                        rd.get_bit(&mut ref_model[4 * a + (level[i] - 1).min(3)]) as i32
+                    })
+                    .collect();
+                assert_eq!(&bits, want_refinement, "pass {pass} refinement bits");
+            }
+            None => assert!(want_refinement.is_empty() && pass == 3, "only T = 1 has no refinement"),
+        }
+        dec.decode_pass(&unit).unwrap();
+        assert_eq!(dec.reconstruction(), enc.reconstruction(), "pass {pass}: encoder and decoder agree");
+    }
+    assert!(enc.encode_pass().is_none());
+    assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
+}
+
+/// In `ctx` the refinement section is always range coded: a unit flagged RLGR is refused with a
+/// typed error, not decoded as something else.
+#[test]
+fn ctx_refuses_an_rlgr_refinement_section() {
+    let (_h, tree, _roles, values) = fig5();
+    let coeffs = Coefficients { comps: vec![values] };
+    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, 4, Profile::Ctx);
+    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), 4, Profile::Ctx);
+    let (mut unit, _) = enc.encode_pass().expect("pass 0");
+    unit.comps[0].refinement.as_mut().expect("pass 0 refines").rlgr = true;
+    let err = dec.decode_pass(&unit).expect_err("RLGR refinement in ctx");
+    assert!(err.to_string().contains("RLGR refinement in profile ctx"), "{err}");
 }

@@ -20,6 +20,7 @@
 
 use super::Profile;
 use super::tree::EdgeTree;
+use crate::entropy::arith::BitModel;
 use crate::entropy::{AdaptiveModel, BitReader, BitWriter, RangeDecoder, RangeEncoder, SymbolWriter, rlgr};
 use crate::error::{Result, decode_error};
 
@@ -58,10 +59,46 @@ pub struct Refinement {
     pub bytes: Vec<u8>,
 }
 
-/// Dominant-symbol contexts of profile `ctx` (spec §9.3.5): 2 (the node significant before) × 8
-/// (its parent: none; new this pass, significant one pass, longer, each positive or negative;
-/// insignificant) × 4 (level, capped at 4).
-const CTX_MODELS: usize = 2 * 8 * 4;
+/// The binary models of profile `ctx` (spec §9.3.5, §9.3.6), all two-rate [`BitModel`]s.
+///
+/// A node's dominant symbol is binarised: a node not yet significant codes *significant?*,
+/// then either the sign or (with children) *zerotree?*; a node already significant codes only
+/// *zerotree?* (with children) or nothing (a leaf: its symbol can only be ZTR). Each binary
+/// decision has its own models, so the rare ones do not dilute the frequent ones, and binary
+/// models learn from the few thousand symbols of a frame far faster than 4-symbol counts.
+#[derive(Clone, Debug)]
+struct CtxModels {
+    /// *significant?* by [`CtxModels::node`].
+    significance: [BitModel; NODE_CONTEXTS],
+    /// *zerotree?* of a node not significant, by [`CtxModels::node`].
+    zerotree: [BitModel; NODE_CONTEXTS],
+    /// *zerotree?* of a node already significant, by [`CtxModels::node`].
+    zerotree_significant: [BitModel; NODE_CONTEXTS],
+    /// *negative?* by parent sign (3) × neighbour sign (3) × level (4).
+    sign: [BitModel; 36],
+    /// Refinement bits by age (3) × level (4).
+    refinement: [BitModel; 12],
+}
+
+/// Parent state π (8) × level (4) × an earlier sibling new in this pass (2), §9.3.5.
+const NODE_CONTEXTS: usize = 64;
+
+impl CtxModels {
+    fn new() -> Box<Self> {
+        Box::new(CtxModels {
+            significance: [BitModel::default(); NODE_CONTEXTS],
+            zerotree: [BitModel::default(); NODE_CONTEXTS],
+            zerotree_significant: [BitModel::default(); NODE_CONTEXTS],
+            sign: [BitModel::default(); 36],
+            refinement: [BitModel::default(); 12],
+        })
+    }
+
+    #[inline]
+    fn node(parent: usize, level: usize, sibling: bool) -> usize {
+        (parent * 4 + level) * 2 + sibling as usize
+    }
+}
 
 /// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
@@ -74,13 +111,19 @@ pub struct ComponentState {
     sublist: Vec<u32>,
     lo: Vec<u32>,
     profile: Profile,
-    /// The dominant models: one for `paper`, [`CTX_MODELS`] for `ctx`.
-    models: Vec<AdaptiveModel<4>>,
+    /// The dominant model of `paper`.
+    model: AdaptiveModel<4>,
+    /// The models of `ctx`.
+    ctx: Box<CtxModels>,
     /// The parent state (π, §9.3.5) each node's children see, set when the node is coded (a
     /// parent's is always from this pass: the scan visits a node only after its parent).
     child_context: Vec<u8>,
     /// The pass in which each node became significant (`ctx`).
     since: Vec<u8>,
+    /// `ctx` scan state: the parent of the node visited last, and whether one of its children
+    /// visited so far in this pass became significant (§9.3.5's sibling flag).
+    last_parent: usize,
+    sibling_new: bool,
     /// The last pass stopped after its dominant section (a sub-pass cut, §7.4.1): every
     /// interval is still as wide as that pass's threshold.
     unrefined: bool,
@@ -91,10 +134,6 @@ pub struct ComponentState {
 
 impl ComponentState {
     pub fn new(nodes: usize, k0: u8, profile: Profile) -> Self {
-        let models = match profile {
-            Profile::Paper => 1,
-            Profile::Ctx => CTX_MODELS,
-        };
         ComponentState {
             k0,
             passes: 0,
@@ -103,9 +142,12 @@ impl ComponentState {
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
-            models: vec![AdaptiveModel::new(); models],
+            model: AdaptiveModel::new(),
+            ctx: CtxModels::new(),
             child_context: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            last_parent: usize::MAX,
+            sibling_new: false,
             unrefined: false,
             cur: Vec::new(),
             next: Vec::new(),
@@ -139,28 +181,55 @@ impl ComponentState {
         out
     }
 
-    /// The model index for node i's dominant symbol (spec §9.3.5); `significant` is still the
-    /// state before this symbol.
+    /// The `ctx` node context of node i (spec §9.3.5); `significant` is still the state before
+    /// this symbol. Advances the sibling flag's scan state.
     #[inline]
-    fn context(&self, i: usize, tree: &EdgeTree) -> usize {
-        if self.profile == Profile::Paper {
-            return 0;
+    fn node_context(&mut self, i: usize, tree: &EdgeTree) -> usize {
+        let parent = tree.parent(i);
+        let p = parent.unwrap_or(usize::MAX);
+        if p != self.last_parent {
+            self.last_parent = p;
+            self.sibling_new = false;
         }
-        let parent = tree.parent(i).map_or(0, |p| self.child_context[p] as usize);
-        ((self.significant[i] as usize * 8) + parent) * 4 + tree.level_class(i)
+        let pi = parent.map_or(0, |p| self.child_context[p] as usize);
+        CtxModels::node(pi, tree.level_class(i), parent.is_some() && self.sibling_new)
     }
 
-    /// Records a coded symbol of a node with children (before it updates `significant`): in
-    /// `ctx`, the state node i's children will see (§9.3.5's π).
+    /// The `ctx` sign model of node i (spec §9.3.5): its parent's sign if the parent is
+    /// significant, and the sign of the sum of its significant neighbours' signs.
     #[inline]
-    fn coded(&mut self, i: usize, sym: Symbol) {
-        if self.profile == Profile::Ctx {
-            let neg = if matches!(sym, Symbol::Neg) || (self.significant[i] && self.negative[i]) { 4 } else { 0 };
+    fn sign_context(&self, i: usize, tree: &EdgeTree) -> usize {
+        let parent = tree.parent(i).map_or(0, |p| match self.child_context[p] {
+            1..=3 => 1,
+            5..=7 => 2,
+            _ => 0,
+        });
+        let mut sum = 0i32;
+        for &j in tree.neighbours(i) {
+            let j = j as usize;
+            if self.significant[j] {
+                sum += if self.negative[j] { -1 } else { 1 };
+            }
+        }
+        (parent * 3 + (sum.signum() + 1) as usize) * 4 + tree.level_class(i)
+    }
+
+    /// Records node i's coded symbol (before it updates `significant`): in `ctx`, the state its
+    /// children will see (§9.3.5's π), its significance pass, and the sibling flag.
+    #[inline]
+    fn coded(&mut self, i: usize, sym: Symbol, has_children: bool) {
+        if self.profile != Profile::Ctx {
+            return;
+        }
+        let new = matches!(sym, Symbol::Pos | Symbol::Neg);
+        if new {
+            self.since[i] = self.passes;
+            self.sibling_new = true;
+        }
+        if has_children {
+            let neg = if sym == Symbol::Neg || (self.significant[i] && self.negative[i]) { 4 } else { 0 };
             self.child_context[i] = match sym {
-                Symbol::Pos | Symbol::Neg => {
-                    self.since[i] = self.passes;
-                    1 + neg
-                }
+                Symbol::Pos | Symbol::Neg => 1 + neg,
                 _ if self.significant[i] && self.passes - self.since[i] == 1 => 2 + neg,
                 _ if self.significant[i] => 3 + neg,
                 _ => 4,
@@ -168,8 +237,68 @@ impl ComponentState {
         }
     }
 
+    /// Codes node i's dominant symbol: one 4-symbol model in `paper`, binarised in `ctx`
+    /// (§9.3.5). Returns whether anything was coded (a significant leaf in `ctx` codes nothing).
+    #[inline]
+    fn put_symbol(&mut self, enc: &mut RangeEncoder, i: usize, tree: &EdgeTree, sym: Symbol) -> bool {
+        if self.profile == Profile::Paper {
+            enc.put(&mut self.model, sym as usize);
+            return true;
+        }
+        let leaf = tree.children(i).is_empty();
+        let c = self.node_context(i, tree);
+        if self.significant[i] {
+            if leaf {
+                return false;
+            }
+            enc.put_bit(&mut self.ctx.zerotree_significant[c], sym == Symbol::Ztr);
+            return true;
+        }
+        let new = matches!(sym, Symbol::Pos | Symbol::Neg);
+        enc.put_bit(&mut self.ctx.significance[c], new);
+        if new {
+            let s = self.sign_context(i, tree);
+            enc.put_bit(&mut self.ctx.sign[s], sym == Symbol::Neg);
+        } else if !leaf {
+            enc.put_bit(&mut self.ctx.zerotree[c], sym == Symbol::Ztr);
+        }
+        true
+    }
+
+    /// Decodes node i's dominant symbol, mirroring [`Self::put_symbol`]; `None` when nothing
+    /// was coded (a significant leaf in `ctx`).
+    #[inline]
+    fn get_symbol(&mut self, dec: &mut RangeDecoder, i: usize, tree: &EdgeTree) -> Result<Option<Symbol>> {
+        if self.profile == Profile::Paper {
+            return Ok(Some(Symbol::from_index(dec.get(&mut self.model)?)));
+        }
+        let leaf = tree.children(i).is_empty();
+        let c = self.node_context(i, tree);
+        if self.significant[i] {
+            if leaf {
+                return Ok(None);
+            }
+            let z = dec.get_bit(&mut self.ctx.zerotree_significant[c]);
+            return Ok(Some(if z { Symbol::Ztr } else { Symbol::Iz }));
+        }
+        if dec.get_bit(&mut self.ctx.significance[c]) {
+            let s = self.sign_context(i, tree);
+            return Ok(Some(if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }));
+        }
+        Ok(Some(if leaf || dec.get_bit(&mut self.ctx.zerotree[c]) { Symbol::Ztr } else { Symbol::Iz }))
+    }
+
+    /// The `ctx` refinement model of subordinate-list entry j (spec §9.3.6).
+    #[inline]
+    fn refinement_context(&self, node: usize, tree: &EdgeTree) -> usize {
+        let age = (self.passes - self.since[node]).min(2) as usize;
+        age * 4 + tree.level_class(node)
+    }
+
     /// Starts a pass's scan at the roots.
     fn start_scan(&mut self, tree: &EdgeTree) {
+        self.last_parent = usize::MAX;
+        self.sibling_new = false;
         self.cur.clear();
         self.cur.extend(0..tree.roots() as u32);
         self.next.clear();
@@ -211,12 +340,10 @@ pub fn encode_pass(
             } else {
                 Symbol::Iz
             };
-            let ctx = state.context(i, tree);
-            enc.put(&mut state.models[ctx], sym as usize);
-            if !tree.children(i).is_empty() {
-                state.coded(i, sym);
+            if state.put_symbol(&mut enc, i, tree, sym) {
+                stats.symbols[sym as usize] += 1;
             }
-            stats.symbols[sym as usize] += 1;
+            state.coded(i, sym, !tree.children(i).is_empty());
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.significant[i] = true;
                 state.negative[i] = negs[i];
@@ -234,6 +361,23 @@ pub fn encode_pass(
     stats.dominant_bytes = dominant.len() as u32;
     let refinement = (t >= 2).then(|| {
         let half = t / 2;
+        stats.refinement_bits = state.sublist.len() as u32;
+        if state.profile == Profile::Ctx {
+            // §9.3.6: every bit range coded with its age and level context.
+            let mut enc = RangeEncoder::new();
+            for j in 0..state.sublist.len() {
+                let node = state.sublist[j] as usize;
+                let b = mags[node] >= state.lo[j] + half;
+                if b {
+                    state.lo[j] += half;
+                }
+                let c = state.refinement_context(node, tree);
+                enc.put_bit(&mut state.ctx.refinement[c], b);
+            }
+            let bytes = enc.finish();
+            stats.subordinate_bytes = bytes.len() as u32;
+            return Refinement { rlgr: false, bytes };
+        }
         let mut bits = Vec::with_capacity(state.sublist.len());
         for (j, &node) in state.sublist.iter().enumerate() {
             let b = mags[node as usize] >= state.lo[j] + half;
@@ -278,13 +422,15 @@ pub fn decode_pass(
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
             let i = state.cur[k] as usize;
-            let ctx = state.context(i, tree);
-            let sym = Symbol::from_index(dec.get(&mut state.models[ctx])?);
-            stats.symbols[sym as usize] += 1;
             let children = tree.children(i);
-            if !children.is_empty() {
-                state.coded(i, sym); // only parents' states are ever read
-            }
+            let sym = match state.get_symbol(&mut dec, i, tree)? {
+                Some(sym) => {
+                    stats.symbols[sym as usize] += 1;
+                    sym
+                }
+                None => Symbol::Ztr, // a significant leaf in `ctx`: nothing coded, nothing below
+            };
+            state.coded(i, sym, !children.is_empty());
             match sym {
                 Symbol::Pos | Symbol::Neg => {
                     if state.significant[i] {
@@ -309,6 +455,22 @@ pub fn decode_pass(
         state.next.clear();
     }
     match (t >= 2, refinement) {
+        (true, Some(r)) if state.profile == Profile::Ctx => {
+            if r.rlgr {
+                return decode_error("zerotree: RLGR refinement in profile ctx");
+            }
+            let half = t / 2;
+            let mut dec = RangeDecoder::new(&r.bytes);
+            for j in 0..state.sublist.len() {
+                let node = state.sublist[j] as usize;
+                let c = state.refinement_context(node, tree);
+                if dec.get_bit(&mut state.ctx.refinement[c]) {
+                    state.lo[j] += half;
+                }
+            }
+            stats.refinement_bits = state.sublist.len() as u32;
+            stats.subordinate_bytes = r.bytes.len() as u32;
+        }
         (true, Some(r)) => {
             let n = state.sublist.len();
             let half = t / 2;

@@ -29,6 +29,10 @@ pub struct EdgeTree {
     /// Each node's parent in the low 28 bits (all ones for a root) and min(level − 1, 3) in
     /// the top 4: the two things a `ctx` context needs, in one load.
     parent_level: Vec<u32>,
+    /// Same-level mesh neighbours in CSR form (spec §9.2.1): `neighbours[neighbour_start[i]..
+    /// neighbour_start[i + 1]]`.
+    neighbour_start: Vec<u32>,
+    neighbours: Vec<u32>,
 }
 
 const NO_PARENT: u32 = (1 << 28) - 1;
@@ -89,7 +93,35 @@ impl EdgeTree {
                 *pl |= (k.min(3) as u32) << 28;
             }
         }
-        EdgeTree { level_start: level_start_full, child_start, children, parent_level }
+        // §9.2.1: for each level-(k−1) face, its three midpoints are each other's neighbours,
+        // listed in face order.
+        let mut neighbour_start = vec![0u32; nodes + 1];
+        for mids in h.face_mids.iter().flatten() {
+            for &m in mids {
+                neighbour_start[m as usize - n0 + 1] += 2;
+            }
+        }
+        for i in 0..nodes {
+            neighbour_start[i + 1] += neighbour_start[i];
+        }
+        let mut neighbours = vec![0u32; neighbour_start[nodes] as usize];
+        let mut fill: Vec<u32> = neighbour_start[..nodes].to_vec();
+        for mids in h.face_mids.iter().flatten() {
+            for j in 0..3 {
+                let node = mids[j] as usize - n0;
+                for other in [mids[(j + 1) % 3], mids[(j + 2) % 3]] {
+                    neighbours[fill[node] as usize] = other - n0 as u32;
+                    fill[node] += 1;
+                }
+            }
+        }
+        EdgeTree { level_start: level_start_full, child_start, children, parent_level, neighbour_start, neighbours }
+    }
+
+    /// Node `i`'s same-level mesh neighbours (spec §9.2.1).
+    #[inline]
+    pub fn neighbours(&self, i: usize) -> &[u32] {
+        &self.neighbours[self.neighbour_start[i] as usize..self.neighbour_start[i + 1] as usize]
     }
 
     /// Node `i`'s parent, or `None` for a root.
@@ -146,6 +178,29 @@ mod tests {
         assert_eq!(all, (5..21).collect::<Vec<u32>>(), "every level-2 node has exactly one parent");
         for i in 5..21 {
             assert!(t.children(i).is_empty(), "level-L nodes are leaves");
+        }
+    }
+
+    #[test]
+    fn verify_neighbours_share_a_face_and_a_level() {
+        let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+        let t = EdgeTree::build(&h);
+        let n0 = 4;
+        for i in 0..t.len() {
+            let nb = t.neighbours(i);
+            let [p, q] = h.parent(i + n0);
+            // Interior edges lie in two faces of the coarser level, boundary edges in one.
+            let faces = h.faces[h.level_of(i + n0) - 1].iter().filter(|f| f.contains(&p) && f.contains(&q)).count();
+            assert_eq!(nb.len(), 2 * faces, "node {i}");
+            for &j in nb {
+                let j = j as usize;
+                assert_ne!(i, j);
+                assert_eq!(h.level_of(j + n0), h.level_of(i + n0), "same level");
+                assert!(t.neighbours(j).contains(&(i as u32)), "symmetric: {i} {j}");
+                // Mid-points of two edges of one face share that face's corner.
+                let [a, b] = h.parent(j + n0);
+                assert!([a, b].iter().any(|v| *v == p || *v == q), "{i} and {j} share a corner");
+            }
         }
     }
 
