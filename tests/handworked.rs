@@ -184,18 +184,40 @@ fn fig5_two_triangles_symbols_and_refinement_bits() {
     assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
 }
 
-/// Profile `ctx` on the same coefficients. The test decodes the passes with its own reading of
-/// spec §9.2.1, §9.3.5 and §9.3.6 (binarised symbols, every context index computed here from
-/// the spec's definitions, binary models of §9.5.3) and must find the hand-derived symbols and
-/// refinement bits again. Significant leaves code nothing in `ctx`.
-#[test]
-fn fig5_ctx_binarised_symbols_and_refinement_bits() {
-    let (h, tree, roles, values) = fig5();
-    let n0 = 4;
+/// The EZW symbol of node i at threshold t (spec §8.4, §9.3.2) straight from the values: the
+/// oracle the `ctx` decoding below is checked against.
+fn oracle_symbol(tree: &EdgeTree, mags: &[u32], negs: &[bool], significant: &[bool], i: usize, t: u32) -> Symbol {
+    let counted = |j: usize| if significant[j] { 0 } else { mags[j] };
+    if counted(i) >= t {
+        return if negs[i] { Neg } else { Pos };
+    }
+    let mut stack: Vec<usize> = tree.children(i).iter().map(|&c| c as usize).collect();
+    while let Some(j) = stack.pop() {
+        if counted(j) >= t {
+            return Iz;
+        }
+        stack.extend(tree.children(j).iter().map(|&c| c as usize));
+    }
+    Ztr
+}
+
+/// Decodes a `ctx` stream of `values` with the test's own reading of spec §9.2.1, §9.3.5 and
+/// §9.3.6 (binarised symbols, every context index computed here from the spec's definitions,
+/// the binary models of §9.5.3), and checks every symbol and refinement bit against the
+/// oracle. Returns the per-pass symbol lists and the number of forced symbols met.
+fn check_ctx_against_spec(
+    h: &Hierarchy,
+    tree: &EdgeTree,
+    values: &[i32],
+    n0: usize,
+) -> (Vec<Vec<(usize, Symbol)>>, usize) {
     let nodes = tree.len();
-    let coeffs = Coefficients { comps: vec![values.clone()] };
-    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, Profile::Ctx);
-    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0, Profile::Ctx);
+    let mags: Vec<u32> = values[n0..].iter().map(|v| v.unsigned_abs()).collect();
+    let negs: Vec<bool> = values[n0..].iter().map(|&v| v < 0).collect();
+    let coeffs = Coefficients { comps: vec![values.to_vec()] };
+    let mut enc = ZerotreeEncoder::new(tree, &coeffs, n0, Profile::Ctx);
+    let mut dec = ZerotreeDecoder::new(tree, enc.plans(), n0, Profile::Ctx);
+    let k0 = enc.plans()[0].k0.expect("a tree component");
     let level: Vec<usize> = (0..nodes).map(|i| h.level_of(n0 + i)).collect();
     // §9.2.1: the other two midpoints of every face a node's vertex is a midpoint of.
     let mut neighbours = vec![Vec::new(); nodes];
@@ -205,8 +227,6 @@ fn fig5_ctx_binarised_symbols_and_refinement_bits() {
             neighbours[mids[j] as usize - n0].extend(others);
         }
     }
-    assert_eq!(neighbours[BC].len(), 4, "the shared edge's midpoint has 4 neighbours");
-    assert_eq!(neighbours[AB].len(), 2, "a boundary midpoint has 2");
     let (mut significant, mut negative) = (vec![false; nodes], vec![false; nodes]);
     let (mut since, mut last) = (vec![0usize; nodes], vec![Ztr; nodes]);
     let mut sig_model = [BitModel::default(); 64];
@@ -214,17 +234,20 @@ fn fig5_ctx_binarised_symbols_and_refinement_bits() {
     let mut ztr_sig_model = [BitModel::default(); 64];
     let mut sign_model = [BitModel::default(); 36];
     let mut ref_model = [BitModel::default(); 12];
-    let mut list: Vec<usize> = Vec::new();
-    for (pass, want_refinement) in REFINEMENT.iter().enumerate() {
+    let (mut list, mut lo): (Vec<usize>, Vec<u32>) = (Vec::new(), Vec::new());
+    let (mut passes, mut forced_seen) = (Vec::new(), 0);
+    for pass in 0..=k0 as usize {
+        let t = 1u32 << (k0 as usize - pass);
         let (unit, stats) = enc.encode_pass().expect("pass exists");
         let mut rd = RangeDecoder::new(unit.comps[0].dominant.as_ref().expect("dominant section"));
         let mut new_now = vec![false; nodes];
         let mut coded = [0u32; 4];
+        let mut symbols = Vec::new();
         let mut level_nodes: Vec<usize> = (0..tree.roots()).collect();
         while !level_nodes.is_empty() {
             let mut next = Vec::new();
             for &i in &level_nodes {
-                let want = expected(pass, roles[i]).unwrap_or_else(|| panic!("pass {pass}: node {i} visited"));
+                let want = oracle_symbol(tree, &mags, &negs, &significant, i, t);
                 let parent = tree.parent(i);
                 let pi = parent.map_or(0, |p| {
                     let nu = if significant[p] && negative[p] { 4 } else { 0 };
@@ -235,15 +258,25 @@ fn fig5_ctx_binarised_symbols_and_refinement_bits() {
                         _ => 4,
                     }
                 });
-                let beta = parent.is_some_and(|p| {
-                    tree.children(p).iter().take_while(|&&c| c as usize != i).any(|&c| new_now[c as usize])
+                let earlier = |p: usize| tree.children(p).iter().take_while(|&&c| c as usize != i).map(|&c| c as usize);
+                let beta = parent.is_some_and(|p| earlier(p).any(|c| new_now[c]));
+                let forced = parent.is_some_and(|p| {
+                    last[p] == Iz && tree.children(p).last() == Some(&(i as u32)) && earlier(p).all(|c| last[c] == Ztr)
                 });
+                forced_seen += forced as usize;
                 let lv = (level[i] - 1).min(3);
                 let c = (4 * pi + lv) * 2 + beta as usize;
                 let leaf = tree.children(i).is_empty();
-                let got = if significant[i] {
-                    if leaf { None } else { Some(if rd.get_bit(&mut ztr_sig_model[c]) { Ztr } else { Iz }) }
-                } else if rd.get_bit(&mut sig_model[c]) {
+                let (got, was_coded) = if significant[i] {
+                    assert!(!(leaf && forced), "a valid stream never forces a significant leaf");
+                    if leaf {
+                        (Ztr, false)
+                    } else if forced {
+                        (Iz, false)
+                    } else {
+                        (if rd.get_bit(&mut ztr_sig_model[c]) { Ztr } else { Iz }, true)
+                    }
+                } else if (leaf && forced) || rd.get_bit(&mut sig_model[c]) {
                     let rho = match pi {
                         1..=3 => 1,
                         5..=7 => 2,
@@ -255,26 +288,29 @@ fn fig5_ctx_binarised_symbols_and_refinement_bits() {
                         .map(|&j| if negative[j] { -1 } else { 1 })
                         .sum();
                     let mu = (sum.signum() + 1) as usize;
-                    Some(if rd.get_bit(&mut sign_model[(3 * rho + mu) * 4 + lv]) { Neg } else { Pos })
+                    (if rd.get_bit(&mut sign_model[(3 * rho + mu) * 4 + lv]) { Neg } else { Pos }, true)
                 } else if leaf {
-                    Some(Ztr)
+                    (Ztr, true)
+                } else if forced {
+                    (Iz, true)
                 } else {
-                    Some(if rd.get_bit(&mut ztr_model[c]) { Ztr } else { Iz })
+                    (if rd.get_bit(&mut ztr_model[c]) { Ztr } else { Iz }, true)
                 };
-                assert_eq!(got.unwrap_or(Ztr), want, "pass {pass}: node {i}");
-                assert_eq!(got.is_none(), significant[i] && leaf, "pass {pass}: only significant leaves code nothing");
-                if let Some(s) = got {
-                    coded[s as usize] += 1;
+                assert_eq!(got, want, "pass {pass}: node {i}");
+                if was_coded {
+                    coded[got as usize] += 1;
                 }
-                last[i] = want;
-                if let Pos | Neg = want {
+                symbols.push((i, got));
+                last[i] = got;
+                if let Pos | Neg = got {
                     significant[i] = true;
-                    negative[i] = want == Neg;
+                    negative[i] = got == Neg;
                     since[i] = pass;
                     new_now[i] = true;
                     list.push(i);
+                    lo.push(t);
                 }
-                if want != Ztr {
+                if got != Ztr {
                     next.extend(tree.children(i).iter().map(|&c| c as usize));
                 }
             }
@@ -285,22 +321,70 @@ fn fig5_ctx_binarised_symbols_and_refinement_bits() {
             Some(r) => {
                 assert!(!r.rlgr, "ctx refinement is range coded");
                 let mut rd = RangeDecoder::new(&r.bytes);
-                let bits: Vec<i32> = list
-                    .iter()
-                    .map(|&i| {
-                        let a = (pass - since[i]).min(2);
-                        rd.get_bit(&mut ref_model[4 * a + (level[i] - 1).min(3)]) as i32
-                    })
-                    .collect();
-                assert_eq!(&bits, want_refinement, "pass {pass} refinement bits");
+                for (j, &i) in list.iter().enumerate() {
+                    let a = (pass - since[i]).min(2);
+                    let bit = rd.get_bit(&mut ref_model[4 * a + (level[i] - 1).min(3)]);
+                    assert_eq!(bit, mags[i] >= lo[j] + t / 2, "pass {pass}: refinement of node {i}");
+                    if bit {
+                        lo[j] += t / 2;
+                    }
+                }
             }
-            None => assert!(want_refinement.is_empty() && pass == 3, "only T = 1 has no refinement"),
+            None => assert_eq!(t, 1, "only T = 1 has no refinement"),
         }
         dec.decode_pass(&unit).unwrap();
         assert_eq!(dec.reconstruction(), enc.reconstruction(), "pass {pass}: encoder and decoder agree");
+        passes.push(symbols);
     }
     assert!(enc.encode_pass().is_none());
     assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
+    (passes, forced_seen)
+}
+
+/// Profile `ctx` on Fig. 5's coefficients: the spec-side decoding finds the hand-derived symbols
+/// again (the oracle agrees with the hand), and the refinement bits.
+#[test]
+fn fig5_ctx_binarised_symbols_and_refinement_bits() {
+    let (h, tree, roles, values) = fig5();
+    let (passes, _) = check_ctx_against_spec(&h, &tree, &values, 4);
+    assert_eq!(passes.len(), 4);
+    for (pass, symbols) in passes.iter().enumerate() {
+        for &(i, s) in symbols {
+            assert_eq!(Some(s), expected(pass, roles[i]), "pass {pass}: node {i}");
+        }
+    }
+}
+
+/// The forced symbol (§9.3.5): when only the last child of an IZ root is significant, the
+/// child's significance is not coded. Deeper trees (L = 3) force nodes with children too.
+#[test]
+fn ctx_forced_last_children_decode() {
+    let (h, tree, _roles, mut values) = fig5();
+    let n0 = 4;
+    for v in values[n0..].iter_mut() {
+        *v = 0;
+    }
+    // AC = 0 with only its last child set: AC is IZ at every threshold down to the child's.
+    let last = *tree.children(AC).last().unwrap() as usize;
+    values[n0 + last] = 5;
+    values[n0 + AB] = -9;
+    let (_, forced) = check_ctx_against_spec(&h, &tree, &values, n0);
+    assert!(forced >= 1, "the case under test occurs");
+    let h3 = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree3 = EdgeTree::build(&h3);
+    let mut v3 = vec![0i32; n0 + tree3.len()];
+    for (j, v) in v3.iter_mut().enumerate().skip(n0) {
+        // A sparse, deterministic pattern across all three levels.
+        *v = match (j * 7919) % 23 {
+            0 => 11,
+            1 => -6,
+            2 => 3,
+            3 => -1,
+            _ => 0,
+        };
+    }
+    let (_, forced3) = check_ctx_against_spec(&h3, &tree3, &v3, n0);
+    assert!(forced3 >= 1, "forced symbols at L = 3");
 }
 
 /// In `ctx` the refinement section is always range coded: a unit flagged RLGR is refused with a

@@ -124,6 +124,9 @@ pub struct ComponentState {
     /// visited so far in this pass became significant (§9.3.5's sibling flag).
     last_parent: usize,
     sibling_new: bool,
+    /// `ctx`: the parent was coded IZ and every child visited so far was ZTR, so a significant
+    /// descendant is still owed (§9.3.5's forced symbols).
+    owed: bool,
     /// The last pass stopped after its dominant section (a sub-pass cut, §7.4.1): every
     /// interval is still as wide as that pass's threshold.
     unrefined: bool,
@@ -148,6 +151,7 @@ impl ComponentState {
             since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             last_parent: usize::MAX,
             sibling_new: false,
+            owed: false,
             unrefined: false,
             cur: Vec::new(),
             next: Vec::new(),
@@ -184,15 +188,19 @@ impl ComponentState {
     /// The `ctx` node context of node i (spec §9.3.5); `significant` is still the state before
     /// this symbol. Advances the sibling flag's scan state.
     #[inline]
-    fn node_context(&mut self, i: usize, tree: &EdgeTree) -> usize {
+    fn node_context(&mut self, i: usize, tree: &EdgeTree) -> (usize, bool) {
         let parent = tree.parent(i);
         let p = parent.unwrap_or(usize::MAX);
         if p != self.last_parent {
             self.last_parent = p;
             self.sibling_new = false;
+            // A parent coded IZ (π = 2, 3, 4, 6, 7: visited, not new) has a significant
+            // descendant; until a child is found that is not ZTR, it is still owed.
+            self.owed = parent.is_some_and(|p| matches!(self.child_context[p], 2..=4 | 6 | 7));
         }
         let pi = parent.map_or(0, |p| self.child_context[p] as usize);
-        CtxModels::node(pi, tree.level_class(i), parent.is_some() && self.sibling_new)
+        let forced = self.owed && tree.children(p).last() == Some(&(i as u32));
+        (CtxModels::node(pi, tree.level_class(i), parent.is_some() && self.sibling_new), forced)
     }
 
     /// The `ctx` sign model of node i (spec §9.3.5): its parent's sign if the parent is
@@ -226,6 +234,9 @@ impl ComponentState {
             self.since[i] = self.passes;
             self.sibling_new = true;
         }
+        if sym != Symbol::Ztr {
+            self.owed = false;
+        }
         if has_children {
             let neg = if sym == Symbol::Neg || (self.significant[i] && self.negative[i]) { 4 } else { 0 };
             self.child_context[i] = match sym {
@@ -238,7 +249,8 @@ impl ComponentState {
     }
 
     /// Codes node i's dominant symbol: one 4-symbol model in `paper`, binarised in `ctx`
-    /// (§9.3.5). Returns whether anything was coded (a significant leaf in `ctx` codes nothing).
+    /// (§9.3.5). Returns whether anything was coded: in `ctx` a significant leaf codes
+    /// nothing, and neither does what the parent's IZ forces on its last child.
     #[inline]
     fn put_symbol(&mut self, enc: &mut RangeEncoder, i: usize, tree: &EdgeTree, sym: Symbol) -> bool {
         if self.profile == Profile::Paper {
@@ -246,46 +258,53 @@ impl ComponentState {
             return true;
         }
         let leaf = tree.children(i).is_empty();
-        let c = self.node_context(i, tree);
+        let (c, forced) = self.node_context(i, tree);
         if self.significant[i] {
-            if leaf {
+            if leaf || forced {
                 return false;
             }
             enc.put_bit(&mut self.ctx.zerotree_significant[c], sym == Symbol::Ztr);
             return true;
         }
         let new = matches!(sym, Symbol::Pos | Symbol::Neg);
-        enc.put_bit(&mut self.ctx.significance[c], new);
+        if !(leaf && forced) {
+            enc.put_bit(&mut self.ctx.significance[c], new);
+        }
         if new {
             let s = self.sign_context(i, tree);
             enc.put_bit(&mut self.ctx.sign[s], sym == Symbol::Neg);
-        } else if !leaf {
+        } else if !leaf && !forced {
             enc.put_bit(&mut self.ctx.zerotree[c], sym == Symbol::Ztr);
         }
         true
     }
 
-    /// Decodes node i's dominant symbol, mirroring [`Self::put_symbol`]; `None` when nothing
-    /// was coded (a significant leaf in `ctx`).
+    /// Decodes node i's dominant symbol, mirroring [`Self::put_symbol`], and whether anything
+    /// was coded.
     #[inline]
-    fn get_symbol(&mut self, dec: &mut RangeDecoder, i: usize, tree: &EdgeTree) -> Result<Option<Symbol>> {
+    fn get_symbol(&mut self, dec: &mut RangeDecoder, i: usize, tree: &EdgeTree) -> Result<(Symbol, bool)> {
         if self.profile == Profile::Paper {
-            return Ok(Some(Symbol::from_index(dec.get(&mut self.model)?)));
+            return Ok((Symbol::from_index(dec.get(&mut self.model)?), true));
         }
         let leaf = tree.children(i).is_empty();
-        let c = self.node_context(i, tree);
+        let (c, forced) = self.node_context(i, tree);
         if self.significant[i] {
-            if leaf {
-                return Ok(None);
-            }
-            let z = dec.get_bit(&mut self.ctx.zerotree_significant[c]);
-            return Ok(Some(if z { Symbol::Ztr } else { Symbol::Iz }));
+            return match (leaf, forced) {
+                (true, true) => decode_error(format!("zerotree: IZ parent of node {i} has no significant descendant")),
+                (true, false) => Ok((Symbol::Ztr, false)),
+                (false, true) => Ok((Symbol::Iz, false)),
+                (false, false) => {
+                    let z = dec.get_bit(&mut self.ctx.zerotree_significant[c]);
+                    Ok((if z { Symbol::Ztr } else { Symbol::Iz }, true))
+                }
+            };
         }
-        if dec.get_bit(&mut self.ctx.significance[c]) {
+        if (leaf && forced) || dec.get_bit(&mut self.ctx.significance[c]) {
             let s = self.sign_context(i, tree);
-            return Ok(Some(if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }));
+            return Ok((if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }, true));
         }
-        Ok(Some(if leaf || dec.get_bit(&mut self.ctx.zerotree[c]) { Symbol::Ztr } else { Symbol::Iz }))
+        let sym = if leaf || (!forced && dec.get_bit(&mut self.ctx.zerotree[c])) { Symbol::Ztr } else { Symbol::Iz };
+        Ok((sym, true))
     }
 
     /// The `ctx` refinement model of subordinate-list entry j (spec §9.3.6).
@@ -299,6 +318,7 @@ impl ComponentState {
     fn start_scan(&mut self, tree: &EdgeTree) {
         self.last_parent = usize::MAX;
         self.sibling_new = false;
+        self.owed = false;
         self.cur.clear();
         self.cur.extend(0..tree.roots() as u32);
         self.next.clear();
@@ -423,13 +443,10 @@ pub fn decode_pass(
         for k in 0..state.cur.len() {
             let i = state.cur[k] as usize;
             let children = tree.children(i);
-            let sym = match state.get_symbol(&mut dec, i, tree)? {
-                Some(sym) => {
-                    stats.symbols[sym as usize] += 1;
-                    sym
-                }
-                None => Symbol::Ztr, // a significant leaf in `ctx`: nothing coded, nothing below
-            };
+            let (sym, coded) = state.get_symbol(&mut dec, i, tree)?;
+            if coded {
+                stats.symbols[sym as usize] += 1;
+            }
             state.coded(i, sym, !children.is_empty());
             match sym {
                 Symbol::Pos | Symbol::Neg => {
