@@ -761,7 +761,7 @@ fn print_frame(v: &serde_json::Value) {
         s(&v["subdivided_faces"])
     );
     for c in v["components"].as_array().into_iter().flatten() {
-        out!("component {}: qp {}, lod0 coded {}, T0 {}", s(&c["name"]), s(&c["qp"]), s(&c["lod0_coded"]), s(&c["t0"]));
+        out!("component {}: qp {}, LoD 0 {}, T0 {}", s(&c["name"]), s(&c["qp"]), s(&c["lod0"]), s(&c["t0"]));
     }
     let mut tail = if v["truncated_bytes"].as_u64().unwrap_or(0) > 0 { " (incomplete final pass ignored)" } else { "" };
     if v["last_pass_partial"].as_bool().unwrap_or(false) {

@@ -212,8 +212,10 @@ fn check_ctx_against_spec(
     n0: usize,
 ) -> (Vec<Vec<(usize, Symbol)>>, usize) {
     let nodes = tree.len();
-    let mags: Vec<u32> = values[n0..].iter().map(|v| v.unsigned_abs()).collect();
-    let negs: Vec<bool> = values[n0..].iter().map(|&v| v < 0).collect();
+    // Node order of the passes (§9.3.2): the tree nodes, then LoD 0 as nodes nodes..nodes + n0.
+    let ordered: Vec<i32> = values[n0..].iter().chain(&values[..n0]).copied().collect();
+    let mags: Vec<u32> = ordered.iter().map(|v| v.unsigned_abs()).collect();
+    let negs: Vec<bool> = ordered.iter().map(|&v| v < 0).collect();
     let coeffs = Coefficients { comps: vec![values.to_vec()] };
     let mut enc = ZerotreeEncoder::new(tree, &coeffs, n0, Profile::Ctx);
     let mut dec = ZerotreeDecoder::new(tree, enc.plans(), n0, Profile::Ctx);
@@ -227,13 +229,15 @@ fn check_ctx_against_spec(
             neighbours[mids[j] as usize - n0].extend(others);
         }
     }
-    let (mut significant, mut negative) = (vec![false; nodes], vec![false; nodes]);
-    let (mut since, mut last) = (vec![0usize; nodes], vec![Ztr; nodes]);
+    let (mut significant, mut negative) = (vec![false; nodes + n0], vec![false; nodes + n0]);
+    let (mut since, mut last) = (vec![0usize; nodes + n0], vec![Ztr; nodes]);
     let mut sig_model = [BitModel::default(); 64];
     let mut ztr_model = [BitModel::default(); 64];
     let mut ztr_sig_model = [BitModel::default(); 64];
     let mut sign_model = [BitModel::default(); 36];
-    let mut ref_model = [BitModel::default(); 12];
+    let mut ref_model = [BitModel::default(); 15];
+    let mut lod0_sig_model = [BitModel::default(); 2];
+    let mut lod0_sign_model = [BitModel::default(); 3];
     let (mut list, mut lo): (Vec<usize>, Vec<u32>) = (Vec::new(), Vec::new());
     let (mut passes, mut forced_seen) = (Vec::new(), 0);
     for pass in 0..=k0 as usize {
@@ -242,6 +246,26 @@ fn check_ctx_against_spec(
         let mut rd = RangeDecoder::new(unit.comps[0].dominant.as_ref().expect("dominant section"));
         let mut new_now = vec![false; nodes];
         let mut coded = [0u32; 4];
+        // LoD 0 first, in vertex order: the previous vertex's significance and sign as context.
+        for i in nodes..nodes + n0 {
+            if significant[i] {
+                continue;
+            }
+            let prev = (i > nodes && significant[i - 1]).then(|| negative[i - 1]);
+            let new = rd.get_bit(&mut lod0_sig_model[prev.is_some() as usize]);
+            assert_eq!(new, mags[i] >= t, "pass {pass}: LoD-0 vertex {}", i - nodes);
+            coded[2] += !new as u32;
+            if new {
+                let neg = rd.get_bit(&mut lod0_sign_model[prev.map_or(0, |n| 1 + n as usize)]);
+                assert_eq!(neg, negs[i], "pass {pass}: LoD-0 sign of vertex {}", i - nodes);
+                coded[neg as usize] += 1;
+                significant[i] = true;
+                negative[i] = neg;
+                since[i] = pass;
+                list.push(i);
+                lo.push(t);
+            }
+        }
         let mut symbols = Vec::new();
         let mut level_nodes: Vec<usize> = (0..tree.roots()).collect();
         while !level_nodes.is_empty() {
@@ -323,7 +347,8 @@ fn check_ctx_against_spec(
                 let mut rd = RangeDecoder::new(&r.bytes);
                 for (j, &i) in list.iter().enumerate() {
                     let a = (pass - since[i]).min(2);
-                    let bit = rd.get_bit(&mut ref_model[4 * a + (level[i] - 1).min(3)]);
+                    let ctx = if i >= nodes { 12 + a } else { 4 * a + (level[i] - 1).min(3) };
+                    let bit = rd.get_bit(&mut ref_model[ctx]);
                     assert_eq!(bit, mags[i] >= lo[j] + t / 2, "pass {pass}: refinement of node {i}");
                     if bit {
                         lo[j] += t / 2;
@@ -399,4 +424,41 @@ fn ctx_refuses_an_rlgr_refinement_section() {
     unit.comps[0].refinement.as_mut().expect("pass 0 refines").rlgr = true;
     let err = dec.decode_pass(&unit).expect_err("RLGR refinement in ctx");
     assert!(err.to_string().contains("RLGR refinement in profile ctx"), "{err}");
+}
+
+/// In `ctx`, LoD 0 is coded bit plane by bit plane in the passes (§9.3.2), not exactly up
+/// front: after pass n (threshold T) every value, LoD 0 included, is within T of the truth, a
+/// LoD-0 value larger than every tree value sets k0, and a cut stream's LoD 0 is not yet exact.
+#[test]
+fn ctx_lod0_is_embedded() {
+    let h = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree = EdgeTree::build(&h);
+    let n0 = 4;
+    let mut values = vec![0i32; n0 + tree.len()];
+    values[..n0].copy_from_slice(&[-45, 7, 0, 19]);
+    for (j, v) in values.iter_mut().enumerate().skip(n0) {
+        *v = [9, -3, 0, 0, 1, 0, -12, 0][j % 8];
+    }
+    let coeffs = Coefficients { comps: vec![values.clone()] };
+    let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, Profile::Ctx);
+    assert_eq!(enc.plans()[0].k0, Some(5), "k0 from LoD 0's 45, above every tree value");
+    assert!(!enc.plans()[0].lod0, "no LoD-0 section in ctx");
+    let mut dec = ZerotreeDecoder::new(&tree, enc.plans(), n0, Profile::Ctx);
+    let mut pass = 0u32;
+    while let Some((unit, _)) = enc.encode_pass() {
+        assert!(unit.comps[0].lod0.is_none());
+        dec.decode_pass(&unit).unwrap();
+        let rec = dec.reconstruction();
+        let t = 32i32 >> pass;
+        for (v, (&r, &x)) in rec.comps[0].iter().zip(&values).enumerate() {
+            assert!((r - x).abs() < t.max(1), "pass {pass}: value {v} is {r}, truly {x}");
+        }
+        if pass == 0 {
+            assert_ne!(&rec.comps[0][..n0], &values[..n0], "one pass does not make LoD 0 exact");
+            assert_ne!(rec.comps[0][0], 0, "but its largest value is already there, coarsely");
+        }
+        pass += 1;
+    }
+    assert_eq!(pass, 6);
+    assert_eq!(dec.reconstruction().comps[0], values);
 }

@@ -106,8 +106,13 @@ impl FrameHeader {
             qp.push(q);
             plans.push(ComponentPlan { lod0: flags & 1 != 0, k0 });
         }
-        if levels == 0 && plans.iter().any(|p| p.k0.is_some()) {
+        // In `paper` the passes code tree nodes only; `ctx` codes LoD 0 in them (§9.3.2) and has
+        // no LoD-0 section.
+        if profile == Profile::Paper && levels == 0 && plans.iter().any(|p| p.k0.is_some()) {
             return decode_error("header: zerotree passes with 0 subdivision levels");
+        }
+        if profile == Profile::Ctx && plans.iter().any(|p| p.lod0) {
+            return decode_error("header: lod0_flag set in profile ctx (LoD 0 is coded in the passes)");
         }
         Ok(FrameHeader { profile, levels, bitdepth, frame, update_weight, origin, scale, qp, plans })
     }

@@ -229,7 +229,7 @@ pub fn quantized(r: &Remeshed, lifted: &[glam::DVec3], cfg: &EncoderConfig) -> R
     let h = &r.geometry.hierarchy;
     let ncomp = cfg.frame.components();
     let coefficients = quantize(h, lifted, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
-    let plans = crate::zerotree::plan(&coefficients, h.base_vertices());
+    let plans = crate::zerotree::plan(&coefficients, h.base_vertices(), cfg.profile);
     let header = FrameHeader {
         profile: cfg.profile,
         levels: cfg.levels,

@@ -4,7 +4,7 @@ use super::DecodedFrame;
 use crate::io::npz::Array;
 use crate::quant::Coefficients;
 use crate::remesh::Hierarchy;
-use crate::zerotree::Symbol;
+use crate::zerotree::{Profile, Symbol};
 use serde_json::{Value, json};
 
 /// Component names for a displacement frame mode.
@@ -25,7 +25,15 @@ pub fn describe(frame: &DecodedFrame, total_bytes: usize) -> Value {
         .iter()
         .zip(&h.qp)
         .zip(names)
-        .map(|((p, qp), name)| json!({"name": name, "qp": qp, "lod0_coded": p.lod0, "k0": p.k0, "t0": p.k0.map(|k| 1u32 << k)}))
+        .map(|((p, qp), name)| {
+            // Where LoD 0 is: its own section in pass 0 (paper), inside the passes (ctx), or all 0.
+            let lod0 = match (h.profile, p.lod0) {
+                (_, true) => "section",
+                (Profile::Ctx, false) if p.k0.is_some() => "in passes",
+                _ => "zero",
+            };
+            json!({"name": name, "qp": qp, "lod0": lod0, "k0": p.k0, "t0": p.k0.map(|k| 1u32 << k)})
+        })
         .collect();
     let passes: Vec<Value> = frame
         .stats

@@ -76,8 +76,12 @@ struct CtxModels {
     zerotree_significant: [BitModel; NODE_CONTEXTS],
     /// *negative?* by parent sign (3) × neighbour sign (3) × level (4).
     sign: [BitModel; 36],
-    /// Refinement bits by age (3) × level (4).
-    refinement: [BitModel; 12],
+    /// Refinement bits by age (3) × level (4, then LoD 0).
+    refinement: [BitModel; 15],
+    /// LoD 0's *significant?* by the previous LoD-0 vertex's significance (2).
+    lod0_significance: [BitModel; 2],
+    /// LoD 0's *negative?* by the previous LoD-0 vertex's sign (none, positive, negative).
+    lod0_sign: [BitModel; 3],
 }
 
 /// Parent state π (8) × level (4) × an earlier sibling new in this pass (2), §9.3.5.
@@ -90,7 +94,9 @@ impl CtxModels {
             zerotree: [BitModel::default(); NODE_CONTEXTS],
             zerotree_significant: [BitModel::default(); NODE_CONTEXTS],
             sign: [BitModel::default(); 36],
-            refinement: [BitModel::default(); 12],
+            refinement: [BitModel::default(); 15],
+            lod0_significance: [BitModel::default(); 2],
+            lod0_sign: [BitModel::default(); 3],
         })
     }
 
@@ -104,6 +110,9 @@ impl CtxModels {
 #[derive(Clone, Debug)]
 pub struct ComponentState {
     pub k0: u8,
+    /// Nodes of the edge trees; in `ctx` the LoD-0 values follow them as nodes
+    /// `tree_nodes..tree_nodes + n0` of the same passes (§9.3.2).
+    tree_nodes: usize,
     /// Passes completed so far.
     pub passes: u8,
     significant: Vec<bool>,
@@ -136,9 +145,13 @@ pub struct ComponentState {
 }
 
 impl ComponentState {
-    pub fn new(nodes: usize, k0: u8, profile: Profile) -> Self {
+    /// The state of a component with `tree_nodes` tree nodes and, in `ctx`, `lod0` LoD-0 values
+    /// coded in its passes (0 in `paper`, where LoD 0 has its own section).
+    pub fn new(tree_nodes: usize, lod0: usize, k0: u8, profile: Profile) -> Self {
+        let nodes = tree_nodes + lod0;
         ComponentState {
             k0,
+            tree_nodes,
             passes: 0,
             significant: vec![false; nodes],
             negative: vec![false; nodes],
@@ -167,7 +180,8 @@ impl ComponentState {
         1u32 << (self.k0 - self.passes)
     }
 
-    /// The reconstructed signed coefficients after the passes done so far (spec §9.3.4).
+    /// The reconstructed signed coefficients after the passes done so far (spec §9.3.4): the
+    /// tree nodes, then (in `ctx`) LoD 0.
     pub fn reconstruction(&self) -> Vec<i32> {
         let mut out = vec![0i32; self.significant.len()];
         if self.passes == 0 {
@@ -223,15 +237,13 @@ impl ComponentState {
     }
 
     /// Records node i's coded symbol (before it updates `significant`): in `ctx`, the state its
-    /// children will see (§9.3.5's π), its significance pass, and the sibling flag.
+    /// children will see (§9.3.5's π), the sibling flag and what is owed.
     #[inline]
     fn coded(&mut self, i: usize, sym: Symbol, has_children: bool) {
         if self.profile != Profile::Ctx {
             return;
         }
-        let new = matches!(sym, Symbol::Pos | Symbol::Neg);
-        if new {
-            self.since[i] = self.passes;
+        if matches!(sym, Symbol::Pos | Symbol::Neg) {
             self.sibling_new = true;
         }
         if sym != Symbol::Ztr {
@@ -311,7 +323,72 @@ impl ComponentState {
     #[inline]
     fn refinement_context(&self, node: usize, tree: &EdgeTree) -> usize {
         let age = (self.passes - self.since[node]).min(2) as usize;
-        age * 4 + tree.level_class(node)
+        if node >= self.tree_nodes { 12 + age } else { age * 4 + tree.level_class(node) }
+    }
+
+    /// The `ctx` LoD-0 contexts of LoD-0 node v (§9.3.2): the previous LoD-0 vertex's
+    /// significance so far, and its sign (0 none, 1 positive, 2 negative).
+    #[inline]
+    fn lod0_contexts(&self, v: usize) -> (usize, usize) {
+        if v == self.tree_nodes || !self.significant[v - 1] { (0, 0) } else { (1, 1 + self.negative[v - 1] as usize) }
+    }
+
+    /// Codes the LoD-0 part of a `ctx` dominant pass (§9.3.2): every LoD-0 value not yet
+    /// significant codes *significant?* and, if so, its sign.
+    fn put_lod0(&mut self, enc: &mut RangeEncoder, mags: &[u32], negs: &[bool], t: u32, stats: &mut PassStats) {
+        for v in self.tree_nodes..self.significant.len() {
+            if self.significant[v] {
+                continue;
+            }
+            let (c, sc) = self.lod0_contexts(v);
+            let new = mags[v] >= t;
+            enc.put_bit(&mut self.ctx.lod0_significance[c], new);
+            if new {
+                enc.put_bit(&mut self.ctx.lod0_sign[sc], negs[v]);
+                self.became_significant(v, negs[v], t);
+            }
+            stats.symbols[if !new {
+                2
+            } else if negs[v] {
+                1
+            } else {
+                0
+            }] += 1;
+        }
+    }
+
+    /// Decodes the LoD-0 part of a `ctx` dominant pass, mirroring [`Self::put_lod0`].
+    fn get_lod0(&mut self, dec: &mut RangeDecoder, t: u32, stats: &mut PassStats) {
+        for v in self.tree_nodes..self.significant.len() {
+            if self.significant[v] {
+                continue;
+            }
+            let (c, sc) = self.lod0_contexts(v);
+            let new = dec.get_bit(&mut self.ctx.lod0_significance[c]);
+            let neg = new && dec.get_bit(&mut self.ctx.lod0_sign[sc]);
+            if new {
+                self.became_significant(v, neg, t);
+            }
+            stats.symbols[if !new {
+                2
+            } else if neg {
+                1
+            } else {
+                0
+            }] += 1;
+        }
+    }
+
+    /// Node `i` became significant at threshold `t` in this pass.
+    #[inline]
+    fn became_significant(&mut self, i: usize, negative: bool, t: u32) {
+        self.significant[i] = true;
+        self.negative[i] = negative;
+        if self.profile == Profile::Ctx {
+            self.since[i] = self.passes;
+        }
+        self.sublist.push(i as u32);
+        self.lo.push(t);
     }
 
     /// Starts a pass's scan at the roots.
@@ -348,6 +425,7 @@ pub fn encode_pass(
         desc[i] = m;
     }
     let mut enc = RangeEncoder::new();
+    state.put_lod0(&mut enc, mags, negs, t, &mut stats);
     state.start_scan(tree);
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
@@ -365,10 +443,7 @@ pub fn encode_pass(
             }
             state.coded(i, sym, !tree.children(i).is_empty());
             if let Symbol::Pos | Symbol::Neg = sym {
-                state.significant[i] = true;
-                state.negative[i] = negs[i];
-                state.sublist.push(i as u32);
-                state.lo.push(t);
+                state.became_significant(i, negs[i], t);
             }
             if sym != Symbol::Ztr {
                 state.next.extend_from_slice(tree.children(i));
@@ -438,6 +513,7 @@ pub fn decode_pass(
     let t = state.threshold();
     let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
     let mut dec = RangeDecoder::new(dominant);
+    state.get_lod0(&mut dec, t, &mut stats);
     state.start_scan(tree);
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
@@ -453,10 +529,7 @@ pub fn decode_pass(
                     if state.significant[i] {
                         return decode_error(format!("zerotree: node {i} coded significant twice"));
                     }
-                    state.significant[i] = true;
-                    state.negative[i] = sym == Symbol::Neg;
-                    state.sublist.push(i as u32);
-                    state.lo.push(t);
+                    state.became_significant(i, sym == Symbol::Neg, t);
                     state.next.extend_from_slice(children);
                 }
                 Symbol::Ztr => {}

@@ -1,10 +1,16 @@
 //! All components of a frame, pass by pass (spec §9.3.1).
 //!
-//! Each component has its own start exponent: `T0 = 2^k0`, `k0 = floor(log2 cmax)` over its
-//! level-1..L coefficients, and passes n = 0..=k0 (the last at T = 1). A frame has as many passes
-//! as its longest component; a component whose passes are done sends nothing in later ones.
-//! LoD 0 (the base vertices' values) is RLGR-coded, exactly, in pass 0. A component whose values
-//! are all zero is flagged in the header ([`ComponentPlan`]) and never coded.
+//! Each component has its own start exponent: `T0 = 2^k0`, `k0 = floor(log2 cmax)`, and passes
+//! n = 0..=k0 (the last at T = 1). A frame has as many passes as its longest component; a
+//! component whose passes are done sends nothing in later ones. LoD 0 (the base vertices'
+//! values) is where the profiles differ:
+//! - `paper`: RLGR-coded, exactly, in pass 0's own section; cmax is over levels 1..L;
+//! - `ctx`: coded bit plane by bit plane inside the passes, like the tree nodes (§9.3.2), so a
+//!   cut stream carries a coarse LoD 0 too instead of paying for an exact one up front; cmax is
+//!   over every value.
+//!
+//! A component whose values are all zero is flagged in the header ([`ComponentPlan`]) and never
+//! coded.
 
 use super::Profile;
 use super::component::{self, ComponentState, PassStats, Refinement};
@@ -17,7 +23,7 @@ use crate::quant::Coefficients;
 /// What the header says about one component (spec §8.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ComponentPlan {
-    /// LoD 0 has a non-zero value (and is coded in pass 0).
+    /// LoD 0 has a non-zero value and is coded in pass 0's LoD-0 section (`paper` only).
     pub lod0: bool,
     /// The zerotree start exponent, `None` if every level-1..L coefficient is zero.
     pub k0: Option<u8>,
@@ -34,18 +40,28 @@ impl ComponentPlan {
     }
 }
 
-/// The plan of every component of `coeffs`, whose first `n0` values are LoD 0.
-pub fn plan(coeffs: &Coefficients, n0: usize) -> Vec<ComponentPlan> {
+/// The plan of every component of `coeffs`, whose first `n0` values are LoD 0. In `paper`
+/// LoD 0 has its own section and k0 covers the tree nodes; in `ctx` LoD 0 rides in the passes
+/// (§9.3.2), so k0 covers every value and there is no LoD-0 section.
+pub fn plan(coeffs: &Coefficients, n0: usize, profile: Profile) -> Vec<ComponentPlan> {
     coeffs
         .comps
         .iter()
         .map(|c| {
-            let lod0 = c[..n0].iter().any(|&v| v != 0);
-            let cmax = c[n0..].iter().map(|v| v.unsigned_abs()).max().unwrap_or(0);
+            let (lod0, coded) = match profile {
+                Profile::Paper => (c[..n0].iter().any(|&v| v != 0), &c[n0..]),
+                Profile::Ctx => (false, &c[..]),
+            };
+            let cmax = coded.iter().map(|v| v.unsigned_abs()).max().unwrap_or(0);
             let k0 = (cmax > 0).then(|| (31 - cmax.leading_zeros()) as u8);
             ComponentPlan { lod0, k0 }
         })
         .collect()
+}
+
+/// The LoD-0 values a component's passes carry: all of them in `ctx`, none in `paper`.
+fn lod0_nodes(n0: usize, profile: Profile) -> usize {
+    if profile == Profile::Ctx { n0 } else { 0 }
 }
 
 /// The number of passes a frame with these plans has.
@@ -86,14 +102,17 @@ pub struct ZerotreeEncoder<'a> {
 
 impl<'a> ZerotreeEncoder<'a> {
     pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize, profile: Profile) -> Self {
-        let plans = plan(coeffs, n0);
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k, profile))).collect();
+        let plans = plan(coeffs, n0, profile);
+        let l0 = lod0_nodes(n0, profile);
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), l0, k, profile))).collect();
+        // The values the passes code, in node order: the tree nodes, then (ctx) LoD 0.
+        let coded = |c: &Vec<i32>| c[n0..].iter().chain(&c[n0 - l0..n0]).copied().collect::<Vec<i32>>();
         ZerotreeEncoder {
             tree,
             n0,
             lod0: coeffs.comps.iter().map(|c| c[..n0].to_vec()).collect(),
-            mags: coeffs.comps.iter().map(|c| c[n0..].iter().map(|v| v.unsigned_abs()).collect()).collect(),
-            negs: coeffs.comps.iter().map(|c| c[n0..].iter().map(|&v| v < 0).collect()).collect(),
+            mags: coeffs.comps.iter().map(|c| coded(c).iter().map(|v| v.unsigned_abs()).collect()).collect(),
+            negs: coeffs.comps.iter().map(|c| coded(c).iter().map(|&v| v < 0).collect()).collect(),
             plans,
             states,
             next: 0,
@@ -161,13 +180,16 @@ fn reconstruct(
         .zip(states)
         .map(|(l, s)| {
             let mut v = Vec::with_capacity(n0 + nodes);
-            if passes > 0 && !l.is_empty() {
+            let rec = s.as_ref().map(|s| s.reconstruction()).unwrap_or_default();
+            if rec.len() > nodes {
+                v.extend_from_slice(&rec[nodes..]); // ctx: LoD 0 from the passes
+            } else if passes > 0 && !l.is_empty() {
                 v.extend_from_slice(l);
             } else {
                 v.resize(n0, 0);
             }
             match s {
-                Some(s) => v.extend(s.reconstruction()),
+                Some(_) => v.extend_from_slice(&rec[..nodes]),
                 None => v.resize(n0 + nodes, 0),
             }
             v
@@ -190,7 +212,8 @@ pub struct ZerotreeDecoder<'a> {
 
 impl<'a> ZerotreeDecoder<'a> {
     pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize, profile: Profile) -> Self {
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), k, profile))).collect();
+        let l0 = lod0_nodes(n0, profile);
+        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), l0, k, profile))).collect();
         ZerotreeDecoder {
             tree,
             n0,

@@ -3,7 +3,8 @@
 //! - [`tree`]: the [`EdgeTree`], one tree per base edge;
 //! - [`component`]: the per-component EZW state, dominant and subordinate passes, encoder and
 //!   decoder side by side so that they visibly mirror each other;
-//! - [`frame`]: all components of a frame, pass by pass, with LoD 0 in the first pass.
+//! - [`frame`]: all components of a frame, pass by pass, with LoD 0 in its own section of the
+//!   first pass (`paper`) or inside the passes (`ctx`).
 //!
 //! This work is based on: J. M. Shapiro, "Embedded image coding using zerotrees of wavelet
 //! coefficients", IEEE TSP 1993; and "Zerotree Coding of Subdivision Wavelet Coefficients in
