@@ -13,10 +13,12 @@
 //!
 //! **Subordinate pass** (T ≥ 2): every list entry, in list order, halves its interval
 //! `[lo, lo + T)`: bit 1 if the magnitude is at least `lo + T/2`. At T = 1 intervals have length 1
-//! and there is nothing to send. Bits go raw or RLGR-coded, whichever is smaller.
+//! and there is nothing to send. In `paper` the bits go raw or RLGR-coded, whichever is
+//! smaller; in `ctx` they are range coded with context (§9.3.6).
 //!
-//! **Reconstruction** (spec §9.3.4): the centre of the interval, `lo + len/2`, or `lo` once the
-//! interval length is 1 (which gives magnitude 1 for coefficients found at T = 1).
+//! **Reconstruction** (spec §9.3.4): in `paper` the centre of the interval, `lo + len/2`; in
+//! `ctx` `lo + 3·len/8`, nearer zero; `lo` once the interval length is 1 (which gives magnitude 1
+//! for coefficients found at T = 1).
 
 use super::Profile;
 use super::tree::EdgeTree;
@@ -191,7 +193,12 @@ impl ComponentState {
         // After a whole pass every interval is [lo, lo + T/2); a pass cut before its refinement
         // leaves them [lo, lo + T), the new ones ([T, 2T)) and the older ones alike.
         let len = if self.unrefined { last_t } else { (last_t / 2).max(1) };
-        let offset = if len > 1 { len / 2 } else { 0 };
+        // paper: the interval's centre. ctx: 3/8 of the way in, nearer zero, where more of a
+        // Laplacian-like magnitude's probability lies (it also makes an interval of 2 give lo).
+        let offset = match self.profile {
+            Profile::Paper => len / 2,
+            Profile::Ctx => 3 * len / 8,
+        };
         for (&node, &lo) in self.sublist.iter().zip(&self.lo) {
             let m = (lo + offset) as i32;
             out[node as usize] = if self.negative[node as usize] { -m } else { m };
