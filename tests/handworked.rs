@@ -300,6 +300,8 @@ fn check_ctx_against_spec(
                     } else {
                         (if rd.get_bit(&mut ztr_sig_model[c]) { Ztr } else { Iz }, true)
                     }
+                } else if !leaf && !forced && rd.get_bit(&mut ztr_model[c]) {
+                    (Ztr, true)
                 } else if (leaf && forced) || rd.get_bit(&mut sig_model[c]) {
                     let rho = match pi {
                         1..=3 => 1,
@@ -315,10 +317,8 @@ fn check_ctx_against_spec(
                     (if rd.get_bit(&mut sign_model[(3 * rho + mu) * 4 + lv]) { Neg } else { Pos }, true)
                 } else if leaf {
                     (Ztr, true)
-                } else if forced {
-                    (Iz, true)
                 } else {
-                    (if rd.get_bit(&mut ztr_model[c]) { Ztr } else { Iz }, true)
+                    (Iz, true)
                 };
                 assert_eq!(got, want, "pass {pass}: node {i}");
                 if was_coded {

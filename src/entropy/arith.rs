@@ -87,10 +87,15 @@ impl BitModel {
     const FAST: u32 = 4;
     const SLOW: u32 = 7;
 
-    /// P(0) in 15-bit fixed point, in [1, 2^15 − 1].
+    /// P(0) in 15-bit fixed point, in [1, 2^15 − 1]. The spec's clamp to that range is never
+    /// needed: an update moves an estimate by at least 1 only while it is 16 (fast) or 128
+    /// (slow) away from 0 or 2^15, so fast stays in [15, 2^15 − 15] and slow in
+    /// [127, 2^15 − 127], and the mean is always inside.
     #[inline]
     fn p0(&self) -> u32 {
-        ((self.fast as u32 + self.slow as u32) >> 1).clamp(1, (1 << 15) - 1)
+        let p = (self.fast as u32 + self.slow as u32) >> 1;
+        debug_assert!((1..1 << 15).contains(&p));
+        p
     }
 
     #[inline]

@@ -119,6 +119,9 @@ pub struct ComponentState {
     pub passes: u8,
     significant: Vec<bool>,
     negative: Vec<bool>,
+    /// `ctx`: +1 or −1 for a significant node's sign, 0 before: the neighbour-sign context's
+    /// terms in one load each.
+    signs: Vec<i8>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
     profile: Profile,
@@ -157,6 +160,7 @@ impl ComponentState {
             passes: 0,
             significant: vec![false; nodes],
             negative: vec![false; nodes],
+            signs: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
@@ -220,7 +224,7 @@ impl ComponentState {
             self.owed = parent.is_some_and(|p| matches!(self.child_context[p], 2..=4 | 6 | 7));
         }
         let pi = parent.map_or(0, |p| self.child_context[p] as usize);
-        let forced = self.owed && tree.children(p).last() == Some(&(i as u32));
+        let forced = self.owed && tree.is_last_child(i);
         (CtxModels::node(pi, tree.level_class(i), parent.is_some() && self.sibling_new), forced)
     }
 
@@ -233,13 +237,7 @@ impl ComponentState {
             5..=7 => 2,
             _ => 0,
         });
-        let mut sum = 0i32;
-        for &j in tree.neighbours(i) {
-            let j = j as usize;
-            if self.significant[j] {
-                sum += if self.negative[j] { -1 } else { 1 };
-            }
-        }
+        let sum: i32 = tree.neighbours(i).iter().map(|&j| self.signs[j as usize] as i32).sum();
         (parent * 3 + (sum.signum() + 1) as usize) * 4 + tree.level_class(i)
     }
 
@@ -285,6 +283,14 @@ impl ComponentState {
             enc.put_bit(&mut self.ctx.zerotree_significant[c], sym == Symbol::Ztr);
             return true;
         }
+        // Not yet significant: a node with children first codes *zerotree?* (unless forced),
+        // so the common ZTR costs one decision; then *significant?* (implied for a forced leaf).
+        if !leaf && !forced {
+            enc.put_bit(&mut self.ctx.zerotree[c], sym == Symbol::Ztr);
+            if sym == Symbol::Ztr {
+                return true;
+            }
+        }
         let new = matches!(sym, Symbol::Pos | Symbol::Neg);
         if !(leaf && forced) {
             enc.put_bit(&mut self.ctx.significance[c], new);
@@ -292,8 +298,6 @@ impl ComponentState {
         if new {
             let s = self.sign_context(i, tree);
             enc.put_bit(&mut self.ctx.sign[s], sym == Symbol::Neg);
-        } else if !leaf && !forced {
-            enc.put_bit(&mut self.ctx.zerotree[c], sym == Symbol::Ztr);
         }
         true
     }
@@ -318,12 +322,14 @@ impl ComponentState {
                 }
             };
         }
+        if !leaf && !forced && dec.get_bit(&mut self.ctx.zerotree[c]) {
+            return Ok((Symbol::Ztr, true));
+        }
         if (leaf && forced) || dec.get_bit(&mut self.ctx.significance[c]) {
             let s = self.sign_context(i, tree);
             return Ok((if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }, true));
         }
-        let sym = if leaf || (!forced && dec.get_bit(&mut self.ctx.zerotree[c])) { Symbol::Ztr } else { Symbol::Iz };
-        Ok((sym, true))
+        Ok((if leaf { Symbol::Ztr } else { Symbol::Iz }, true))
     }
 
     /// The `ctx` refinement model of subordinate-list entry j (spec §9.3.6).
@@ -393,6 +399,7 @@ impl ComponentState {
         self.negative[i] = negative;
         if self.profile == Profile::Ctx {
             self.since[i] = self.passes;
+            self.signs[i] = if negative { -1 } else { 1 };
         }
         self.sublist.push(i as u32);
         self.lo.push(t);

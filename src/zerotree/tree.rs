@@ -33,6 +33,9 @@ pub struct EdgeTree {
     /// neighbour_start[i + 1]]`.
     neighbour_start: Vec<u32>,
     neighbours: Vec<u32>,
+    /// Whether each node is the last of its parent's children (`ctx`'s forced symbols, §9.3.5),
+    /// so the scan need not look the parent's child list up.
+    last_child: Vec<bool>,
 }
 
 const NO_PARENT: u32 = (1 << 28) - 1;
@@ -115,7 +118,27 @@ impl EdgeTree {
                 }
             }
         }
-        EdgeTree { level_start: level_start_full, child_start, children, parent_level, neighbour_start, neighbours }
+        let mut last_child = vec![false; nodes];
+        for i in 0..nodes {
+            if let Some(&c) = children[child_start[i] as usize..child_start[i + 1] as usize].last() {
+                last_child[c as usize] = true;
+            }
+        }
+        EdgeTree {
+            level_start: level_start_full,
+            child_start,
+            children,
+            parent_level,
+            neighbour_start,
+            neighbours,
+            last_child,
+        }
+    }
+
+    /// Whether node `i` is the last child of its parent (false for a root).
+    #[inline]
+    pub fn is_last_child(&self, i: usize) -> bool {
+        self.last_child[i]
     }
 
     /// Node `i`'s same-level mesh neighbours (spec §9.2.1).
