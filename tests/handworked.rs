@@ -283,7 +283,10 @@ fn check_ctx_against_spec(
                     }
                 });
                 let earlier = |p: usize| tree.children(p).iter().take_while(|&&c| c as usize != i).map(|&c| c as usize);
-                let beta = parent.is_some_and(|p| earlier(p).any(|c| new_now[c]));
+                let beta = match parent {
+                    Some(p) => earlier(p).any(|c| new_now[c]),
+                    None => neighbours[i].iter().any(|&j| significant[j]),
+                };
                 let forced = parent.is_some_and(|p| {
                     last[p] == Iz && tree.children(p).last() == Some(&(i as u32)) && earlier(p).all(|c| last[c] == Ztr)
                 });

@@ -86,7 +86,8 @@ struct CtxModels {
     lod0_sign: [BitModel; 3],
 }
 
-/// Parent state π (8) × level (4) × an earlier sibling new in this pass (2), §9.3.5.
+/// Parent state π (8) × level (4) × β (2): an earlier sibling new in this pass, or for a root a
+/// significant neighbour (§9.3.5).
 const NODE_CONTEXTS: usize = 64;
 
 impl CtxModels {
@@ -210,8 +211,9 @@ impl ComponentState {
         out
     }
 
-    /// The `ctx` node context of node i (spec §9.3.5); `significant` is still the state before
-    /// this symbol. Advances the sibling flag's scan state.
+    /// The `ctx` node context of node i (spec §9.3.5), and whether i is forced; `significant`
+    /// is still the state before this symbol. Advances the sibling flag's scan state. β is the
+    /// sibling flag below a parent and, for a root, whether a neighbouring root is significant.
     #[inline]
     fn node_context(&mut self, i: usize, tree: &EdgeTree) -> (usize, bool) {
         let parent = tree.parent(i);
@@ -225,7 +227,11 @@ impl ComponentState {
         }
         let pi = parent.map_or(0, |p| self.child_context[p] as usize);
         let forced = self.owed && tree.is_last_child(i);
-        (CtxModels::node(pi, tree.level_class(i), parent.is_some() && self.sibling_new), forced)
+        let beta = match parent {
+            Some(_) => self.sibling_new,
+            None => tree.neighbours(i).iter().any(|&j| self.significant[j as usize]),
+        };
+        (CtxModels::node(pi, tree.level_class(i), beta), forced)
     }
 
     /// The `ctx` sign model of node i (spec §9.3.5): its parent's sign if the parent is
