@@ -123,6 +123,9 @@ pub struct ComponentState {
     /// `ctx`: +1 or −1 for a significant node's sign, 0 before: the neighbour-sign context's
     /// terms in one load each.
     signs: Vec<i8>,
+    /// `ctx`: per root, how many of its neighbours are significant (the roots' β), counted as
+    /// roots become significant so that a root's visit costs one load.
+    root_neighbours: Vec<u8>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
     profile: Profile,
@@ -162,6 +165,7 @@ impl ComponentState {
             significant: vec![false; nodes],
             negative: vec![false; nodes],
             signs: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            root_neighbours: Vec::new(),
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
@@ -229,7 +233,7 @@ impl ComponentState {
         let forced = self.owed && tree.is_last_child(i);
         let beta = match parent {
             Some(_) => self.sibling_new,
-            None => tree.neighbours(i).iter().any(|&j| self.significant[j as usize]),
+            None => self.root_neighbours[i] > 0,
         };
         (CtxModels::node(pi, tree.level_class(i), beta), forced)
     }
@@ -411,8 +415,21 @@ impl ComponentState {
         self.lo.push(t);
     }
 
+    /// Root i became significant: its neighbours (roots too, §9.2.1) count it.
+    #[inline]
+    fn root_became_significant(&mut self, i: usize, tree: &EdgeTree) {
+        if self.profile == Profile::Ctx && i < tree.roots() {
+            for &j in tree.neighbours(i) {
+                self.root_neighbours[j as usize] = self.root_neighbours[j as usize].saturating_add(1);
+            }
+        }
+    }
+
     /// Starts a pass's scan at the roots.
     fn start_scan(&mut self, tree: &EdgeTree) {
+        if self.profile == Profile::Ctx && self.root_neighbours.len() != tree.roots() {
+            self.root_neighbours = vec![0; tree.roots()];
+        }
         self.last_parent = usize::MAX;
         self.sibling_new = false;
         self.owed = false;
@@ -464,6 +481,7 @@ pub fn encode_pass(
             state.coded(i, sym, !tree.children(i).is_empty());
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.became_significant(i, negs[i], t);
+                state.root_became_significant(i, tree);
             }
             if sym != Symbol::Ztr {
                 state.next.extend_from_slice(tree.children(i));
@@ -550,6 +568,7 @@ pub fn decode_pass(
                         return decode_error(format!("zerotree: node {i} coded significant twice"));
                     }
                     state.became_significant(i, sym == Symbol::Neg, t);
+                    state.root_became_significant(i, tree);
                     state.next.extend_from_slice(children);
                 }
                 Symbol::Ztr => {}
