@@ -284,7 +284,7 @@ impl ComponentState {
             enc.put(&mut self.model, sym as usize);
             return true;
         }
-        let leaf = tree.children(i).is_empty();
+        let leaf = tree.is_leaf(i);
         let (c, forced) = self.node_context(i, tree);
         if self.significant[i] {
             if leaf || forced {
@@ -319,7 +319,7 @@ impl ComponentState {
         if self.profile == Profile::Paper {
             return Ok((Symbol::from_index(dec.get(&mut self.model)?), true));
         }
-        let leaf = tree.children(i).is_empty();
+        let leaf = tree.is_leaf(i);
         let (c, forced) = self.node_context(i, tree);
         if self.significant[i] {
             return match (leaf, forced) {
@@ -478,7 +478,7 @@ pub fn encode_pass(
             if state.put_symbol(&mut enc, i, tree, sym) {
                 stats.symbols[sym as usize] += 1;
             }
-            state.coded(i, sym, !tree.children(i).is_empty());
+            state.coded(i, sym, !tree.is_leaf(i));
             if let Symbol::Pos | Symbol::Neg = sym {
                 state.became_significant(i, negs[i], t);
                 state.root_became_significant(i, tree);
@@ -556,12 +556,11 @@ pub fn decode_pass(
     while !state.cur.is_empty() {
         for k in 0..state.cur.len() {
             let i = state.cur[k] as usize;
-            let children = tree.children(i);
             let (sym, coded) = state.get_symbol(&mut dec, i, tree)?;
             if coded {
                 stats.symbols[sym as usize] += 1;
             }
-            state.coded(i, sym, !children.is_empty());
+            state.coded(i, sym, !tree.is_leaf(i));
             match sym {
                 Symbol::Pos | Symbol::Neg => {
                     if state.significant[i] {
@@ -569,14 +568,14 @@ pub fn decode_pass(
                     }
                     state.became_significant(i, sym == Symbol::Neg, t);
                     state.root_became_significant(i, tree);
-                    state.next.extend_from_slice(children);
+                    state.next.extend_from_slice(tree.children(i));
                 }
                 Symbol::Ztr => {}
                 Symbol::Iz => {
-                    if children.is_empty() {
+                    if tree.is_leaf(i) {
                         return decode_error(format!("zerotree: IZ coded for leaf node {i}"));
                     }
-                    state.next.extend_from_slice(children);
+                    state.next.extend_from_slice(tree.children(i));
                 }
             }
         }

@@ -175,6 +175,13 @@ impl EdgeTree {
         &self.children[self.child_start[i] as usize..self.child_start[i + 1] as usize]
     }
 
+    /// Whether node `i` is a leaf (of level L): every coarser node has children, so this is an
+    /// index compare, not a child-list lookup.
+    #[inline]
+    pub fn is_leaf(&self, i: usize) -> bool {
+        i >= self.level_start[self.level_start.len().saturating_sub(2)]
+    }
+
     /// Number of roots (= unique base edges).
     pub fn roots(&self) -> usize {
         self.level_start.get(1).copied().unwrap_or(0)
@@ -201,6 +208,9 @@ mod tests {
         assert_eq!(all, (5..21).collect::<Vec<u32>>(), "every level-2 node has exactly one parent");
         for i in 5..21 {
             assert!(t.children(i).is_empty(), "level-L nodes are leaves");
+        }
+        for i in 0..t.len() {
+            assert_eq!(t.is_leaf(i), t.children(i).is_empty(), "is_leaf of node {i}");
         }
     }
 
