@@ -39,6 +39,16 @@ impl Symbol {
     fn from_index(i: usize) -> Symbol {
         [Symbol::Pos, Symbol::Neg, Symbol::Ztr, Symbol::Iz][i]
     }
+
+    /// What a `ctx` LoD-0 decision amounts to, for the statistics: a LoD-0 node has no
+    /// children, so not significant is ZTR.
+    fn of_lod0(new: bool, negative: bool) -> Symbol {
+        match (new, negative) {
+            (false, _) => Symbol::Ztr,
+            (true, false) => Symbol::Pos,
+            (true, true) => Symbol::Neg,
+        }
+    }
 }
 
 /// What one component's pass contained, for `ztmesh info`.
@@ -154,25 +164,27 @@ pub struct ComponentState {
 }
 
 impl ComponentState {
-    /// The state of a component with `tree_nodes` tree nodes and, in `ctx`, `lod0` LoD-0 values
-    /// coded in its passes (0 in `paper`, where LoD 0 has its own section).
-    pub fn new(tree_nodes: usize, lod0: usize, k0: u8, profile: Profile) -> Self {
+    /// The state of a component over `tree` with, in `ctx`, `lod0` LoD-0 values coded in its
+    /// passes (0 in `paper`, where LoD 0 has its own section).
+    pub fn new(tree: &EdgeTree, lod0: usize, k0: u8, profile: Profile) -> Self {
+        let tree_nodes = tree.len();
         let nodes = tree_nodes + lod0;
+        let ctx_only = |n: usize| if profile == Profile::Ctx { n } else { 0 };
         ComponentState {
             k0,
             tree_nodes,
             passes: 0,
             significant: vec![false; nodes],
             negative: vec![false; nodes],
-            signs: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
-            root_neighbours: Vec::new(),
+            signs: vec![0; ctx_only(nodes)],
+            root_neighbours: vec![0; ctx_only(tree.roots())],
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
             model: AdaptiveModel::new(),
             ctx: CtxModels::new(),
-            child_context: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
-            since: if profile == Profile::Ctx { vec![0; nodes] } else { Vec::new() },
+            child_context: vec![0; ctx_only(nodes)],
+            since: vec![0; ctx_only(nodes)],
             last_parent: usize::MAX,
             sibling_new: false,
             owed: false,
@@ -370,13 +382,7 @@ impl ComponentState {
                 enc.put_bit(&mut self.ctx.lod0_sign[sc], negs[v]);
                 self.became_significant(v, negs[v], t);
             }
-            stats.symbols[if !new {
-                2
-            } else if negs[v] {
-                1
-            } else {
-                0
-            }] += 1;
+            stats.symbols[Symbol::of_lod0(new, negs[v]) as usize] += 1;
         }
     }
 
@@ -392,13 +398,7 @@ impl ComponentState {
             if new {
                 self.became_significant(v, neg, t);
             }
-            stats.symbols[if !new {
-                2
-            } else if neg {
-                1
-            } else {
-                0
-            }] += 1;
+            stats.symbols[Symbol::of_lod0(new, neg) as usize] += 1;
         }
     }
 
@@ -427,9 +427,6 @@ impl ComponentState {
 
     /// Starts a pass's scan at the roots.
     fn start_scan(&mut self, tree: &EdgeTree) {
-        if self.profile == Profile::Ctx && self.root_neighbours.len() != tree.roots() {
-            self.root_neighbours = vec![0; tree.roots()];
-        }
         self.last_parent = usize::MAX;
         self.sibling_new = false;
         self.owed = false;

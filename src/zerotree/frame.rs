@@ -64,6 +64,18 @@ fn lod0_nodes(n0: usize, profile: Profile) -> usize {
     if profile == Profile::Ctx { n0 } else { 0 }
 }
 
+/// The values a component's passes code, in node order: the tree nodes, then the last `l0`
+/// LoD-0 values (all of them in `ctx`, none in `paper`).
+fn coded(c: &[i32], n0: usize, l0: usize) -> impl Iterator<Item = i32> + '_ {
+    c[n0..].iter().chain(&c[n0 - l0..n0]).copied()
+}
+
+/// One state per component that has passes, for encoder and decoder alike.
+fn new_states(plans: &[ComponentPlan], tree: &EdgeTree, n0: usize, profile: Profile) -> Vec<Option<ComponentState>> {
+    let l0 = lod0_nodes(n0, profile);
+    plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree, l0, k, profile))).collect()
+}
+
 /// The number of passes a frame with these plans has.
 pub fn total_passes(plans: &[ComponentPlan]) -> u32 {
     let tree = plans.iter().filter_map(|p| p.k0).map(|k| k as u32 + 1).max().unwrap_or(0);
@@ -103,16 +115,14 @@ pub struct ZerotreeEncoder<'a> {
 impl<'a> ZerotreeEncoder<'a> {
     pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize, profile: Profile) -> Self {
         let plans = plan(coeffs, n0, profile);
+        let states = new_states(&plans, tree, n0, profile);
         let l0 = lod0_nodes(n0, profile);
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), l0, k, profile))).collect();
-        // The values the passes code, in node order: the tree nodes, then (ctx) LoD 0.
-        let coded = |c: &Vec<i32>| c[n0..].iter().chain(&c[n0 - l0..n0]).copied().collect::<Vec<i32>>();
         ZerotreeEncoder {
             tree,
             n0,
             lod0: coeffs.comps.iter().map(|c| c[..n0].to_vec()).collect(),
-            mags: coeffs.comps.iter().map(|c| coded(c).iter().map(|v| v.unsigned_abs()).collect()).collect(),
-            negs: coeffs.comps.iter().map(|c| coded(c).iter().map(|&v| v < 0).collect()).collect(),
+            mags: coeffs.comps.iter().map(|c| coded(c, n0, l0).map(|v| v.unsigned_abs()).collect()).collect(),
+            negs: coeffs.comps.iter().map(|c| coded(c, n0, l0).map(|v| v < 0).collect()).collect(),
             plans,
             states,
             next: 0,
@@ -212,8 +222,7 @@ pub struct ZerotreeDecoder<'a> {
 
 impl<'a> ZerotreeDecoder<'a> {
     pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize, profile: Profile) -> Self {
-        let l0 = lod0_nodes(n0, profile);
-        let states = plans.iter().map(|p| p.k0.map(|k| ComponentState::new(tree.len(), l0, k, profile))).collect();
+        let states = new_states(plans, tree, n0, profile);
         ZerotreeDecoder {
             tree,
             n0,
