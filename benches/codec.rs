@@ -7,7 +7,8 @@
 //! - the bare range coder's decode rate over the same number of symbols, drawn from the same
 //!   symbol histogram, and the zerotree decoder's symbol rate as a fraction of it.
 //!
-//! Every timing is the best of several runs, and all figures of a row come from the same run.
+//! Every timing is the best of several runs (5 for whole frames, 25 for the zerotree and bare
+//! coder loops), and all figures of a row come from the same run.
 
 use std::path::Path;
 use std::time::Instant;
@@ -31,13 +32,16 @@ fn best<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 fn row(name: &str, m: &Mesh) {
     let cfg = EncoderConfig { levels: 3, ..Default::default() };
     let runs = 5;
+    // The zerotree and bare-coder loops take milliseconds: more runs, so that the best of them
+    // is an undisturbed one on a shared machine.
+    let fast_runs = 25;
     let (t_frame_enc, enc) = best(runs, || ztmesh::encode_frame(m, &cfg).expect("encode"));
     let (t_frame_dec, _) = best(runs, || decode_frame(&enc.bytes, &DecodeOptions::default()).expect("decode"));
     let a = analyze(m, &cfg).expect("analyze");
     let tree = &a.geometry.tree;
     let n0 = a.geometry.hierarchy.base_vertices();
     let coeffs = a.coefficients.comps.iter().map(|c| c.len()).sum::<usize>();
-    let (t_zt_enc, units) = best(runs, || {
+    let (t_zt_enc, units) = best(fast_runs, || {
         let mut zt = ZerotreeEncoder::new(tree, &a.coefficients, n0, a.header.profile);
         let mut units = Vec::new();
         while let Some((u, _)) = zt.encode_pass() {
@@ -46,7 +50,7 @@ fn row(name: &str, m: &Mesh) {
         (units, zt.plans().to_vec())
     });
     let (units, plans) = units;
-    let (t_zt_dec, symbols) = best(runs, || {
+    let (t_zt_dec, symbols) = best(fast_runs, || {
         let mut zt = ZerotreeDecoder::new(tree, &plans, n0, a.header.profile);
         let mut hist = [0u64; 4];
         for u in &units {
@@ -80,7 +84,7 @@ fn row(name: &str, m: &Mesh) {
         enc_bare.put(&mut model, x);
     }
     let bare_bytes = enc_bare.finish();
-    let (t_bare, _) = best(runs, || {
+    let (t_bare, _) = best(fast_runs, || {
         let mut d = RangeDecoder::new(&bare_bytes);
         let mut m = AdaptiveModel::<4>::new();
         let mut acc = 0usize;

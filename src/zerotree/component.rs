@@ -148,17 +148,11 @@ pub struct ComponentState {
     child_context: Vec<u8>,
     /// The pass in which each node became significant (`ctx`).
     since: Vec<u8>,
-    /// `ctx` scan state: the parent of the node visited last, and whether one of its children
-    /// visited so far in this pass became significant (§9.3.5's sibling flag).
-    last_parent: usize,
-    sibling_new: bool,
-    /// `ctx`: the parent was coded IZ and every child visited so far was ZTR, so a significant
-    /// descendant is still owed (§9.3.5's forced symbols).
-    owed: bool,
     /// The last pass stopped after its dominant section (a sub-pass cut, §7.4.1): every
     /// interval is still as wide as that pass's threshold.
     unrefined: bool,
-    /// Scan buffers: the nodes to visit at this level and the next (kept to avoid reallocation).
+    /// Scan buffers: the nodes of this level and the next whose children are visited (not ZTR,
+    /// not leaves), kept to avoid reallocation.
     cur: Vec<u32>,
     next: Vec<u32>,
 }
@@ -185,9 +179,6 @@ impl ComponentState {
             ctx: CtxModels::new(),
             child_context: vec![0; ctx_only(nodes)],
             since: vec![0; ctx_only(nodes)],
-            last_parent: usize::MAX,
-            sibling_new: false,
-            owed: false,
             unrefined: false,
             cur: Vec::new(),
             next: Vec::new(),
@@ -227,56 +218,33 @@ impl ComponentState {
         out
     }
 
-    /// The `ctx` node context of node i (spec §9.3.5), and whether i is forced; `significant`
-    /// is still the state before this symbol. Advances the sibling flag's scan state. β is the
-    /// sibling flag below a parent and, for a root, whether a neighbouring root is significant.
-    #[inline]
-    fn node_context(&mut self, i: usize, tree: &EdgeTree) -> (usize, bool) {
-        let parent = tree.parent(i);
-        let p = parent.unwrap_or(usize::MAX);
-        if p != self.last_parent {
-            self.last_parent = p;
-            self.sibling_new = false;
-            // A parent coded IZ (π = 2, 3, 4, 6, 7: visited, not new) has a significant
-            // descendant; until a child is found that is not ZTR, it is still owed.
-            self.owed = parent.is_some_and(|p| matches!(self.child_context[p], 2..=4 | 6 | 7));
-        }
-        let pi = parent.map_or(0, |p| self.child_context[p] as usize);
-        let forced = self.owed && tree.is_last_child(i);
-        let beta = match parent {
-            Some(_) => self.sibling_new,
-            None => self.root_neighbours[i] > 0,
-        };
-        (CtxModels::node(pi, tree.level_class(i), beta), forced)
-    }
-
     /// The `ctx` sign model of node i (spec §9.3.5): its parent's sign if the parent is
     /// significant, and the sign of the sum of its significant neighbours' signs.
     #[inline]
-    fn sign_context(&self, i: usize, tree: &EdgeTree) -> usize {
-        let parent = tree.parent(i).map_or(0, |p| match self.child_context[p] {
+    fn sign_context(&self, i: usize, tree: &EdgeTree, at: &NodeCtx) -> usize {
+        let parent = match at.pi {
             1..=3 => 1,
             5..=7 => 2,
             _ => 0,
-        });
+        };
         let sum: i32 = tree.neighbours(i).iter().map(|&j| self.signs[j as usize] as i32).sum();
-        (parent * 3 + (sum.signum() + 1) as usize) * 4 + tree.level_class(i)
+        (parent * 3 + (sum.signum() + 1) as usize) * 4 + at.level
     }
 
     /// Records node i's coded symbol (before it updates `significant`): in `ctx`, the state its
-    /// children will see (§9.3.5's π), the sibling flag and what is owed.
-    #[inline]
-    fn coded(&mut self, i: usize, sym: Symbol, has_children: bool) {
+    /// children will see (§9.3.5's π), and in `under` the sibling flag and what is owed.
+    #[inline(always)]
+    fn coded(&mut self, i: usize, sym: Symbol, leaf: bool, under: &mut Siblings) {
         if self.profile != Profile::Ctx {
             return;
         }
         if matches!(sym, Symbol::Pos | Symbol::Neg) {
-            self.sibling_new = true;
+            under.new = true;
         }
         if sym != Symbol::Ztr {
-            self.owed = false;
+            under.owed = false;
         }
-        if has_children {
+        if !leaf {
             let neg = if sym == Symbol::Neg || (self.significant[i] && self.negative[i]) { 4 } else { 0 };
             self.child_context[i] = match sym {
                 Symbol::Pos | Symbol::Neg => 1 + neg,
@@ -290,14 +258,13 @@ impl ComponentState {
     /// Codes node i's dominant symbol: one 4-symbol model in `paper`, binarised in `ctx`
     /// (§9.3.5). Returns whether anything was coded: in `ctx` a significant leaf codes
     /// nothing, and neither does what the parent's IZ forces on its last child.
-    #[inline]
-    fn put_symbol(&mut self, enc: &mut RangeEncoder, i: usize, tree: &EdgeTree, sym: Symbol) -> bool {
+    #[inline(always)]
+    fn put_symbol(&mut self, enc: &mut RangeEncoder, i: usize, tree: &EdgeTree, at: &NodeCtx, sym: Symbol) -> bool {
         if self.profile == Profile::Paper {
             enc.put(&mut self.model, sym as usize);
             return true;
         }
-        let leaf = tree.is_leaf(i);
-        let (c, forced) = self.node_context(i, tree);
+        let (c, leaf, forced) = (at.context(), at.leaf, at.forced);
         if self.significant[i] {
             if leaf || forced {
                 return false;
@@ -318,7 +285,7 @@ impl ComponentState {
             enc.put_bit(&mut self.ctx.significance[c], new);
         }
         if new {
-            let s = self.sign_context(i, tree);
+            let s = self.sign_context(i, tree, at);
             enc.put_bit(&mut self.ctx.sign[s], sym == Symbol::Neg);
         }
         true
@@ -326,13 +293,18 @@ impl ComponentState {
 
     /// Decodes node i's dominant symbol, mirroring [`Self::put_symbol`], and whether anything
     /// was coded.
-    #[inline]
-    fn get_symbol(&mut self, dec: &mut RangeDecoder, i: usize, tree: &EdgeTree) -> Result<(Symbol, bool)> {
+    #[inline(always)]
+    fn get_symbol(
+        &mut self,
+        dec: &mut RangeDecoder,
+        i: usize,
+        tree: &EdgeTree,
+        at: &NodeCtx,
+    ) -> Result<(Symbol, bool)> {
         if self.profile == Profile::Paper {
             return Ok((Symbol::from_index(dec.get(&mut self.model)?), true));
         }
-        let leaf = tree.is_leaf(i);
-        let (c, forced) = self.node_context(i, tree);
+        let (c, leaf, forced) = (at.context(), at.leaf, at.forced);
         if self.significant[i] {
             return match (leaf, forced) {
                 (true, true) => decode_error(format!("zerotree: IZ parent of node {i} has no significant descendant")),
@@ -348,7 +320,7 @@ impl ComponentState {
             return Ok((Symbol::Ztr, true));
         }
         if (leaf && forced) || dec.get_bit(&mut self.ctx.significance[c]) {
-            let s = self.sign_context(i, tree);
+            let s = self.sign_context(i, tree, at);
             return Ok((if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }, true));
         }
         Ok((if leaf { Symbol::Ztr } else { Symbol::Iz }, true))
@@ -403,7 +375,7 @@ impl ComponentState {
     }
 
     /// Node `i` became significant at threshold `t` in this pass.
-    #[inline]
+    #[inline(always)]
     fn became_significant(&mut self, i: usize, negative: bool, t: u32) {
         self.significant[i] = true;
         self.negative[i] = negative;
@@ -424,15 +396,156 @@ impl ComponentState {
             }
         }
     }
+}
 
-    /// Starts a pass's scan at the roots.
-    fn start_scan(&mut self, tree: &EdgeTree) {
-        self.last_parent = usize::MAX;
-        self.sibling_new = false;
-        self.owed = false;
-        self.cur.clear();
-        self.cur.extend(0..tree.roots() as u32);
-        self.next.clear();
+/// Where a node sits in the dominant scan: what its `ctx` contexts need (spec §9.3.5), set up
+/// once per level and per parent instead of looked up for every node.
+#[derive(Clone, Copy, Debug)]
+struct NodeCtx {
+    /// The parent's state π (0 for a root).
+    pi: usize,
+    /// min(level − 1, 3).
+    level: usize,
+    /// β: an earlier sibling new in this pass or, for a root, a significant neighbouring root.
+    beta: bool,
+    /// The last child of an IZ parent whose other children were all ZTR.
+    forced: bool,
+    /// A node of level L.
+    leaf: bool,
+}
+
+impl NodeCtx {
+    #[inline]
+    fn context(&self) -> usize {
+        CtxModels::node(self.pi, self.level, self.beta)
+    }
+}
+
+/// The scan's state under one parent (§9.3.5): whether a child visited so far became
+/// significant in this pass, and whether a significant descendant is still owed (the parent
+/// was coded IZ and every child so far was ZTR).
+#[derive(Clone, Copy, Debug, Default)]
+struct Siblings {
+    new: bool,
+    owed: bool,
+}
+
+/// One dominant pass's scan (spec §9.3.2), shared by encoder and decoder: the roots in node
+/// order, then level by level the children of every node of the level above that was neither
+/// ZTR nor a leaf, in the order those parents were visited. Walking parents, not children,
+/// gives each child's context from its parent once per parent. `code` codes or decodes node
+/// i's symbol and says whether anything was coded.
+#[inline(always)]
+fn dominant_scan(
+    state: &mut ComponentState,
+    tree: &EdgeTree,
+    t: u32,
+    stats: &mut PassStats,
+    mut code: impl FnMut(&mut ComponentState, usize, &NodeCtx) -> Result<(Symbol, bool)>,
+) -> Result<()> {
+    let levels = tree.levels();
+    let ctx = state.profile == Profile::Ctx;
+    let mut cur = std::mem::take(&mut state.cur);
+    let mut next = std::mem::take(&mut state.next);
+    cur.clear();
+    next.clear();
+    let leaf = levels == 1;
+    let mut under = Siblings::default();
+    for i in 0..tree.roots() {
+        let beta = ctx && state.root_neighbours[i] > 0;
+        let at = NodeCtx { pi: 0, level: 0, beta, forced: false, leaf };
+        let (sym, coded) = code(state, i, &at)?;
+        if visited(state, tree, i, sym, coded, leaf, t, stats, &mut under)? {
+            cur.push(i as u32);
+        }
+    }
+    let mut level = 1;
+    while !cur.is_empty() {
+        level += 1;
+        let lv = (level - 1).min(3);
+        // Two copies of the loop, so that the leaf level's checks fold away.
+        if level == levels {
+            scan_children::<true, _>(state, tree, t, stats, &mut code, &cur, &mut next, lv)?;
+        } else {
+            scan_children::<false, _>(state, tree, t, stats, &mut code, &cur, &mut next, lv)?;
+        }
+        std::mem::swap(&mut cur, &mut next);
+        next.clear();
+    }
+    state.cur = cur;
+    state.next = next;
+    Ok(())
+}
+
+/// Visits the children of the nodes in `parents` (one level, in order), appending to `next`
+/// those whose own children come next. `LEAF`: the children are of level L.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn scan_children<const LEAF: bool, F>(
+    state: &mut ComponentState,
+    tree: &EdgeTree,
+    t: u32,
+    stats: &mut PassStats,
+    code: &mut F,
+    parents: &[u32],
+    next: &mut Vec<u32>,
+    level: usize,
+) -> Result<()>
+where
+    F: FnMut(&mut ComponentState, usize, &NodeCtx) -> Result<(Symbol, bool)>,
+{
+    let ctx = state.profile == Profile::Ctx;
+    for &p in parents {
+        let p = p as usize;
+        let pi = if ctx { state.child_context[p] as usize } else { 0 };
+        // A parent coded IZ (π = 2, 3, 4, 6, 7: visited, not new) owes a significant
+        // descendant until a child is found that is not ZTR.
+        let mut under = Siblings { new: false, owed: matches!(pi, 2..=4 | 6 | 7) };
+        let kids = tree.children(p);
+        let last = kids.len().wrapping_sub(1);
+        for (j, &c) in kids.iter().enumerate() {
+            let c = c as usize;
+            let at = NodeCtx { pi, level, beta: under.new, forced: under.owed && j == last, leaf: LEAF };
+            let (sym, coded) = code(state, c, &at)?;
+            if visited(state, tree, c, sym, coded, LEAF, t, stats, &mut under)? {
+                next.push(c as u32);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Updates the state after node i's symbol; returns whether its children are visited next.
+/// The checks can fail only on a decoded `paper` symbol, since `ctx` cannot code either case.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn visited(
+    state: &mut ComponentState,
+    tree: &EdgeTree,
+    i: usize,
+    sym: Symbol,
+    coded: bool,
+    leaf: bool,
+    t: u32,
+    stats: &mut PassStats,
+    under: &mut Siblings,
+) -> Result<bool> {
+    if coded {
+        stats.symbols[sym as usize] += 1;
+    }
+    state.coded(i, sym, leaf, under);
+    match sym {
+        Symbol::Pos | Symbol::Neg => {
+            if state.significant[i] {
+                return decode_error(format!("zerotree: node {i} coded significant twice"));
+            }
+            state.became_significant(i, sym == Symbol::Neg, t);
+            state.root_became_significant(i, tree);
+            Ok(!leaf)
+        }
+        Symbol::Ztr => Ok(false),
+        Symbol::Iz if leaf => decode_error(format!("zerotree: IZ coded for leaf node {i}")),
+        Symbol::Iz => Ok(true),
     }
 }
 
@@ -460,10 +573,13 @@ pub fn encode_pass(
     }
     let mut enc = RangeEncoder::new();
     state.put_lod0(&mut enc, mags, negs, t, &mut stats);
-    state.start_scan(tree);
-    while !state.cur.is_empty() {
-        for k in 0..state.cur.len() {
-            let i = state.cur[k] as usize;
+    dominant_scan(
+        state,
+        tree,
+        t,
+        &mut stats,
+        #[inline(always)]
+        |state, i, at| {
             let m = if state.significant[i] { 0 } else { mags[i] };
             let sym = if m >= t {
                 if negs[i] { Symbol::Neg } else { Symbol::Pos }
@@ -472,21 +588,10 @@ pub fn encode_pass(
             } else {
                 Symbol::Iz
             };
-            if state.put_symbol(&mut enc, i, tree, sym) {
-                stats.symbols[sym as usize] += 1;
-            }
-            state.coded(i, sym, !tree.is_leaf(i));
-            if let Symbol::Pos | Symbol::Neg = sym {
-                state.became_significant(i, negs[i], t);
-                state.root_became_significant(i, tree);
-            }
-            if sym != Symbol::Ztr {
-                state.next.extend_from_slice(tree.children(i));
-            }
-        }
-        std::mem::swap(&mut state.cur, &mut state.next);
-        state.next.clear();
-    }
+            Ok((sym, state.put_symbol(&mut enc, i, tree, at, sym)))
+        },
+    )
+    .expect("the encoder's own symbols are consistent");
     let dominant = enc.finish();
     stats.dominant_bytes = dominant.len() as u32;
     let refinement = (t >= 2).then(|| {
@@ -549,36 +654,14 @@ pub fn decode_pass(
     let mut stats = PassStats { dominant_bytes: dominant.len() as u32, ..Default::default() };
     let mut dec = RangeDecoder::new(dominant);
     state.get_lod0(&mut dec, t, &mut stats);
-    state.start_scan(tree);
-    while !state.cur.is_empty() {
-        for k in 0..state.cur.len() {
-            let i = state.cur[k] as usize;
-            let (sym, coded) = state.get_symbol(&mut dec, i, tree)?;
-            if coded {
-                stats.symbols[sym as usize] += 1;
-            }
-            state.coded(i, sym, !tree.is_leaf(i));
-            match sym {
-                Symbol::Pos | Symbol::Neg => {
-                    if state.significant[i] {
-                        return decode_error(format!("zerotree: node {i} coded significant twice"));
-                    }
-                    state.became_significant(i, sym == Symbol::Neg, t);
-                    state.root_became_significant(i, tree);
-                    state.next.extend_from_slice(tree.children(i));
-                }
-                Symbol::Ztr => {}
-                Symbol::Iz => {
-                    if tree.is_leaf(i) {
-                        return decode_error(format!("zerotree: IZ coded for leaf node {i}"));
-                    }
-                    state.next.extend_from_slice(tree.children(i));
-                }
-            }
-        }
-        std::mem::swap(&mut state.cur, &mut state.next);
-        state.next.clear();
-    }
+    dominant_scan(
+        state,
+        tree,
+        t,
+        &mut stats,
+        #[inline(always)]
+        |state, i, at| state.get_symbol(&mut dec, i, tree, at),
+    )?;
     match (t >= 2, refinement) {
         (true, Some(r)) if state.profile == Profile::Ctx => {
             if r.rlgr {

@@ -33,9 +33,6 @@ pub struct EdgeTree {
     /// neighbour_start[i + 1]]`.
     neighbour_start: Vec<u32>,
     neighbours: Vec<u32>,
-    /// Whether each node is the last of its parent's children (`ctx`'s forced symbols, §9.3.5),
-    /// so the scan need not look the parent's child list up.
-    last_child: Vec<bool>,
 }
 
 const NO_PARENT: u32 = (1 << 28) - 1;
@@ -118,27 +115,7 @@ impl EdgeTree {
                 }
             }
         }
-        let mut last_child = vec![false; nodes];
-        for i in 0..nodes {
-            if let Some(&c) = children[child_start[i] as usize..child_start[i + 1] as usize].last() {
-                last_child[c as usize] = true;
-            }
-        }
-        EdgeTree {
-            level_start: level_start_full,
-            child_start,
-            children,
-            parent_level,
-            neighbour_start,
-            neighbours,
-            last_child,
-        }
-    }
-
-    /// Whether node `i` is the last child of its parent (false for a root).
-    #[inline]
-    pub fn is_last_child(&self, i: usize) -> bool {
-        self.last_child[i]
+        EdgeTree { level_start: level_start_full, child_start, children, parent_level, neighbour_start, neighbours }
     }
 
     /// Node `i`'s same-level mesh neighbours (spec §9.2.1).
@@ -180,6 +157,11 @@ impl EdgeTree {
     #[inline]
     pub fn is_leaf(&self, i: usize) -> bool {
         i >= self.level_start[self.level_start.len().saturating_sub(2)]
+    }
+
+    /// Number of levels L (the roots are level 1).
+    pub fn levels(&self) -> usize {
+        self.level_start.len() - 1
     }
 
     /// Number of roots (= unique base edges).
