@@ -201,16 +201,20 @@ fn oracle_symbol(tree: &EdgeTree, mags: &[u32], negs: &[bool], significant: &[bo
     Ztr
 }
 
+/// Each pass's (node, symbol) list, in scan order.
+type PassSymbols = Vec<Vec<(usize, Symbol)>>;
+
 /// Decodes a `ctx` stream of `values` with the test's own reading of spec §9.2.1, §9.3.5 and
 /// §9.3.6 (binarised symbols, every context index computed here from the spec's definitions,
 /// the binary models of §9.5.3), and checks every symbol and refinement bit against the
-/// oracle. Returns the per-pass symbol lists and the number of forced symbols met.
+/// oracle. Returns the per-pass symbol lists, the number of forced symbols met and how often
+/// each κ was used.
 fn check_ctx_against_spec(
     h: &Hierarchy,
     tree: &EdgeTree,
     values: &[i32],
     n0: usize,
-) -> (Vec<Vec<(usize, Symbol)>>, usize) {
+) -> (PassSymbols, usize, [usize; 3]) {
     let nodes = tree.len();
     // Node order of the passes (§9.3.2): the tree nodes, then LoD 0 as nodes nodes..nodes + n0.
     let ordered: Vec<i32> = values[n0..].iter().chain(&values[..n0]).copied().collect();
@@ -231,15 +235,15 @@ fn check_ctx_against_spec(
     }
     let (mut significant, mut negative) = (vec![false; nodes + n0], vec![false; nodes + n0]);
     let (mut since, mut last) = (vec![0usize; nodes + n0], vec![Ztr; nodes]);
-    let mut sig_model = [BitModel::default(); 64];
-    let mut ztr_model = [BitModel::default(); 64];
-    let mut ztr_sig_model = [BitModel::default(); 64];
+    let mut sig_model = [BitModel::default(); 80];
+    let mut ztr_model = [BitModel::default(); 80];
+    let mut ztr_sig_model = [BitModel::default(); 120];
     let mut sign_model = [BitModel::default(); 36];
     let mut ref_model = [BitModel::default(); 15];
     let mut lod0_sig_model = [BitModel::default(); 2];
     let mut lod0_sign_model = [BitModel::default(); 3];
     let (mut list, mut lo): (Vec<usize>, Vec<u32>) = (Vec::new(), Vec::new());
-    let (mut passes, mut forced_seen) = (Vec::new(), 0);
+    let (mut passes, mut forced_seen, mut kappa_seen) = (Vec::new(), 0, [0usize; 3]);
     for pass in 0..=k0 as usize {
         let t = 1u32 << (k0 as usize - pass);
         let (unit, stats) = enc.encode_pass().expect("pass exists");
@@ -292,8 +296,16 @@ fn check_ctx_against_spec(
                 });
                 forced_seen += forced as usize;
                 let lv = (level[i] - 1).min(3);
-                let c = (4 * pi + lv) * 2 + beta as usize;
+                let pi_unsigned = if pi >= 5 { pi - 4 } else { pi };
+                let c = (4 * pi_unsigned + lv) * 2 + beta as usize;
                 let leaf = tree.children(i).is_empty();
+                let nu = parent.is_some() && neighbours[i].iter().any(|&j| significant[j]);
+                let kids = tree.children(i);
+                let kappa = match kids.iter().filter(|&&k| significant[k as usize]).count() {
+                    0 => 0,
+                    n if n == kids.len() => 2,
+                    _ => 1,
+                };
                 let (got, was_coded) = if significant[i] {
                     assert!(!(leaf && forced), "a valid stream never forces a significant leaf");
                     if leaf {
@@ -301,11 +313,12 @@ fn check_ctx_against_spec(
                     } else if forced {
                         (Iz, false)
                     } else {
-                        (if rd.get_bit(&mut ztr_sig_model[c]) { Ztr } else { Iz }, true)
+                        kappa_seen[kappa] += 1;
+                        (if rd.get_bit(&mut ztr_sig_model[3 * c + kappa]) { Ztr } else { Iz }, true)
                     }
-                } else if !leaf && !forced && rd.get_bit(&mut ztr_model[c]) {
+                } else if !leaf && !forced && rd.get_bit(&mut ztr_model[2 * c + nu as usize]) {
                     (Ztr, true)
-                } else if (leaf && forced) || rd.get_bit(&mut sig_model[c]) {
+                } else if (leaf && forced) || rd.get_bit(&mut sig_model[2 * c + (leaf && nu) as usize]) {
                     let rho = match pi {
                         1..=3 => 1,
                         5..=7 => 2,
@@ -366,7 +379,7 @@ fn check_ctx_against_spec(
     }
     assert!(enc.encode_pass().is_none());
     assert_eq!(dec.reconstruction().comps[0], values, "lossless after the last pass");
-    (passes, forced_seen)
+    (passes, forced_seen, kappa_seen)
 }
 
 /// Profile `ctx` on Fig. 5's coefficients: the spec-side decoding finds the hand-derived symbols
@@ -374,7 +387,7 @@ fn check_ctx_against_spec(
 #[test]
 fn fig5_ctx_binarised_symbols_and_refinement_bits() {
     let (h, tree, roles, values) = fig5();
-    let (passes, _) = check_ctx_against_spec(&h, &tree, &values, 4);
+    let (passes, _, _) = check_ctx_against_spec(&h, &tree, &values, 4);
     assert_eq!(passes.len(), 4);
     for (pass, symbols) in passes.iter().enumerate() {
         for &(i, s) in symbols {
@@ -396,7 +409,7 @@ fn ctx_forced_last_children_decode() {
     let last = *tree.children(AC).last().unwrap() as usize;
     values[n0 + last] = 5;
     values[n0 + AB] = -9;
-    let (_, forced) = check_ctx_against_spec(&h, &tree, &values, n0);
+    let (_, forced, _) = check_ctx_against_spec(&h, &tree, &values, n0);
     assert!(forced >= 1, "the case under test occurs");
     let h3 = Hierarchy::build(4, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
     let tree3 = EdgeTree::build(&h3);
@@ -411,8 +424,26 @@ fn ctx_forced_last_children_decode() {
             _ => 0,
         };
     }
-    let (_, forced3) = check_ctx_against_spec(&h3, &tree3, &v3, n0);
+    let (_, forced3, _) = check_ctx_against_spec(&h3, &tree3, &v3, n0);
     assert!(forced3 >= 1, "forced symbols at L = 3");
+}
+
+/// Dense trees (every value non-zero, magnitudes spread over several bit planes) at L = 3: the
+/// spec-side decoding meets every κ (none, some and all of a significant node's children
+/// significant) and agrees with the codec.
+#[test]
+fn ctx_dense_trees_use_every_children_context() {
+    let n0 = 4;
+    let h = Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree = EdgeTree::build(&h);
+    let values: Vec<i32> = (0..n0 + tree.len())
+        .map(|j| {
+            let m = [1, 2, 3, 5, 9, 17, 30, 4, 7, 12][(j * 37) % 10];
+            if (j * 11) % 3 == 0 { -m } else { m }
+        })
+        .collect();
+    let (_, _, kappa) = check_ctx_against_spec(&h, &tree, &values, n0);
+    assert!(kappa.iter().all(|&k| k > 0), "every κ occurs: {kappa:?}");
 }
 
 /// In `ctx` the refinement section is always range coded: a unit flagged RLGR is refused with a

@@ -10,7 +10,7 @@ use glam::DVec3;
 /// `frame_magic`: "ZTMF".
 pub const MAGIC: [u8; 4] = *b"ZTMF";
 /// `version` this decoder implements.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 
 /// Everything a decoder needs besides the units.
 #[derive(Clone, Debug, PartialEq)]

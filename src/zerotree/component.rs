@@ -80,12 +80,15 @@ pub struct Refinement {
 /// models learn from the few thousand symbols of a frame far faster than 4-symbol counts.
 #[derive(Clone, Debug)]
 struct CtxModels {
-    /// *significant?* by [`CtxModels::node`].
-    significance: [BitModel; NODE_CONTEXTS],
-    /// *zerotree?* of a node not significant, by [`CtxModels::node`].
-    zerotree: [BitModel; NODE_CONTEXTS],
-    /// *zerotree?* of a node already significant, by [`CtxModels::node`].
-    zerotree_significant: [BitModel; NODE_CONTEXTS],
+    /// *significant?* by [`CtxModels::node`] × ν (for a leaf below the roots: a significant
+    /// neighbour).
+    significance: [BitModel; 2 * NODE_CONTEXTS],
+    /// *zerotree?* of a node not significant, by [`CtxModels::node`] × ν (below the roots: a
+    /// significant neighbour).
+    zerotree: [BitModel; 2 * NODE_CONTEXTS],
+    /// *zerotree?* of a node already significant, by [`CtxModels::node`] × κ (none, some or
+    /// all of its children significant).
+    zerotree_significant: [BitModel; 3 * NODE_CONTEXTS],
     /// *negative?* by parent sign (3) × neighbour sign (3) × level (4).
     sign: [BitModel; 36],
     /// Refinement bits by age (3) × level (4, then LoD 0).
@@ -96,16 +99,16 @@ struct CtxModels {
     lod0_sign: [BitModel; 3],
 }
 
-/// Parent state π (8) × level (4) × β (2): an earlier sibling new in this pass, or for a root a
-/// significant neighbour (§9.3.5).
-const NODE_CONTEXTS: usize = 64;
+/// Parent state without its sign π′ (5) × level (4) × β (2): an earlier sibling new in this
+/// pass, or for a root a significant neighbour (§9.3.5).
+const NODE_CONTEXTS: usize = 40;
 
 impl CtxModels {
     fn new() -> Box<Self> {
         Box::new(CtxModels {
-            significance: [BitModel::default(); NODE_CONTEXTS],
-            zerotree: [BitModel::default(); NODE_CONTEXTS],
-            zerotree_significant: [BitModel::default(); NODE_CONTEXTS],
+            significance: [BitModel::default(); 2 * NODE_CONTEXTS],
+            zerotree: [BitModel::default(); 2 * NODE_CONTEXTS],
+            zerotree_significant: [BitModel::default(); 3 * NODE_CONTEXTS],
             sign: [BitModel::default(); 36],
             refinement: [BitModel::default(); 15],
             lod0_significance: [BitModel::default(); 2],
@@ -119,6 +122,14 @@ impl CtxModels {
     }
 }
 
+/// A tree node's significant neighbours, for the `ctx` contexts: how many, and the sum of
+/// their signs (+1 positive, −1 negative).
+#[derive(Clone, Copy, Debug, Default)]
+struct Around {
+    significant: u8,
+    sign_sum: i8,
+}
+
 /// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
 pub struct ComponentState {
@@ -130,12 +141,12 @@ pub struct ComponentState {
     pub passes: u8,
     significant: Vec<bool>,
     negative: Vec<bool>,
-    /// `ctx`: +1 or −1 for a significant node's sign, 0 before: the neighbour-sign context's
-    /// terms in one load each.
-    signs: Vec<i8>,
-    /// `ctx`: per root, how many of its neighbours are significant (the roots' β), counted as
-    /// roots become significant so that a root's visit costs one load.
-    root_neighbours: Vec<u8>,
+    /// `ctx`: per tree node, its significant neighbours (§9.2.1): how many (the roots' β, the
+    /// others' ν) and the sum of their signs (μ); counted as nodes become significant, so a
+    /// visit reads one pair of bytes instead of a list of nodes.
+    around: Vec<Around>,
+    /// `ctx`: per tree node, how many of its children are significant (κ), counted likewise.
+    sig_children: Vec<u8>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
     profile: Profile,
@@ -170,8 +181,8 @@ impl ComponentState {
             passes: 0,
             significant: vec![false; nodes],
             negative: vec![false; nodes],
-            signs: vec![0; ctx_only(nodes)],
-            root_neighbours: vec![0; ctx_only(tree.roots())],
+            around: vec![Around::default(); ctx_only(tree_nodes + 1)],
+            sig_children: vec![0; ctx_only(tree_nodes)],
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
@@ -218,17 +229,27 @@ impl ComponentState {
         out
     }
 
+    /// κ of node i (spec §9.3.5): 0 if none of its children is significant, 1 if some, 2 if
+    /// all. The children are visited after i, so this is their state before this pass.
+    #[inline(always)]
+    fn children_context(&self, i: usize, tree: &EdgeTree) -> usize {
+        match self.sig_children[i] as usize {
+            0 => 0,
+            n if n >= tree.children(i).len() => 2,
+            _ => 1,
+        }
+    }
+
     /// The `ctx` sign model of node i (spec §9.3.5): its parent's sign if the parent is
     /// significant, and the sign of the sum of its significant neighbours' signs.
     #[inline]
-    fn sign_context(&self, i: usize, tree: &EdgeTree, at: &NodeCtx) -> usize {
+    fn sign_context(&self, i: usize, at: &NodeCtx) -> usize {
         let parent = match at.pi {
             1..=3 => 1,
             5..=7 => 2,
             _ => 0,
         };
-        let sum: i32 = tree.neighbours(i).iter().map(|&j| self.signs[j as usize] as i32).sum();
-        (parent * 3 + (sum.signum() + 1) as usize) * 4 + at.level
+        (parent * 3 + (self.around[i].sign_sum.signum() + 1) as usize) * 4 + at.level
     }
 
     /// Records node i's coded symbol (before it updates `significant`): in `ctx`, the state its
@@ -269,23 +290,25 @@ impl ComponentState {
             if leaf || forced {
                 return false;
             }
-            enc.put_bit(&mut self.ctx.zerotree_significant[c], sym == Symbol::Ztr);
+            let k = self.children_context(i, tree);
+            enc.put_bit(&mut self.ctx.zerotree_significant[3 * c + k], sym == Symbol::Ztr);
             return true;
         }
         // Not yet significant: a node with children first codes *zerotree?* (unless forced),
         // so the common ZTR costs one decision; then *significant?* (implied for a forced leaf).
+        let nu = at.level > 0 && self.around[i].significant > 0;
         if !leaf && !forced {
-            enc.put_bit(&mut self.ctx.zerotree[c], sym == Symbol::Ztr);
+            enc.put_bit(&mut self.ctx.zerotree[2 * c + nu as usize], sym == Symbol::Ztr);
             if sym == Symbol::Ztr {
                 return true;
             }
         }
         let new = matches!(sym, Symbol::Pos | Symbol::Neg);
         if !(leaf && forced) {
-            enc.put_bit(&mut self.ctx.significance[c], new);
+            enc.put_bit(&mut self.ctx.significance[2 * c + (leaf && nu) as usize], new);
         }
         if new {
-            let s = self.sign_context(i, tree, at);
+            let s = self.sign_context(i, at);
             enc.put_bit(&mut self.ctx.sign[s], sym == Symbol::Neg);
         }
         true
@@ -311,16 +334,18 @@ impl ComponentState {
                 (true, false) => Ok((Symbol::Ztr, false)),
                 (false, true) => Ok((Symbol::Iz, false)),
                 (false, false) => {
-                    let z = dec.get_bit(&mut self.ctx.zerotree_significant[c]);
+                    let k = self.children_context(i, tree);
+                    let z = dec.get_bit(&mut self.ctx.zerotree_significant[3 * c + k]);
                     Ok((if z { Symbol::Ztr } else { Symbol::Iz }, true))
                 }
             };
         }
-        if !leaf && !forced && dec.get_bit(&mut self.ctx.zerotree[c]) {
+        let nu = at.level > 0 && self.around[i].significant > 0;
+        if !leaf && !forced && dec.get_bit(&mut self.ctx.zerotree[2 * c + nu as usize]) {
             return Ok((Symbol::Ztr, true));
         }
-        if (leaf && forced) || dec.get_bit(&mut self.ctx.significance[c]) {
-            let s = self.sign_context(i, tree, at);
+        if (leaf && forced) || dec.get_bit(&mut self.ctx.significance[2 * c + (leaf && nu) as usize]) {
+            let s = self.sign_context(i, at);
             return Ok((if dec.get_bit(&mut self.ctx.sign[s]) { Symbol::Neg } else { Symbol::Pos }, true));
         }
         Ok((if leaf { Symbol::Ztr } else { Symbol::Iz }, true))
@@ -381,18 +406,28 @@ impl ComponentState {
         self.negative[i] = negative;
         if self.profile == Profile::Ctx {
             self.since[i] = self.passes;
-            self.signs[i] = if negative { -1 } else { 1 };
         }
         self.sublist.push(i as u32);
         self.lo.push(t);
     }
 
-    /// Root i became significant: its neighbours (roots too, §9.2.1) count it.
-    #[inline]
-    fn root_became_significant(&mut self, i: usize, tree: &EdgeTree) {
-        if self.profile == Profile::Ctx && i < tree.roots() {
-            for &j in tree.neighbours(i) {
-                self.root_neighbours[j as usize] = self.root_neighbours[j as usize].saturating_add(1);
+    /// Tree node i became significant: its neighbours (§9.2.1) and its parent count it.
+    #[inline(always)]
+    fn count_significant(&mut self, i: usize, tree: &EdgeTree) {
+        if self.profile == Profile::Ctx {
+            let sign = if self.negative[i] { -1 } else { 1 };
+            // Padded lists count into the spare slot at `tree.len()`.
+            let list = match tree.neighbour_quad(i) {
+                Some(q) => &q[..],
+                None => tree.neighbours(i),
+            };
+            for &j in list {
+                let a = &mut self.around[j as usize];
+                a.significant = a.significant.saturating_add(1);
+                a.sign_sum = a.sign_sum.saturating_add(sign);
+            }
+            if let Some(p) = tree.parent(i) {
+                self.sig_children[p] = self.sig_children[p].saturating_add(1);
             }
         }
     }
@@ -402,7 +437,7 @@ impl ComponentState {
 /// once per level and per parent instead of looked up for every node.
 #[derive(Clone, Copy, Debug)]
 struct NodeCtx {
-    /// The parent's state π (0 for a root).
+    /// The parent's state π (0 for a root), with its sign for the sign's context.
     pi: usize,
     /// min(level − 1, 3).
     level: usize,
@@ -417,7 +452,9 @@ struct NodeCtx {
 impl NodeCtx {
     #[inline]
     fn context(&self) -> usize {
-        CtxModels::node(self.pi, self.level, self.beta)
+        // π′: the node contexts do not split by the parent's sign (§9.3.5); the sign's does.
+        let unsigned = if self.pi >= 5 { self.pi - 4 } else { self.pi };
+        CtxModels::node(unsigned, self.level, self.beta)
     }
 }
 
@@ -452,7 +489,7 @@ fn dominant_scan(
     let leaf = levels == 1;
     let mut under = Siblings::default();
     for i in 0..tree.roots() {
-        let beta = ctx && state.root_neighbours[i] > 0;
+        let beta = ctx && state.around[i].significant > 0;
         let at = NodeCtx { pi: 0, level: 0, beta, forced: false, leaf };
         let (sym, coded) = code(state, i, &at)?;
         if visited(state, tree, i, sym, coded, leaf, t, stats, &mut under)? {
@@ -540,7 +577,7 @@ fn visited(
                 return decode_error(format!("zerotree: node {i} coded significant twice"));
             }
             state.became_significant(i, sym == Symbol::Neg, t);
-            state.root_became_significant(i, tree);
+            state.count_significant(i, tree);
             Ok(!leaf)
         }
         Symbol::Ztr => Ok(false),

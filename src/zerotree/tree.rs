@@ -33,6 +33,10 @@ pub struct EdgeTree {
     /// neighbour_start[i + 1]]`.
     neighbour_start: Vec<u32>,
     neighbours: Vec<u32>,
+    /// The same lists padded to four with [`EdgeTree::len`] (a slot past the nodes), when no
+    /// node has more than four (always so on an edge-manifold hierarchy, where a node lies in at
+    /// most two faces): the `ctx` coder updates them without a branch or a length lookup.
+    neighbour_quads: Vec<[u32; 4]>,
 }
 
 const NO_PARENT: u32 = (1 << 28) - 1;
@@ -115,13 +119,41 @@ impl EdgeTree {
                 }
             }
         }
-        EdgeTree { level_start: level_start_full, child_start, children, parent_level, neighbour_start, neighbours }
+        let pad = nodes as u32;
+        let neighbour_quads = if (0..nodes).all(|i| neighbour_start[i + 1] - neighbour_start[i] <= 4) {
+            (0..nodes)
+                .map(|i| {
+                    let mut q = [pad; 4];
+                    let list = &neighbours[neighbour_start[i] as usize..neighbour_start[i + 1] as usize];
+                    q[..list.len()].copy_from_slice(list);
+                    q
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        EdgeTree {
+            level_start: level_start_full,
+            child_start,
+            children,
+            parent_level,
+            neighbour_start,
+            neighbours,
+            neighbour_quads,
+        }
     }
 
     /// Node `i`'s same-level mesh neighbours (spec §9.2.1).
     #[inline]
     pub fn neighbours(&self, i: usize) -> &[u32] {
         &self.neighbours[self.neighbour_start[i] as usize..self.neighbour_start[i + 1] as usize]
+    }
+
+    /// Node `i`'s neighbours padded to four with [`EdgeTree::len`], or `None` when some node
+    /// of the tree has more than four (a non-manifold hierarchy).
+    #[inline]
+    pub fn neighbour_quad(&self, i: usize) -> Option<&[u32; 4]> {
+        self.neighbour_quads.get(i)
     }
 
     /// Node `i`'s parent, or `None` for a root.
