@@ -97,3 +97,53 @@ fn truncated_final_pass_is_ignored_and_reported() {
     let two = decode_frame(enc.truncated(2), &DecodeOptions::default()).unwrap();
     assert_eq!(d.mesh, two.mesh);
 }
+
+/// Components of very different size (a local frame's normal against its tangents): in `ctx`
+/// every component's passes end at the frame's last pass (spec §8.1 `start`), so after frame
+/// pass n every value of every component is within the one threshold 2^(K − n), and a small
+/// component has no section before its first pass. `paper` starts every component at pass 0,
+/// so its small components are exact long before the large one.
+#[test]
+fn ctx_components_share_each_pass_threshold() {
+    use ztmesh::quant::Coefficients;
+    use ztmesh::remesh::Hierarchy;
+    use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeDecoder, ZerotreeEncoder};
+    let n0 = 4;
+    let h = Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree = EdgeTree::build(&h);
+    let len = n0 + tree.len();
+    let wave = |scale: i32, j: usize| {
+        let v = [3, -1, 0, 2, -5, 1, 0, -2, 7, 0][(j * 13) % 10] * scale;
+        v / 4
+    };
+    let comps: Vec<Vec<i32>> = [300, 9, 4].iter().map(|&s| (0..len).map(|j| wave(s, j)).collect()).collect();
+    let coeffs = Coefficients { comps: comps.clone() };
+    for profile in [Profile::Ctx, Profile::Paper] {
+        let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, profile);
+        let plans = enc.plans().to_vec();
+        let k: Vec<u32> = plans.iter().map(|p| p.k0.expect("non-zero component") as u32).collect();
+        let top = *k.iter().max().unwrap();
+        assert!(k[1] + 2 <= top && k[2] + 2 <= top, "the test needs small components: {k:?}");
+        let mut dec = ZerotreeDecoder::new(&tree, &plans, n0, profile);
+        let mut n = 0u32;
+        while let Some((unit, _)) = enc.encode_pass() {
+            dec.decode_pass(&unit).unwrap();
+            let rec = dec.reconstruction();
+            for c in 0..3 {
+                let first = if profile == Profile::Ctx { top - k[c] } else { 0 };
+                assert_eq!(plans[c].start as u32, first, "{profile:?} component {c}");
+                assert_eq!(unit.comps[c].dominant.is_some(), n >= first && n <= first + k[c], "pass {n}, {c}");
+                let worst = rec.comps[c].iter().zip(&comps[c]).map(|(a, b)| (a - b).unsigned_abs()).max().unwrap();
+                let bound = 1u32 << (top - n);
+                if profile == Profile::Ctx {
+                    assert!(worst < bound, "ctx pass {n} component {c}: error {worst} vs threshold {bound}");
+                } else if c > 0 && n >= k[c] {
+                    assert_eq!(worst, 0, "paper: a small component is exact after its own passes");
+                }
+            }
+            n += 1;
+        }
+        assert_eq!(n, top + 1);
+        assert_eq!(dec.reconstruction().comps, comps, "{profile:?} is lossless");
+    }
+}

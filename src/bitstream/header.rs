@@ -104,7 +104,7 @@ impl FrameHeader {
                 None
             };
             qp.push(q);
-            plans.push(ComponentPlan { lod0: flags & 1 != 0, k0 });
+            plans.push(ComponentPlan { lod0: flags & 1 != 0, k0, start: 0 });
         }
         // In `paper` the passes code tree nodes only; `ctx` codes LoD 0 in them (§9.3.2) and has
         // no LoD-0 section.
@@ -114,6 +114,7 @@ impl FrameHeader {
         if profile == Profile::Ctx && plans.iter().any(|p| p.lod0) {
             return decode_error("header: lod0_flag set in profile ctx (LoD 0 is coded in the passes)");
         }
+        crate::zerotree::frame::align(&mut plans, profile);
         Ok(FrameHeader { profile, levels, bitdepth, frame, update_weight, origin, scale, qp, plans })
     }
 }

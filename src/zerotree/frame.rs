@@ -1,9 +1,16 @@
 //! All components of a frame, pass by pass (spec §9.3.1).
 //!
-//! Each component has its own start exponent: `T0 = 2^k0`, `k0 = floor(log2 cmax)`, and passes
-//! n = 0..=k0 (the last at T = 1). A frame has as many passes as its longest component; a
-//! component whose passes are done sends nothing in later ones. LoD 0 (the base vertices'
-//! values) is where the profiles differ:
+//! Each component has its own start exponent: `T0 = 2^k0`, `k0 = floor(log2 cmax)`, and
+//! k0 + 1 passes of its own (the last at T = 1). A frame has as many passes as its longest
+//! component. Where a shorter component's passes sit is where the profiles differ:
+//! - `paper`: they start at frame pass 0, and the component sends nothing once they are done;
+//! - `ctx`: they end at the frame's last pass, so in every frame pass all components share one
+//!   threshold `T = 2^(K − n)` (K the largest k0), as EZW's single threshold over all subbands
+//!   does. A cut stream then has one quantization step for every component, instead of, say,
+//!   the small tangential components of a local frame already lossless while the normal one is
+//!   still coarse.
+//!
+//! LoD 0 (the base vertices' values) differs too:
 //! - `paper`: RLGR-coded, exactly, in pass 0's own section; cmax is over levels 1..L;
 //! - `ctx`: coded bit plane by bit plane inside the passes, like the tree nodes (§9.3.2), so a
 //!   cut stream carries a coarse LoD 0 too instead of paying for an exact one up front; cmax is
@@ -27,16 +34,36 @@ pub struct ComponentPlan {
     pub lod0: bool,
     /// The zerotree start exponent, `None` if every level-1..L coefficient is zero.
     pub k0: Option<u8>,
+    /// The frame pass of the component's first pass: 0 in `paper`, K − k0 in `ctx` (see the
+    /// module docs; spec §8.1). Set by [`align`].
+    pub start: u8,
 }
 
 impl ComponentPlan {
+    /// The component's own pass index in frame pass `n`, if it has one there.
+    fn own_pass(&self, n: u32) -> Option<u32> {
+        let k = self.k0? as u32;
+        n.checked_sub(self.start as u32).filter(|&i| i <= k)
+    }
     /// Whether pass `n` carries this component's dominant section.
     pub fn has_dominant(&self, n: u32) -> bool {
-        self.k0.is_some_and(|k| n <= k as u32)
+        self.own_pass(n).is_some()
     }
     /// Whether pass `n` carries this component's refinement section (its threshold is ≥ 2).
     pub fn has_refinement(&self, n: u32) -> bool {
-        self.k0.is_some_and(|k| n < k as u32)
+        self.own_pass(n).zip(self.k0).is_some_and(|(i, k)| i < k as u32)
+    }
+}
+
+/// Sets each plan's `start` (spec §8.1): in `ctx` every component's passes end at the frame's
+/// last pass, so all of them share the frame pass's threshold; in `paper` they all start at 0.
+pub fn align(plans: &mut [ComponentPlan], profile: Profile) {
+    let top = plans.iter().filter_map(|p| p.k0).max().unwrap_or(0);
+    for p in plans {
+        p.start = match (profile, p.k0) {
+            (Profile::Ctx, Some(k)) => top - k,
+            _ => 0,
+        };
     }
 }
 
@@ -44,7 +71,7 @@ impl ComponentPlan {
 /// LoD 0 has its own section and k0 covers the tree nodes; in `ctx` LoD 0 rides in the passes
 /// (§9.3.2), so k0 covers every value and there is no LoD-0 section.
 pub fn plan(coeffs: &Coefficients, n0: usize, profile: Profile) -> Vec<ComponentPlan> {
-    coeffs
+    let mut plans: Vec<ComponentPlan> = coeffs
         .comps
         .iter()
         .map(|c| {
@@ -54,9 +81,11 @@ pub fn plan(coeffs: &Coefficients, n0: usize, profile: Profile) -> Vec<Component
             };
             let cmax = coded.iter().map(|v| v.unsigned_abs()).max().unwrap_or(0);
             let k0 = (cmax > 0).then(|| (31 - cmax.leading_zeros()) as u8);
-            ComponentPlan { lod0, k0 }
+            ComponentPlan { lod0, k0, start: 0 }
         })
-        .collect()
+        .collect();
+    align(&mut plans, profile);
+    plans
 }
 
 /// The LoD-0 values a component's passes carry: all of them in `ctx`, none in `paper`.
@@ -78,7 +107,7 @@ fn new_states(plans: &[ComponentPlan], tree: &EdgeTree, n0: usize, profile: Prof
 
 /// The number of passes a frame with these plans has.
 pub fn total_passes(plans: &[ComponentPlan]) -> u32 {
-    let tree = plans.iter().filter_map(|p| p.k0).map(|k| k as u32 + 1).max().unwrap_or(0);
+    let tree = plans.iter().filter_map(|p| p.k0.map(|k| p.start as u32 + k as u32 + 1)).max().unwrap_or(0);
     let lod0 = plans.iter().any(|p| p.lod0) as u32;
     tree.max(lod0)
 }
