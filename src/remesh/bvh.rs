@@ -8,7 +8,10 @@
 //! nodes and 9 triangles visited, close to the floor of a root-to-leaf descent) and not kept:
 //! f32 node boxes rounded outwards (32-byte nodes, half the traffic: no faster, so the cost is
 //! the work per node, not memory), and starting each subdivided vertex from the nearer of its
-//! two parents' triangles instead of the previous point's (1% faster).
+//! two parents' triangles instead of the previous point's (1% faster), and a hinted query that
+//! starts at the hint's leaf and climbs to the root, searching the siblings the bound still
+//! reaches (66.1 against 65.9 ms for the 75,782 points: the sphere around a point reaches
+//! several leaves anyway, so the descent is not what costs).
 //!
 //! This work is based on: C. Ericson, *Real-Time Collision Detection*, §5.1.5 (closest point on
 //! a triangle, Voronoi-region tests).
