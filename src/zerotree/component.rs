@@ -73,9 +73,10 @@ pub struct Refinement {
 
 /// The binary models of profile `ctx` (spec §9.3.5, §9.3.6), all two-rate [`BitModel`]s.
 ///
-/// A node's dominant symbol is binarised: a node not yet significant codes *significant?*,
-/// then either the sign or (with children) *zerotree?*; a node already significant codes only
-/// *zerotree?* (with children) or nothing (a leaf: its symbol can only be ZTR). Each binary
+/// A node's dominant symbol is binarised: a node not yet significant codes *zerotree?* if it
+/// has children, then (unless ZTR) *significant?* and, if significant, the sign; a node already
+/// significant codes only *zerotree?* (with children) or nothing (a leaf: its symbol can only
+/// be ZTR). Each binary
 /// decision has its own models, so the rare ones do not dilute the frequent ones, and binary
 /// models learn from the few thousand symbols of a frame far faster than 4-symbol counts.
 #[derive(Clone, Debug)]
