@@ -440,6 +440,8 @@ impl ComponentState {
 struct NodeCtx {
     /// The parent's state π (0 for a root), with its sign for the sign's context.
     pi: usize,
+    /// π′: π without the sign, for the node contexts (§9.3.5).
+    pi_unsigned: usize,
     /// min(level − 1, 3).
     level: usize,
     /// β: an earlier sibling new in this pass or, for a root, a significant neighbouring root.
@@ -453,9 +455,7 @@ struct NodeCtx {
 impl NodeCtx {
     #[inline]
     fn context(&self) -> usize {
-        // π′: the node contexts do not split by the parent's sign (§9.3.5); the sign's does.
-        let unsigned = if self.pi >= 5 { self.pi - 4 } else { self.pi };
-        CtxModels::node(unsigned, self.level, self.beta)
+        CtxModels::node(self.pi_unsigned, self.level, self.beta)
     }
 }
 
@@ -491,7 +491,7 @@ fn dominant_scan(
     let mut under = Siblings::default();
     for i in 0..tree.roots() {
         let beta = ctx && state.around[i].significant > 0;
-        let at = NodeCtx { pi: 0, level: 0, beta, forced: false, leaf };
+        let at = NodeCtx { pi: 0, pi_unsigned: 0, level: 0, beta, forced: false, leaf };
         let (sym, coded) = code(state, i, &at)?;
         if visited(state, tree, i, sym, coded, leaf, t, stats, &mut under)? {
             cur.push(i as u32);
@@ -536,6 +536,8 @@ where
     for &p in parents {
         let p = p as usize;
         let pi = if ctx { state.child_context[p] as usize } else { 0 };
+        // The node contexts do not split by the parent's sign; the sign's context does.
+        let pi_unsigned = if pi >= 5 { pi - 4 } else { pi };
         // A parent coded IZ (π = 2, 3, 4, 6, 7: visited, not new) owes a significant
         // descendant until a child is found that is not ZTR.
         let mut under = Siblings { new: false, owed: matches!(pi, 2..=4 | 6 | 7) };
@@ -543,7 +545,7 @@ where
         let last = kids.len().wrapping_sub(1);
         for (j, &c) in kids.iter().enumerate() {
             let c = c as usize;
-            let at = NodeCtx { pi, level, beta: under.new, forced: under.owed && j == last, leaf: LEAF };
+            let at = NodeCtx { pi, pi_unsigned, level, beta: under.new, forced: under.owed && j == last, leaf: LEAF };
             let (sym, coded) = code(state, c, &at)?;
             if visited(state, tree, c, sym, coded, LEAF, t, stats, &mut under)? {
                 next.push(c as u32);

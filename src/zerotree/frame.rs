@@ -40,10 +40,10 @@ pub struct ComponentPlan {
 }
 
 impl ComponentPlan {
-    /// The component's own pass index in frame pass `n`, if it has one there.
-    fn own_pass(&self, n: u32) -> Option<u32> {
+    /// The component's own pass index in frame pass `n` and its k0, if it has a pass there.
+    fn own_pass(&self, n: u32) -> Option<(u32, u32)> {
         let k = self.k0? as u32;
-        n.checked_sub(self.start as u32).filter(|&i| i <= k)
+        n.checked_sub(self.start as u32).filter(|&i| i <= k).map(|i| (i, k))
     }
     /// Whether pass `n` carries this component's dominant section.
     pub fn has_dominant(&self, n: u32) -> bool {
@@ -51,7 +51,7 @@ impl ComponentPlan {
     }
     /// Whether pass `n` carries this component's refinement section (its threshold is ≥ 2).
     pub fn has_refinement(&self, n: u32) -> bool {
-        self.own_pass(n).zip(self.k0).is_some_and(|(i, k)| i < k as u32)
+        self.own_pass(n).is_some_and(|(i, k)| i < k)
     }
 }
 

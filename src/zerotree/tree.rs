@@ -184,13 +184,6 @@ impl EdgeTree {
         &self.children[self.child_start[i] as usize..self.child_start[i + 1] as usize]
     }
 
-    /// Whether node `i` is a leaf (of level L): every coarser node has children, so this is an
-    /// index compare, not a child-list lookup.
-    #[inline]
-    pub fn is_leaf(&self, i: usize) -> bool {
-        i >= self.level_start[self.level_start.len().saturating_sub(2)]
-    }
-
     /// Number of levels L (the roots are level 1).
     pub fn levels(&self) -> usize {
         self.level_start.len() - 1
@@ -223,8 +216,10 @@ mod tests {
         for i in 5..21 {
             assert!(t.children(i).is_empty(), "level-L nodes are leaves");
         }
+        assert_eq!(t.levels(), 2);
         for i in 0..t.len() {
-            assert_eq!(t.is_leaf(i), t.children(i).is_empty(), "is_leaf of node {i}");
+            let last_level = i >= t.level_start[t.levels() - 1];
+            assert_eq!(last_level, t.children(i).is_empty(), "node {i}: leaves are exactly level L");
         }
     }
 
