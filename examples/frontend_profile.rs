@@ -40,7 +40,16 @@ fn main() {
             })
             .count()
     });
-    let (t_decimate, _) = best(n, || ztmesh::remesh::decimate(&clean, cfg.base).expect("decimate"));
+    let (t_decimate, base) = best(n, || ztmesh::remesh::decimate(&clean, cfg.base).expect("decimate"));
+    let base_grid: Vec<_> = base.positions.iter().map(|&p| grid.to_grid(p)).collect();
+    let (t_fit, _) =
+        best(n, || ztmesh::remesh::fit::fit_base(&base_grid, &base.faces, cfg.levels, &bvh, cfg.fit).expect("fit"));
+    let normals: Vec<_> = match &r.geometry.frames {
+        Some(f) => f.0.iter().map(|b| b[0]).collect(),
+        None => vec![glam::DVec3::ZERO; points.len()],
+    };
+    let (t_displace, _) =
+        best(n, || ztmesh::remesh::displace::displacements(&bvh, points, Some(&normals), cfg.displacement));
     let (t_wavelet, _) = best(n, || wavelet_stage(r.clone(), &cfg).expect("wavelet"));
     println!("| stage | ms (best of {n}) |\n|---|---:|");
     for (name, t) in [
@@ -48,6 +57,8 @@ fn main() {
         ("remesh stage (all)", t_remesh),
         ("  decimate", t_decimate),
         ("  BVH build", t_bvh),
+        ("  fit", t_fit),
+        (&format!("  displacements x{} ({})", points.len(), cfg.displacement.name()), t_displace),
         (&format!("  closest point x{} (no hint)", points.len()), t_plain),
         ("  closest point (previous answer as hint)", t_hinted),
         ("wavelet stage", t_wavelet),

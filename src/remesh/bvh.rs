@@ -1,21 +1,29 @@
-//! Exact closest point on a triangle mesh, over a bounding-volume hierarchy.
+//! Exact closest point on a triangle mesh, over a bounding-volume hierarchy and a cell grid.
 //!
 //! The BVH is built once per input frame by median splits on the longest axis (leaves of up to
 //! [`LEAF_SIZE`] triangles, nodes in one flat array, depth-first, for cache locality). A query
 //! descends nearer child first and prunes boxes farther than the best distance found so far.
 //!
-//! Measured on a basketball_player frame (75,782 level-3 points, about 0.8 µs per query: 26
-//! nodes and 9 triangles visited, close to the floor of a root-to-leaf descent) and not kept:
-//! f32 node boxes rounded outwards (32-byte nodes, half the traffic: no faster, so the cost is
-//! the work per node, not memory), and starting each subdivided vertex from the nearer of its
+//! Queries with a hint (closest point) or a seed (line) first try the cell grid of
+//! [`super::cells`]: the hint's distance bounds a ball, and only the triangles listed in the
+//! cells that ball overlaps can be nearer, so a local query skips the BVH's descent. A ball that
+//! spans too many cells goes to the BVH; either way the answer is exact. On a basketball_player
+//! frame this halves the front end's closest-point queries (75,782 level-3 points: 63 → 30 ms,
+//! 1.6 cells and a few dozen triangle boxes per query) and the normal-line queries with them.
+//!
+//! Measured on a basketball_player frame before the grid (75,782 level-3 points, about 0.8 µs per
+//! query: 26 nodes and 9 triangles visited, close to the floor of a root-to-leaf descent) and not
+//! kept: f32 node boxes rounded outwards (32-byte nodes, half the traffic: no faster, so the cost
+//! is the work per node, not memory), and starting each subdivided vertex from the nearer of its
 //! two parents' triangles instead of the previous point's (1% faster), and a hinted query that
 //! starts at the hint's leaf and climbs to the root, searching the siblings the bound still
 //! reaches (66.1 against 65.9 ms for the 75,782 points: the sphere around a point reaches
-//! several leaves anyway, so the descent is not what costs).
+//! several leaves anyway, and in a BVH, unlike a grid, no box's region is its own).
 //!
 //! This work is based on: C. Ericson, *Real-Time Collision Detection*, §5.1.5 (closest point on
 //! a triangle, Voronoi-region tests).
 
+use super::cells::{CellGrid, MAX_CELLS_PER_QUERY};
 use crate::mesh::Mesh;
 use glam::DVec3;
 
@@ -37,6 +45,10 @@ pub struct Bvh {
     tris: Vec<[DVec3; 3]>,
     /// The input face index of each stored triangle.
     order: Vec<u32>,
+    /// Each stored triangle's bounding box.
+    boxes: Vec<[DVec3; 2]>,
+    /// The same triangles binned into cells, for hinted queries (see [`super::cells`]).
+    cells: Option<CellGrid>,
 }
 
 /// The result of a closest-point query.
@@ -58,8 +70,13 @@ impl Bvh {
             build_node(&tris, &centroids, &mut ids, 0, &mut nodes);
         }
         // Store triangles in leaf order so a leaf's triangles are contiguous.
-        let tris = ids.iter().map(|&i| tris[i as usize]).collect();
-        Bvh { nodes, tris, order: ids }
+        let tris: Vec<[DVec3; 3]> = ids.iter().map(|&i| tris[i as usize]).collect();
+        let boxes: Vec<[DVec3; 2]> =
+            tris.iter().map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])]).collect();
+        let edges: f64 =
+            tris.iter().map(|t| (t[1] - t[0]).length() + (t[2] - t[1]).length() + (t[0] - t[2]).length()).sum();
+        let cells = CellGrid::build(&boxes, edges / (3 * tris.len()).max(1) as f64);
+        Bvh { nodes, tris, order: ids, boxes, cells }
     }
 
     /// Maps [`Closest::triangle`] (the BVH's storage order) to the input face index.
@@ -84,6 +101,9 @@ impl Bvh {
         if let Some(t) = hint.and_then(|h| self.tris.get(h as usize).map(|t| (h, t))) {
             let q = closest_on_triangle(p, t.1[0], t.1[1], t.1[2]);
             best = Closest { point: q, dist2: (q - p).length_squared(), triangle: t.0 };
+            if let Some(found) = self.closest_in_cells(p, best) {
+                return Some(found);
+            }
         }
         // Each entry carries its box distance, computed once when it was pushed.
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
@@ -126,6 +146,40 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// The closest point to `p` among the triangles in the cells that the ball of `best`'s
+    /// distance overlaps, starting from `best`; `None` when there is no grid or the ball spans
+    /// too many cells. Every triangle nearer than `best` has a point in that ball, so in one of
+    /// those cells: the answer is exact.
+    fn closest_in_cells(&self, p: DVec3, mut best: Closest) -> Option<Closest> {
+        let cells = self.cells.as_ref()?;
+        let consider = |t: u32, best: &mut Closest| {
+            let b = &self.boxes[t as usize];
+            if box_dist2_of(b[0], b[1], p) < best.dist2 {
+                let [a, b, c] = self.tris[t as usize];
+                let q = closest_on_triangle(p, a, b, c);
+                let d2 = (q - p).length_squared();
+                if d2 < best.dist2 {
+                    *best = Closest { point: q, dist2: d2, triangle: t };
+                }
+            }
+        };
+        // The point's own cell first: its triangles usually shrink the ball to inside it.
+        let home = cells.cell_of(p);
+        for &t in cells.triangles(home).iter().chain(cells.oversized()) {
+            consider(t, &mut best);
+        }
+        // Widened a little so that rounding in p ± r never excludes a cell.
+        let r = best.dist2.sqrt() * (1.0 + 1e-9) + 1e-12;
+        let range = cells.range(p - r, p + r);
+        if range.len() > MAX_CELLS_PER_QUERY {
+            return None;
+        }
+        cells.for_each_triangle_except(range, home, |t| consider(t, &mut best));
+        Some(best)
+    }
+}
+
 /// The result of a line query: the hit nearest the origin along `o + t·dir`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LineHit {
@@ -159,6 +213,9 @@ impl Bvh {
             best = Some(LineHit { t: s, triangle: k });
             reach = s.abs();
         }
+        if let Some(found) = self.nearest_on_line_in_cells(o, dir, inv, reach, best) {
+            return found;
+        }
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
@@ -189,18 +246,66 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// [`Bvh::nearest_on_line_seeded`] over the cells that the segment `|t| ≤ reach` overlaps,
+    /// from `best` (the seed's hit); `None` when there is no grid or the segment's box spans too
+    /// many cells. Every hit within reach is on a triangle listed in one of those cells.
+    fn nearest_on_line_in_cells(
+        &self,
+        o: DVec3,
+        dir: DVec3,
+        inv: DVec3,
+        mut reach: f64,
+        mut best: Option<LineHit>,
+    ) -> Option<Option<LineHit>> {
+        let cells = self.cells.as_ref()?;
+        if !reach.is_finite() {
+            return None;
+        }
+        let half = (dir * reach).abs() * (1.0 + 1e-9) + DVec3::splat(1e-12);
+        let range = cells.range(o - half, o + half);
+        if range.len() > MAX_CELLS_PER_QUERY {
+            return None;
+        }
+        let mut consider = |t: u32| {
+            let b = &self.boxes[t as usize];
+            if !slab_overlaps_box(b[0], b[1], o, inv, reach) {
+                return;
+            }
+            let [a, b, c] = self.tris[t as usize];
+            if let Some(s) = line_triangle(o, dir, a, b, c)
+                && s.abs() <= reach
+                && best.is_none_or(|h| s.abs() < h.t.abs())
+            {
+                best = Some(LineHit { t: s, triangle: t });
+                reach = s.abs();
+            }
+        };
+        cells.for_each_triangle_except(range, usize::MAX, &mut consider);
+        for &t in cells.oversized() {
+            consider(t);
+        }
+        Some(best)
+    }
+}
+
 /// Whether the segment `o + t·dir`, `t ∈ [−reach, reach]`, meets the node's box (slab test;
 /// `inv` is `1/dir` componentwise, infinite for a zero component).
 fn slab_overlaps(n: &Node, o: DVec3, inv: DVec3, reach: f64) -> bool {
+    slab_overlaps_box(n.lo, n.hi, o, inv, reach)
+}
+
+#[inline]
+fn slab_overlaps_box(blo: DVec3, bhi: DVec3, o: DVec3, inv: DVec3, reach: f64) -> bool {
     let (mut lo, mut hi) = (-reach, reach);
     for k in 0..3 {
         if inv[k].is_infinite() {
-            if o[k] < n.lo[k] || o[k] > n.hi[k] {
+            if o[k] < blo[k] || o[k] > bhi[k] {
                 return false;
             }
             continue;
         }
-        let (a, b) = ((n.lo[k] - o[k]) * inv[k], (n.hi[k] - o[k]) * inv[k]);
+        let (a, b) = ((blo[k] - o[k]) * inv[k], (bhi[k] - o[k]) * inv[k]);
         lo = lo.max(a.min(b));
         hi = hi.min(a.max(b));
     }
@@ -231,7 +336,12 @@ fn line_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f
 }
 
 fn box_dist2(n: &Node, p: DVec3) -> f64 {
-    let d = (n.lo - p).max(DVec3::ZERO).max(p - n.hi);
+    box_dist2_of(n.lo, n.hi, p)
+}
+
+#[inline]
+fn box_dist2_of(lo: DVec3, hi: DVec3, p: DVec3) -> f64 {
+    let d = (lo - p).max(DVec3::ZERO).max(p - hi);
     d.length_squared()
 }
 
@@ -412,6 +522,104 @@ mod tests {
         let h = bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 2.0).unwrap();
         assert!((h.t.abs() - 1.0).abs() < 0.05, "{}", h.t);
         assert!(bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 0.5).is_none());
+    }
+
+    fn brute_closest(m: &Mesh, p: DVec3) -> f64 {
+        m.faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|v| m.positions[v as usize]);
+                (closest_on_triangle(p, a, b, c) - p).length_squared()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// A fine sphere with one large triangle through it, which is too big for the cells and
+    /// goes on the oversized list.
+    fn sphere_with_a_big_triangle() -> Mesh {
+        let mut m = icosphere(4);
+        let n = m.positions.len() as u32;
+        m.positions.extend([DVec3::new(-3.0, -3.0, 0.1), DVec3::new(3.0, -3.0, 0.1), DVec3::new(0.0, 3.0, 0.1)]);
+        m.faces.push([n, n + 1, n + 2]);
+        m
+    }
+
+    /// The cell path (a near hint, as the front end's coherent queries have) gives the exact
+    /// closest distance, oversized triangles included, and is taken for such queries.
+    #[test]
+    fn verify_cell_queries_against_brute_force() {
+        let m = sphere_with_a_big_triangle();
+        let bvh = Bvh::build(&m);
+        assert!(bvh.cells.as_ref().is_some_and(|c| c.oversized().len() == 1), "the big triangle is oversized");
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut in_cells, mut hint) = (0, None);
+        for _ in 0..400 {
+            let dir = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X);
+            let p = dir * (1.0 + 0.05 * rnd());
+            let want = brute_closest(&m, p);
+            let got = bvh.closest_hinted(p, hint).unwrap();
+            assert!((got.dist2 - want).abs() < 1e-12, "{} vs {want}", got.dist2);
+            if let Some(h) = hint {
+                let t = bvh.tris[h as usize];
+                let q = closest_on_triangle(p, t[0], t[1], t[2]);
+                let start = Closest { point: q, dist2: (q - p).length_squared(), triangle: h };
+                if let Some(c) = bvh.closest_in_cells(p, start) {
+                    assert!((c.dist2 - want).abs() < 1e-12, "cells {} vs {want}", c.dist2);
+                    in_cells += 1;
+                }
+            }
+            // The hint for the next point is this point's answer: next points are nearby.
+            hint = Some(got.triangle);
+            if rnd() < -0.9 {
+                hint = None;
+            }
+        }
+        assert!(in_cells > 50, "the cell path must be exercised ({in_cells})");
+        // Points on the big triangle's plane far outside the sphere find the big triangle.
+        let c = bvh.closest_hinted(DVec3::new(2.0, -2.5, 0.3), Some(0)).unwrap();
+        assert!((c.dist2 - 0.04).abs() < 1e-12, "{}", c.dist2);
+    }
+
+    #[test]
+    fn verify_cell_line_queries_against_brute_force() {
+        let m = sphere_with_a_big_triangle();
+        let bvh = Bvh::build(&m);
+        let mut s = 3u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut hits, mut in_cells) = (0, 0);
+        for _ in 0..400 {
+            let o = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X) * (1.0 + 0.1 * rnd());
+            let dir = (o.normalize() + 0.3 * DVec3::new(rnd(), rnd(), rnd())).normalize_or(DVec3::Z);
+            let reach = 0.05 + 0.1 * rnd().abs();
+            let want = m
+                .faces
+                .iter()
+                .filter_map(|f| {
+                    let [a, b, c] = f.map(|v| m.positions[v as usize]);
+                    line_triangle(o, dir, a, b, c)
+                })
+                .filter(|t| t.abs() <= reach)
+                .map(f64::abs)
+                .min_by(f64::total_cmp);
+            let got = bvh.nearest_on_line(o, dir, reach).map(|h| h.t.abs());
+            assert_eq!(got.is_some(), want.is_some(), "{got:?} vs {want:?}");
+            if let (Some(g), Some(w)) = (got, want) {
+                assert!((g - w).abs() < 1e-12, "{g} vs {w}");
+                hits += 1;
+            }
+            if let Some(c) = bvh.nearest_on_line_in_cells(o, dir, dir.recip(), reach, None) {
+                assert_eq!(c.map(|h| h.t.abs()).is_some(), want.is_some());
+                in_cells += 1;
+            }
+        }
+        assert!(hits > 100 && in_cells > 100, "hits {hits}, cell queries {in_cells}");
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //!   along the normal).
 
 pub mod bvh;
+pub mod cells;
 pub mod decimate;
 pub mod displace;
 pub mod fit;
