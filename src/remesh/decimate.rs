@@ -22,7 +22,8 @@
 //!   a sliver is refused, so the base has no flipped or degenerate faces.
 //!
 //! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
-//! skipped when either has changed since (a fresh entry was pushed then); when the heap runs dry
+//! skipped when either has changed since (a fresh entry was pushed then); stale entries are also
+//! swept out in bulk whenever they may outnumber the live ones. When the heap runs dry
 //! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
 //! until a pass makes no progress.
 //!
@@ -33,7 +34,10 @@
 //!   frame and half the time on igea_134k, bits within ±1.2%, but fitting then no longer beat no
 //!   fitting on every row (+1.4% BD-rate on mitch at 3%, L = 2);
 //! - a lazy heap that keeps old costs as lower bounds: no faster (the re-pushes at pop cost what
-//!   the saved pushes did).
+//!   the saved pushes did);
+//! - a 4-ary heap (half the levels per pop), with entries as one 128-bit key: no faster, or
+//!   slower (the cost is the unpredictable comparisons, not the cache misses), until the stale
+//!   entries were swept out in bulk.
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
 //! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
@@ -399,7 +403,23 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
                 }
             }
         }
+        let mut wait_for = 0;
         while c.live_faces > target {
+            // Most entries go stale before they come out (an end point moved since): about nine
+            // in ten on a capture frame. When the heap holds more than two entries per face
+            // (there are about 1.5 edges per face), the stale ones are dropped at once instead
+            // of popped one by one, which leaves the pop order of the live ones as it was: on a
+            // basketball_player frame 37 k pops instead of 178 k, and 82 → 65 ms. Where that
+            // drops under a quarter of them (a mesh with more live edges than that: up to three
+            // per face), the next drop waits until the heap has doubled, which keeps the cost
+            // amortised linear.
+            if heap.len() > (2 * c.live_faces + 1024).max(wait_for) {
+                let before = heap.len();
+                heap.retain(|Reverse((_, a, b, va, vb))| {
+                    c.version[*a as usize] == *va && c.version[*b as usize] == *vb
+                });
+                wait_for = if 4 * heap.len() > 3 * before { 2 * heap.len() } else { 0 };
+            }
             let Some(Reverse((key, a, b, va, vb))) = heap.pop() else { break };
             if c.version[a as usize] != va || c.version[b as usize] != vb {
                 continue;
