@@ -116,8 +116,9 @@ impl CellGrid {
 
     fn index(&self, x: f64, axis: usize) -> u32 {
         // Monotone in x, so a box and a point inside it always share a cell; NaN goes to 0.
-        let i = ((x - self.origin[axis]) * self.inv_side).floor();
-        (i.max(0.0) as u32).min(self.dims[axis] - 1)
+        // (Truncation is the floor once negatives are clamped, and no libm call.)
+        let i = ((x - self.origin[axis]) * self.inv_side).max(0.0);
+        (i as u32).min(self.dims[axis] - 1)
     }
 
     /// The cells that the box `[lo, hi]` overlaps, clamped to the grid.

@@ -36,8 +36,7 @@
 //! - a lazy heap that keeps old costs as lower bounds: no faster (the re-pushes at pop cost what
 //!   the saved pushes did);
 //! - a 4-ary heap (half the levels per pop), with entries as one 128-bit key: no faster, or
-//!   slower (the cost is the unpredictable comparisons, not the cache misses), until the stale
-//!   entries were swept out in bulk.
+//!   slower (the cost is the unpredictable comparisons, not the cache misses).
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
 //! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
@@ -115,8 +114,17 @@ struct Collapser {
     /// Whether each vertex has a boundary edge (kept up to date for collapse targets).
     boundary: Vec<bool>,
     /// Neighbour buffers reused by [`Collapser::plan`].
-    scratch: std::cell::RefCell<(Neighbours, Neighbours)>,
+    scratch: std::cell::RefCell<(Neighbours, Neighbours, Vec<RingFace>)>,
     live_faces: usize,
+}
+
+/// A face around a collapsing edge but not on it, as [`Collapser::keeps_faces`] checks it: its
+/// corners, which corner moves, and its normal (unnormalised) and that normal's length now.
+struct RingFace {
+    corners: [DVec3; 3],
+    moving: usize,
+    normal: DVec3,
+    length: f64,
 }
 
 /// A legal collapse of `from` into `into`, to `to`.
@@ -272,7 +280,7 @@ impl Collapser {
         let shared = &shared_arr[..ns];
         let boundary_edge = ns == 1;
         let mut scratch = self.scratch.borrow_mut();
-        let (na, nb) = &mut *scratch;
+        let (na, nb, ring) = &mut *scratch;
         self.neighbours_into(a, na);
         self.neighbours_into(b, nb);
         let (a_bnd, b_bnd) = (Self::on_boundary(na), Self::on_boundary(nb));
@@ -313,38 +321,41 @@ impl Collapser {
                 return None;
             }
         }
-        drop(scratch);
+        // The faces around the edge, set up once for all the candidate positions.
+        ring.clear();
+        for v in [a, b] {
+            for t in self.live_around(v) {
+                if shared.contains(&t) {
+                    continue;
+                }
+                let f = self.faces[t as usize];
+                let corners = f.map(|w| self.pos[w as usize]);
+                let moving = f.iter().position(|&w| w == a || w == b).expect("a face around a or b");
+                let normal = (corners[1] - corners[0]).cross(corners[2] - corners[0]);
+                ring.push(RingFace { corners, moving, normal, length: normal.length() });
+            }
+        }
         let mut q = self.quadric[a as usize];
         q.add(&self.quadric[b as usize]);
         let (cands, n) = self.candidates(a, b, &q, a_bnd, b_bnd);
         cands[..n]
             .iter()
             .copied()
-            .filter(|&(from, into, to)| self.keeps_faces(from, into, to, shared))
+            .filter(|&(_, _, to)| Self::keeps_faces(ring, to))
             .map(|(from, into, to)| Plan { from, into, to, cost: q.error(to) })
             .min_by(|x, y| x.cost.total_cmp(&y.cost))
     }
 
-    /// Whether moving `from` and `into` to `to` keeps every other face around them facing the
-    /// same way and of non-zero area.
-    fn keeps_faces(&self, from: u32, into: u32, to: DVec3, shared: &[u32]) -> bool {
-        for v in [from, into] {
-            for t in self.live_around(v) {
-                if shared.contains(&t) {
-                    continue;
-                }
-                let f = self.faces[t as usize];
-                let p = f.map(|w| self.pos[w as usize]);
-                let q = f.map(|w| if w == from || w == into { to } else { self.pos[w as usize] });
-                let n0 = (p[1] - p[0]).cross(p[2] - p[0]);
-                let n1 = (q[1] - q[0]).cross(q[2] - q[0]);
-                let (l0, l1) = (n0.length(), n1.length());
-                if l1 <= 1e-3 * l0 || n0.dot(n1) < MIN_NORMAL_COS * l0 * l1 {
-                    return false;
-                }
-            }
-        }
-        true
+    /// Whether moving the edge's end points to `to` keeps every other face around them (`ring`)
+    /// facing the same way and of non-zero area.
+    fn keeps_faces(ring: &[RingFace], to: DVec3) -> bool {
+        ring.iter().all(|r| {
+            let mut q = r.corners;
+            q[r.moving] = to;
+            let n1 = (q[1] - q[0]).cross(q[2] - q[0]);
+            let (l0, l1) = (r.length, n1.length());
+            !(l1 <= 1e-3 * l0 || r.normal.dot(n1) < MIN_NORMAL_COS * l0 * l1)
+        })
     }
 
     fn apply(&mut self, p: &Plan) {
@@ -370,7 +381,6 @@ impl Collapser {
         self.quadric[into as usize].add(&qf);
         self.version[from as usize] = u32::MAX;
         self.version[into as usize] += 1;
-        self.boundary[into as usize] = Self::on_boundary(&self.neighbours(into));
     }
 }
 
@@ -432,7 +442,9 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
             }
             c.apply(&plan);
             let v = plan.into;
-            for (w, _) in c.neighbours(v) {
+            let around = c.neighbours(v);
+            c.boundary[v as usize] = Collapser::on_boundary(&around);
+            for (w, _) in around {
                 let (x, y) = if v < w { (v, w) } else { (w, v) };
                 push_edge(&c, &mut heap, x, y, c.estimate(x, y));
             }
