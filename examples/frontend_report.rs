@@ -9,7 +9,8 @@
 //!
 //! `cargo run --release --example frontend_report -- [SEQUENCE_DIR ...] [--frames N]
 //!  [--ratios 0.03,0.06,0.12] [--levels 2,3] [--qp 16]
-//!  [--variants nofit-closest,nofit-normal,fit-closest,fit-normal]` (the first is the BD anchor)
+//!  [--variants nofit-closest,nofit-normal,fit-closest,fit-normal,fit3-normal,fitl3-normal]`
+//!  (the first is the BD anchor)
 //!  [--time-only] (only the ms column, with nothing else measured)
 //!
 //! Defaults: basketball_player and mitch from ../shared/data/dynamic, every frame.
@@ -30,7 +31,7 @@ struct Variant {
 }
 
 const FIT: FitConfig = FitConfig { iterations: 2, level: 2 };
-const VARIANTS: [(&str, Variant); 4] = [
+const VARIANTS: [(&str, Variant); 6] = [
     (
         "nofit-closest",
         Variant { name: "no fit, closest", fit: FitConfig::OFF, displacement: DisplacementMethod::Closest },
@@ -38,6 +39,22 @@ const VARIANTS: [(&str, Variant); 4] = [
     ("nofit-normal", Variant { name: "no fit, normal", fit: FitConfig::OFF, displacement: DisplacementMethod::Normal }),
     ("fit-closest", Variant { name: "fit, closest", fit: FIT, displacement: DisplacementMethod::Closest }),
     ("fit-normal", Variant { name: "fit, normal", fit: FIT, displacement: DisplacementMethod::Normal }),
+    (
+        "fit3-normal",
+        Variant {
+            name: "fit (3 rounds), normal",
+            fit: FitConfig { iterations: 3, level: 2 },
+            displacement: DisplacementMethod::Normal,
+        },
+    ),
+    (
+        "fitl3-normal",
+        Variant {
+            name: "fit (level 3), normal",
+            fit: FitConfig { iterations: 2, level: 3 },
+            displacement: DisplacementMethod::Normal,
+        },
+    ),
 ];
 
 /// One frame at one setting: per pass (bits, D1, D2), front-end ms, tangential share parts.

@@ -230,6 +230,10 @@ struct CodecArgs {
     /// Base-mesh fitting rounds (0: no fitting; the base stays where decimation put it).
     #[arg(long, default_value_t = 2)]
     fit_iterations: u8,
+    /// Subdivision level the fit measures the surface on, in [1, 6], capped by --levels (2: a
+    /// quarter of the level-3 queries; 3 fits a little closer at L = 3 for more time).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=6))]
+    fit_level: u8,
     /// How subdivided vertices find the input surface: along their normal (falling back to the
     /// closest point), or the closest point.
     #[arg(long, value_enum, default_value = "normal")]
@@ -277,7 +281,7 @@ impl CodecArgs {
                 ProfileArg::Ctx => ztmesh::zerotree::Profile::Ctx,
                 ProfileArg::Paper => ztmesh::zerotree::Profile::Paper,
             },
-            fit: ztmesh::remesh::FitConfig { iterations: self.fit_iterations, ..Default::default() },
+            fit: ztmesh::remesh::FitConfig { iterations: self.fit_iterations, level: self.fit_level },
             displacement: match self.displace {
                 DisplaceArg::Normal => ztmesh::remesh::DisplacementMethod::Normal,
                 DisplaceArg::Closest => ztmesh::remesh::DisplacementMethod::Closest,
@@ -599,6 +603,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "passes" => codec.passes = Some(n()? as u32),
                         "update_weight" => codec.update_weight = f()? as f32,
                         "fit_iterations" => codec.fit_iterations = n()? as u8,
+                        "fit_level" => match n()? {
+                            l @ 1..=6 => codec.fit_level = l as u8,
+                            _ => return Err(bad(&k, v)),
+                        },
                         "displace" => {
                             codec.displace = match s()?.as_str() {
                                 "normal" => DisplaceArg::Normal,

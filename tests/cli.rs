@@ -80,3 +80,29 @@ fn closed_stdout_ends_quietly() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--fit-level` reaches the fit: at L = 3, fitting on level 3 instead of the default 2 moves
+/// the base, so the stream differs; an out-of-range level is refused by name.
+#[test]
+fn fit_level_is_honoured_and_checked() {
+    let d = common::fresh_dir("cli_fit_level");
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
+    let enc = |out: &str, extra: &[&str]| {
+        let mut args = vec!["encode", &p("f.ply")].into_iter().map(String::from).collect::<Vec<_>>();
+        args.extend(["-o".into(), p(out), "--levels".into(), "3".into(), "--base-faces".into(), "120".into()]);
+        args.extend(extra.iter().map(|s| s.to_string()));
+        ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    for (out, extra) in
+        [("l2.ztm", &[][..]), ("l2b.ztm", &["--fit-level", "2"][..]), ("l3.ztm", &["--fit-level", "3"][..])]
+    {
+        let (ok, log) = enc(out, extra);
+        assert!(ok, "{log}");
+    }
+    let read = |s: &str| std::fs::read(p(s)).unwrap();
+    assert_eq!(read("l2.ztm"), read("l2b.ztm"), "2 is the default");
+    assert_ne!(read("l2.ztm"), read("l3.ztm"), "level 3 fits a different base");
+    let (ok, log) = enc("bad.ztm", &["--fit-level", "0"]);
+    assert!(!ok && log.contains("fit-level"), "{log}");
+}
