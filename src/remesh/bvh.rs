@@ -267,9 +267,12 @@ impl Bvh {
         if range.len() > MAX_CELLS_PER_QUERY {
             return None;
         }
+        let (seg_lo, seg_hi) = (o - half, o + half);
         let mut consider = |t: u32| {
             let b = &self.boxes[t as usize];
-            if !slab_overlaps_box(b[0], b[1], o, inv, reach) {
+            // The segment's box first (most of a cell's triangles are outside it), then the
+            // slab test at the current reach.
+            if !(b[0].cmple(seg_hi) & b[1].cmpge(seg_lo)).all() || !slab_overlaps_box(b[0], b[1], o, inv, reach) {
                 return;
             }
             let [a, b, c] = self.tris[t as usize];
