@@ -37,36 +37,65 @@ fn frames(seq: &str, n: usize) -> Vec<PathBuf> {
     v
 }
 
+/// Per budget fraction, the pass cut and the sub-pass cut of every frame, summed.
+fn measure_budgets(parts_of: &[(FrameParts, Mesh)], fractions: &[f64]) -> Vec<Row> {
+    let mut rows = vec![Row::default(); fractions.len()];
+    for (parts, lossless) in parts_of {
+        let full = truncate::frame_bytes(0, parts, parts.passes.len());
+        for (row, frac) in rows.iter_mut().zip(fractions) {
+            let budget = Budget::BytesPerFrame((full as f64 * frac) as u64);
+            let k = truncate::passes_to_keep(0, parts, budget);
+            let pass_cut = truncate::cut(parts, k);
+            let sub_cut = truncate::cut_to_budget(0, parts, budget);
+            let measure = |p: &FrameParts| {
+                let d = decode_frame(&p.join(usize::MAX), &DecodeOptions::default()).expect("cut decodes");
+                (truncate::frame_bytes(0, p, p.passes.len()) as f64, vertex_psnr(&d.mesh, lossless))
+            };
+            let (pb, pp) = measure(&pass_cut);
+            let (sb, sp) = measure(&sub_cut.parts);
+            *row = Row(row.0 + pb, row.1 + pp, row.2 + sb, row.3 + sp, row.4 + (sub_cut.sections > 0) as usize);
+        }
+    }
+    rows
+}
+
+/// BD-rate of the sub-pass curve against the pass-cut curve (mean curves, both monotone in
+/// budget, below the lossless clip).
+fn bd(rows: &[Row], m: f64) -> String {
+    let curve = |col: fn(&Row) -> (f64, f64)| {
+        let pts: Vec<(f64, f64)> = rows.iter().map(col).map(|(b, p)| (b / m, p / m)).collect();
+        pts.into_iter().filter(|p| p.1 < ztmesh::metrics::PSNR_CLIP - 1.0).unzip::<f64, f64, Vec<f64>, Vec<f64>>()
+    };
+    let (pr, pp) = curve(|r| (r.0, r.1));
+    let (sr, sp) = curve(|r| (r.2, r.3));
+    match bdrate::bd_rate(&pr, &pp, &sr, &sp, bdrate::Fit::Pchip) {
+        Ok(bd) => format!("{:+.1}%", bd * 100.0),
+        Err(e) => format!("n/a ({e:?})"),
+    }
+}
+
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5);
     let cfg = EncoderConfig::default();
+    // Budgets every 2.5%, for a BD-rate that does not hang on the few budgets of the table.
+    let dense: Vec<f64> = (1..40).map(|k| k as f64 * 0.025).collect();
     println!(
         "| sequence | budget (% of full) | pass cut: bytes | pass cut: PSNR (dB) | sub-pass cut: bytes | sub-pass cut: PSNR (dB) | frames cut mid-pass |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for seq in ["basketball_player", "mitch"] {
         let files = frames(seq, n);
-        let mut rows = vec![Row::default(); FRACTIONS.len()];
-        for f in &files {
-            let mesh = ztmesh::mesh::load(f).expect("load");
-            let parts = FrameParts::split(&encode_frame(&mesh, &cfg).expect("encode").bytes).expect("split");
-            let lossless = decode_frame(&parts.join(usize::MAX), &DecodeOptions::default()).expect("decode").mesh;
-            let full = truncate::frame_bytes(0, &parts, parts.passes.len());
-            for (row, frac) in rows.iter_mut().zip(FRACTIONS) {
-                let budget = Budget::BytesPerFrame((full as f64 * frac) as u64);
-                let k = truncate::passes_to_keep(0, &parts, budget);
-                let pass_cut = truncate::cut(&parts, k);
-                let sub_cut = truncate::cut_to_budget(0, &parts, budget);
-                let measure = |p: &FrameParts| {
-                    let d = decode_frame(&p.join(usize::MAX), &DecodeOptions::default()).expect("cut decodes");
-                    (truncate::frame_bytes(0, p, p.passes.len()) as f64, vertex_psnr(&d.mesh, &lossless))
-                };
-                let (pb, pp) = measure(&pass_cut);
-                let (sb, sp) = measure(&sub_cut.parts);
-                *row = Row(row.0 + pb, row.1 + pp, row.2 + sb, row.3 + sp, row.4 + (sub_cut.sections > 0) as usize);
-            }
-        }
+        let coded: Vec<(FrameParts, Mesh)> = files
+            .iter()
+            .map(|f| {
+                let mesh = ztmesh::mesh::load(f).expect("load");
+                let parts = FrameParts::split(&encode_frame(&mesh, &cfg).expect("encode").bytes).expect("split");
+                let lossless = decode_frame(&parts.join(usize::MAX), &DecodeOptions::default()).expect("decode").mesh;
+                (parts, lossless)
+            })
+            .collect();
         let m = files.len().max(1) as f64;
+        let rows = measure_budgets(&coded, &FRACTIONS);
         for (r, frac) in rows.iter().zip(FRACTIONS) {
             println!(
                 "| {seq} | {:.0} | {:.0} | {:.2} | {:.0} | {:.2} | {} of {} |",
@@ -79,16 +108,14 @@ fn main() {
                 files.len()
             );
         }
-        // BD-rate over the mean curves (both monotone in budget), below the lossless clip.
-        let curve = |col: fn(&Row) -> (f64, f64)| {
-            let pts: Vec<(f64, f64)> = rows.iter().map(col).map(|(b, p)| (b / m, p / m)).collect();
-            pts.into_iter().filter(|p| p.1 < ztmesh::metrics::PSNR_CLIP - 1.0).unzip::<f64, f64, Vec<f64>, Vec<f64>>()
-        };
-        let (pr, pp) = curve(|r| (r.0, r.1));
-        let (sr, sp) = curve(|r| (r.2, r.3));
-        match bdrate::bd_rate(&pr, &pp, &sr, &sp, bdrate::Fit::Pchip) {
-            Ok(bd) => println!("| {seq} | BD-rate, sub-pass vs pass cuts | | | | {:+.1}% | |", bd * 100.0),
-            Err(e) => println!("| {seq} | BD-rate | | | | n/a ({e:?}) | |"),
-        }
+        println!("| {seq} | BD-rate, sub-pass vs pass cuts | | | | {} | |", bd(&rows, m));
+        let dense_rows = measure_budgets(&coded, &dense);
+        let mid: usize = dense_rows.iter().map(|r| r.4).sum();
+        println!(
+            "| {seq} | BD-rate over {} budgets, 2.5% apart ({mid} of {} cuts mid-pass) | | | | {} | |",
+            dense.len(),
+            dense.len() * files.len(),
+            bd(&dense_rows, m)
+        );
     }
 }
