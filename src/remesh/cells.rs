@@ -10,7 +10,7 @@
 //! Limits (a query outside them goes to the BVH, so the answer never depends on the grid):
 //! - the grid has at most [`CELLS_PER_TRIANGLE`] cells per triangle, and a triangle is listed
 //!   in at most [`MAX_CELLS_PER_TRIANGLE`] cells, so its memory is linear in the mesh (at most
-//!   about 320 bytes per triangle, typically under 100);
+//!   about 290 bytes per triangle, typically under 50);
 //! - a triangle whose box overlaps more than [`MAX_CELLS_PER_TRIANGLE`] cells is not listed in
 //!   cells but on one *oversized* list that every query scans; when that list is longer than
 //!   [`MAX_OVERSIZED`], there is no grid;
@@ -19,7 +19,7 @@
 use glam::DVec3;
 
 /// The grid is sized for at most this many cells per triangle.
-pub const CELLS_PER_TRIANGLE: usize = 16;
+pub const CELLS_PER_TRIANGLE: usize = 8;
 /// A triangle overlapping more cells than this goes on the oversized list.
 pub const MAX_CELLS_PER_TRIANGLE: usize = 64;
 /// More oversized triangles than this and the mesh gets no grid.
