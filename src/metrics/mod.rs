@@ -4,7 +4,11 @@
 //! Both meshes are sampled ([`sample`]); each direction A→B measures every sample of A against
 //! B, either against B's nearest *sample* (as mpeg-pcc-mmetric / pc_error do) or against the exact
 //! closest point of B's *surface*. D1 is the squared distance; D2 is the squared projection of
-//! the error on B's normal there. The symmetric MSE is the worse of the two directions, and
+//! the error on B's normal there. (On the surface, where the closest point is on an edge or a
+//! vertex, several triangles are exactly as near and "the normal there" is a choice: D2 takes
+//! the normal of the first of them in the BVH's storage order, whatever the search visits
+//! first. On a basketball_player frame against its decode, exact-mode D2 moved by 0.35 dB
+//! between tie rules, D1 not at all.) The symmetric MSE is the worse of the two directions, and
 //! `PSNR = 10·log10(3·p² / MSE)`, p the largest side of the reference's bounding box unless
 //! given, clipped at 99.99 dB as the CTC tools do.
 

@@ -60,6 +60,18 @@ pub struct Closest {
     pub triangle: u32,
 }
 
+impl Closest {
+    /// Whether triangle `t` at squared distance `d2` is the better answer: nearer, or as near
+    /// and earlier in storage order. Exact ties are common (a closest point on a vertex or an
+    /// edge is as near on every triangle around it), and breaking them by index makes the
+    /// answer, the triangle included, the same whatever the search visits first: the BVH, the
+    /// cells, any hint. (D2 PSNR takes that triangle's normal.)
+    #[inline]
+    fn beaten_by(&self, d2: f64, t: u32) -> bool {
+        d2 < self.dist2 || (d2 == self.dist2 && t < self.triangle)
+    }
+}
+
 impl Bvh {
     pub fn build(mesh: &Mesh) -> Bvh {
         let tris: Vec<[DVec3; 3]> = mesh.faces.iter().map(|f| f.map(|v| mesh.positions[v as usize])).collect();
@@ -92,7 +104,8 @@ impl Bvh {
     /// [`Bvh::closest`], starting from the distance to triangle `hint` (an index into this
     /// BVH's order, as [`Closest::triangle`] gives): a near guess, such as the answer for a
     /// neighbouring point, bounds the search from the start and prunes most of the tree. The
-    /// distance found is the same; among triangles at exactly the same distance the hint wins.
+    /// answer is the same with any hint or none: the nearest triangle, and among triangles at
+    /// exactly the same distance the first in storage order.
     pub fn closest_hinted(&self, p: DVec3, hint: Option<u32>) -> Option<Closest> {
         if self.nodes.is_empty() {
             return None;
@@ -111,7 +124,7 @@ impl Bvh {
         while sp > 0 {
             sp -= 1;
             let (at, d2) = stack[sp];
-            if d2 >= best.dist2 {
+            if d2 > best.dist2 {
                 continue;
             }
             let node = &self.nodes[at as usize];
@@ -120,7 +133,7 @@ impl Bvh {
                 for (k, t) in self.tris[first..first + node.count as usize].iter().enumerate() {
                     let q = closest_on_triangle(p, t[0], t[1], t[2]);
                     let d2 = (q - p).length_squared();
-                    if d2 < best.dist2 {
+                    if best.beaten_by(d2, (first + k) as u32) {
                         best = Closest { point: q, dist2: d2, triangle: (first + k) as u32 };
                     }
                 }
@@ -131,11 +144,11 @@ impl Bvh {
                 // out of reach is not pushed at all.
                 let (near, far) = if dl <= dr { ((left, dl), (right, dr)) } else { ((right, dr), (left, dl)) };
                 if sp + 2 <= stack.len() {
-                    if far.1 < best.dist2 {
+                    if far.1 <= best.dist2 {
                         stack[sp] = far;
                         sp += 1;
                     }
-                    if near.1 < best.dist2 {
+                    if near.1 <= best.dist2 {
                         stack[sp] = near;
                         sp += 1;
                     }
@@ -155,11 +168,11 @@ impl Bvh {
         let cells = self.cells.as_ref()?;
         let consider = |t: u32, best: &mut Closest| {
             let b = &self.boxes[t as usize];
-            if box_dist2_of(b[0], b[1], p) < best.dist2 {
+            if box_dist2_of(b[0], b[1], p) <= best.dist2 {
                 let [a, b, c] = self.tris[t as usize];
                 let q = closest_on_triangle(p, a, b, c);
                 let d2 = (q - p).length_squared();
-                if d2 < best.dist2 {
+                if best.beaten_by(d2, t) {
                     *best = Closest { point: q, dist2: d2, triangle: t };
                 }
             }
@@ -585,6 +598,36 @@ mod tests {
         // Points on the big triangle's plane far outside the sphere find the big triangle.
         let c = bvh.closest_hinted(DVec3::new(2.0, -2.5, 0.3), Some(0)).unwrap();
         assert!((c.dist2 - 0.04).abs() < 1e-12, "{}", c.dist2);
+    }
+
+    /// Points straight out from a vertex of a convex mesh are exactly as near every triangle
+    /// around that vertex. Whatever the search visits first (the BVH, the cells, any of those
+    /// triangles as the hint), the answer is the tied triangle first in storage order.
+    #[test]
+    fn verify_exact_ties_go_to_the_first_triangle() {
+        let m = icosphere(3);
+        let bvh = Bvh::build(&m);
+        let mut tied_somewhere = 0;
+        for v in 0..m.positions.len() {
+            let p = m.positions[v] * 1.2;
+            let d2: Vec<f64> =
+                bvh.tris.iter().map(|t| (closest_on_triangle(p, t[0], t[1], t[2]) - p).length_squared()).collect();
+            let min = d2.iter().copied().fold(f64::INFINITY, f64::min);
+            let tied: Vec<u32> = (0..d2.len() as u32).filter(|&t| d2[t as usize] == min).collect();
+            tied_somewhere += (tied.len() > 1) as usize;
+            let want = tied[0];
+            assert_eq!(bvh.closest(p).unwrap().triangle, want, "vertex {v}, no hint");
+            for &h in tied.iter().chain([0, 7, 300].iter()) {
+                assert_eq!(bvh.closest_hinted(p, Some(h)).unwrap().triangle, want, "vertex {v}, hint {h}");
+                let t = bvh.tris[h as usize];
+                let q = closest_on_triangle(p, t[0], t[1], t[2]);
+                let start = Closest { point: q, dist2: (q - p).length_squared(), triangle: h };
+                if let Some(c) = bvh.closest_in_cells(p, start) {
+                    assert_eq!(c.triangle, want, "vertex {v}, cells from hint {h}");
+                }
+            }
+        }
+        assert!(tied_somewhere > 100, "the test must meet ties ({tied_somewhere})");
     }
 
     #[test]
