@@ -1,5 +1,5 @@
-//! Property tests: the entropy coders round-trip any input, lifting inverts, and the frame
-//! decoder survives any bytes.
+//! Property tests: the entropy coders round-trip any input, lifting inverts, the frame decoder
+//! survives any bytes, and the front end's surface queries are exact.
 
 use glam::DVec3;
 use proptest::prelude::*;
@@ -125,5 +125,92 @@ proptest! {
         let bytes = sample_frame();
         let cut = cut.index(bytes.len() + 1);
         let _ = decode_frame(&bytes[..cut], &DecodeOptions::default());
+    }
+}
+
+/// A triangle soup: small triangles scattered in a box, a few of them large (which the cell
+/// grid must list as oversized or in many cells), some degenerate.
+fn soup() -> impl Strategy<Value = ztmesh::Mesh> {
+    let tri = (
+        (-10.0f64..10.0, -10.0f64..10.0, -4.0f64..4.0),
+        prop::array::uniform3((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0)),
+        prop_oneof![12 => Just(0.5f64), 1 => Just(12.0), 1 => Just(0.0)],
+    );
+    prop::collection::vec(tri, 1..150).prop_map(|tris| {
+        let mut positions = Vec::new();
+        let mut faces = Vec::new();
+        for ((cx, cy, cz), offs, scale) in tris {
+            let c = DVec3::new(cx, cy, cz);
+            let n = positions.len() as u32;
+            positions.extend(offs.iter().map(|&(x, y, z)| c + DVec3::new(x, y, z) * scale));
+            faces.push([n, n + 1, n + 2]);
+        }
+        ztmesh::Mesh::new(positions, faces)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    /// Closest-point queries with any hint (the previous answer, a random triangle, a bad
+    /// index, none) give the brute-force minimum distance, and among exact ties the first
+    /// triangle in storage order, through the BVH and the cell grid alike.
+    #[test]
+    fn closest_point_matches_brute_force(m in soup(), queries in prop::collection::vec(
+        (0usize..1000, (-1.5f64..1.5, -1.5f64..1.5, -1.5f64..1.5), 0u32..5, 0u32..2000), 1..40)) {
+        use ztmesh::remesh::bvh::{Bvh, closest_on_triangle};
+        let bvh = Bvh::build(&m);
+        let order = bvh.triangle_order();
+        let tri = |k: usize| m.faces[order[k] as usize].map(|v| m.positions[v as usize]);
+        let mut prev = None;
+        let mut storage = vec![0u32; order.len()];
+        for (k, &f) in order.iter().enumerate() {
+            storage[f as usize] = k as u32;
+        }
+        for (at, (dx, dy, dz), how, any) in queries {
+            // Near a vertex of some triangle; with that triangle as the hint the query is local
+            // and goes through the cells.
+            let v = at % m.positions.len();
+            let near = if how == 0 || how == 4 { 0.1 } else { 1.0 };
+            let p = m.positions[v] + DVec3::new(dx, dy, dz) * near;
+            let hint = match how {
+                0 | 4 => Some(storage[v / 3]),
+                1 => prev.or(Some(any % order.len() as u32)),
+                2 => Some(any + 5000),
+                _ => None,
+            };
+            let got = bvh.closest_hinted(p, hint).unwrap();
+            let d2: Vec<f64> = (0..order.len()).map(|k| { let [a, b, c] = tri(k); (closest_on_triangle(p, a, b, c) - p).length_squared() }).collect();
+            let min = d2.iter().copied().fold(f64::INFINITY, f64::min);
+            prop_assert_eq!(got.dist2, min);
+            prop_assert_eq!(got.triangle as usize, d2.iter().position(|&d| d == min).unwrap());
+            prev = Some(got.triangle);
+        }
+    }
+
+    /// Line queries with any seed give the brute-force nearest hit within reach.
+    #[test]
+    fn line_hits_match_brute_force(m in soup(), queries in prop::collection::vec(
+        (0usize..1000, (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 0.01f64..3.0, 0u32..2000), 1..40)) {
+        use ztmesh::remesh::bvh::{Bvh, line_triangle};
+        let bvh = Bvh::build(&m);
+        let order = bvh.triangle_order();
+        for (at, (dx, dy, dz), (ux, uy, uz), reach, seed) in queries {
+            let o = m.positions[at % m.positions.len()] + DVec3::new(dx, dy, dz);
+            let dir = DVec3::new(ux, uy, uz);
+            if dir.length() < 1e-3 {
+                continue;
+            }
+            let want = (0..order.len())
+                .filter_map(|k| {
+                    let [a, b, c] = m.faces[order[k] as usize].map(|v| m.positions[v as usize]);
+                    line_triangle(o, dir, a, b, c)
+                })
+                .map(f64::abs)
+                .filter(|t| *t <= reach)
+                .min_by(f64::total_cmp);
+            let got = bvh.nearest_on_line_seeded(o, dir, reach, Some(seed % order.len() as u32)).map(|h| h.t.abs());
+            prop_assert_eq!(got, want);
+        }
     }
 }

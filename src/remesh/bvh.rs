@@ -330,7 +330,7 @@ fn slab_overlaps_box(blo: DVec3, bhi: DVec3, o: DVec3, inv: DVec3, reach: f64) -
 
 /// Line–triangle intersection (Möller–Trumbore, two-sided): the parameter `t` with
 /// `o + t·dir` on the triangle, or `None` if the line misses it or lies in its plane.
-fn line_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+pub fn line_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
     let (e1, e2) = (b - a, c - a);
     let pv = dir.cross(e2);
     let det = e1.dot(pv);
