@@ -7,9 +7,11 @@
 //! Queries with a hint (closest point) or a seed (line) first try the cell grid of
 //! [`super::cells`]: the hint's distance bounds a ball, and only the triangles listed in the
 //! cells that ball overlaps can be nearer, so a local query skips the BVH's descent. A ball that
-//! spans too many cells goes to the BVH; either way the answer is exact. On a basketball_player
-//! frame this halves the front end's closest-point queries (75,782 level-3 points: 63 → 30 ms,
-//! 1.6 cells and a few dozen triangle boxes per query) and the normal-line queries with them.
+//! spans too many cells goes to the BVH; either way the answer is exact, and exact ties go to
+//! the first triangle in storage order ([`Closest`]), so the answer does not depend on which
+//! path ran or on the hint. On a basketball_player frame this halves the front end's
+//! closest-point queries (75,782 level-3 points: 63 → 29 ms; per query 1.6 cells, 16 triangle
+//! boxes and 6 exact distances) and the normal-line queries with them (55 → 20 ms).
 //!
 //! Measured on a basketball_player frame before the grid (75,782 level-3 points, about 0.8 µs per
 //! query: 26 nodes and 9 triangles visited, close to the floor of a root-to-leaf descent) and not
