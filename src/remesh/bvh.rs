@@ -1,7 +1,7 @@
 //! Exact closest point on a triangle mesh, over a bounding-volume hierarchy and a cell grid.
 //!
 //! The BVH is built once per input frame by median splits on the longest axis (leaves of up to
-//! [`LEAF_SIZE`] triangles, nodes in one flat array, depth-first, for cache locality). A query
+//! `LEAF_SIZE` (4) triangles, nodes in one flat array, depth-first, for cache locality). A query
 //! descends nearer child first and prunes boxes farther than the best distance found so far.
 //!
 //! Queries with a hint (closest point) or a seed (line) first try the cell grid of

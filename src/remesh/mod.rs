@@ -1,6 +1,6 @@
 //! Remeshing: from an input mesh to a base mesh, its subdivision hierarchy and displacements.
 //!
-//! - [`simplify`]: the base-mesh target and [`decimate`];
+//! - [`simplify`]: the base-mesh target and [`decimate`](fn@decimate);
 //! - [`decimate`](mod@decimate): topology-preserving QEM edge collapse;
 //! - [`grid`]: position quantization onto the integer grid the codec works in (V-DMC style);
 //! - [`subdivide`]: mid-point subdivision in V-DMC TM order and the vertex hierarchy (spec §9.1);

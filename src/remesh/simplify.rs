@@ -1,11 +1,11 @@
 //! The base-mesh target and the decimation entry point.
 //!
-//! [`decimate`] runs ztmesh's own topology-preserving QEM collapse ([`super::decimate`]):
+//! [`decimate`] runs ztmesh's own topology-preserving QEM collapse ([`super::decimate`](mod@super::decimate)):
 //! components are never merged, torn or dropped, boundary loops are kept, and components that
 //! cannot shrink further keep their faces. (meshoptimizer's simplifier, used before, could leave
 //! edges with three faces and bow-ties; the clean after it then split them, which tore basketball_player
 //! frames into up to 11 components with new boundary loops, so the decoded surface had seams.)
-//! The result is cleaned again ([`crate::mesh::clean`], no welding) as a last guarantee of the
+//! The result is cleaned again ([`crate::mesh::clean`](fn@crate::mesh::clean), no welding) as a last guarantee of the
 //! edge hierarchy's two-faces-per-edge rule; on every shared mesh that changes nothing.
 
 use crate::error::{Error, Result, config_error};
