@@ -358,7 +358,9 @@ impl Collapser {
         })
     }
 
-    fn apply(&mut self, p: &Plan) {
+    /// Collapses `p.from` into `p.into` and returns `p.into`'s neighbours afterwards (their
+    /// edges need new costs), with its boundary flag brought up to date from them.
+    fn apply(&mut self, p: &Plan) -> Neighbours {
         let (from, into) = (p.from, p.into);
         let (shared, ns) = self.edge_faces(from, into);
         for &t in &shared[..ns] {
@@ -381,10 +383,18 @@ impl Collapser {
         self.quadric[into as usize].add(&qf);
         self.version[from as usize] = u32::MAX;
         self.version[into as usize] += 1;
+        let around = self.neighbours(into);
+        self.boundary[into as usize] = Self::on_boundary(&around);
+        around
     }
 }
 
 type Entry = Reverse<(u64, u32, u32, u32, u32)>;
+
+/// Whether a queued entry's end points are unchanged since it was pushed.
+fn is_current(c: &Collapser, &Reverse((_, a, b, va, vb)): &Entry) -> bool {
+    c.version[a as usize] == va && c.version[b as usize] == vb
+}
 
 fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: f64) {
     // Non-negative floats order as their bit patterns.
@@ -425,26 +435,22 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
             // amortised linear.
             if heap.len() > (2 * c.live_faces + 1024).max(wait_for) {
                 let before = heap.len();
-                heap.retain(|Reverse((_, a, b, va, vb))| {
-                    c.version[*a as usize] == *va && c.version[*b as usize] == *vb
-                });
+                heap.retain(|e| is_current(&c, e));
                 wait_for = if 4 * heap.len() > 3 * before { 2 * heap.len() } else { 0 };
             }
-            let Some(Reverse((key, a, b, va, vb))) = heap.pop() else { break };
-            if c.version[a as usize] != va || c.version[b as usize] != vb {
+            let Some(entry) = heap.pop() else { break };
+            if !is_current(&c, &entry) {
                 continue;
             }
+            let Reverse((key, a, b, _, _)) = entry;
             let Some(plan) = c.plan(a, b) else { continue };
             // The cheapest candidate was illegal: the edge goes back at its legal cost.
             if plan.cost > f64::from_bits(key) * (1.0 + 1e-9) + 1e-300 {
                 push_edge(&c, &mut heap, a, b, plan.cost);
                 continue;
             }
-            c.apply(&plan);
             let v = plan.into;
-            let around = c.neighbours(v);
-            c.boundary[v as usize] = Collapser::on_boundary(&around);
-            for (w, _) in around {
+            for (w, _) in c.apply(&plan) {
                 let (x, y) = if v < w { (v, w) } else { (w, v) };
                 push_edge(&c, &mut heap, x, y, c.estimate(x, y));
             }
