@@ -463,31 +463,47 @@ mod tests {
     use super::*;
     use crate::mesh::synth::icosphere;
 
+    /// A seeded source of values uniform in [−1, 1) (an LCG: the tests need no crate for it).
+    fn uniform(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// The squared distance from `p` to the mesh, by brute force.
+    fn brute_closest(m: &Mesh, p: DVec3) -> f64 {
+        m.faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|v| m.positions[v as usize]);
+                (closest_on_triangle(p, a, b, c) - p).length_squared()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The smallest `|t|` of the line's hits with `|t| ≤ reach`, by brute force.
+    fn brute_line(m: &Mesh, o: DVec3, dir: DVec3, reach: f64) -> Option<f64> {
+        m.faces
+            .iter()
+            .filter_map(|f| {
+                let [a, b, c] = f.map(|v| m.positions[v as usize]);
+                line_triangle(o, dir, a, b, c)
+            })
+            .map(f64::abs)
+            .filter(|t| *t <= reach)
+            .min_by(f64::total_cmp)
+    }
+
     #[test]
     fn verify_against_brute_force() {
         let m = icosphere(3);
         let bvh = Bvh::build(&m);
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-        };
+        let mut rnd = uniform(12345);
         for k in 0..200u32 {
-            let p = DVec3::new(rnd(), rnd(), rnd());
+            let p = DVec3::new(rnd(), rnd(), rnd()) * 2.0;
             let got = bvh.closest(p).unwrap();
-            let want = m
-                .faces
-                .iter()
-                .map(|f| {
-                    let q = closest_on_triangle(
-                        p,
-                        m.positions[f[0] as usize],
-                        m.positions[f[1] as usize],
-                        m.positions[f[2] as usize],
-                    );
-                    (q - p).length_squared()
-                })
-                .fold(f64::INFINITY, f64::min);
+            let want = brute_closest(&m, p);
             assert!((got.dist2 - want).abs() < 1e-12, "{} vs {}", got.dist2, want);
             // Any hint, near or far, gives the same distance.
             let hinted = bvh.closest_hinted(p, Some(k * 7919 % m.faces.len() as u32)).unwrap();
@@ -501,25 +517,13 @@ mod tests {
     fn verify_line_against_brute_force() {
         let m = icosphere(3);
         let bvh = Bvh::build(&m);
-        let mut s = 99u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(99);
         let mut hits = 0;
         for _ in 0..300 {
             let o = DVec3::new(rnd(), rnd(), rnd()) * 1.5;
             let dir = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::Z);
             let t_max = 0.2 + rnd().abs();
-            let want = m
-                .faces
-                .iter()
-                .filter_map(|f| {
-                    let [a, b, c] = f.map(|v| m.positions[v as usize]);
-                    line_triangle(o, dir, a, b, c)
-                })
-                .filter(|t| t.abs() <= t_max)
-                .min_by(|x, y| x.abs().total_cmp(&y.abs()));
+            let want = brute_line(&m, o, dir, t_max);
             let got = bvh.nearest_on_line(o, dir, t_max).map(|h| h.t);
             let seeded = bvh.nearest_on_line_seeded(o, dir, t_max, Some(hits as u32 * 31 % 320)).map(|h| h.t.abs());
             assert_eq!(seeded.is_some(), got.is_some());
@@ -528,7 +532,7 @@ mod tests {
             }
             match (got, want) {
                 (Some(g), Some(w)) => {
-                    assert!((g.abs() - w.abs()).abs() < 1e-12, "{g} vs {w}");
+                    assert!((g.abs() - w).abs() < 1e-12, "{g} vs {w}");
                     hits += 1;
                 }
                 (None, None) => {}
@@ -540,16 +544,6 @@ mod tests {
         let h = bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 2.0).unwrap();
         assert!((h.t.abs() - 1.0).abs() < 0.05, "{}", h.t);
         assert!(bvh.nearest_on_line(DVec3::ZERO, DVec3::X, 0.5).is_none());
-    }
-
-    fn brute_closest(m: &Mesh, p: DVec3) -> f64 {
-        m.faces
-            .iter()
-            .map(|f| {
-                let [a, b, c] = f.map(|v| m.positions[v as usize]);
-                (closest_on_triangle(p, a, b, c) - p).length_squared()
-            })
-            .fold(f64::INFINITY, f64::min)
     }
 
     /// A fine sphere with one large triangle through it, which is too big for the cells and
@@ -569,11 +563,7 @@ mod tests {
         let m = sphere_with_a_big_triangle();
         let bvh = Bvh::build(&m);
         assert!(bvh.cells.as_ref().is_some_and(|c| c.oversized().len() == 1), "the big triangle is oversized");
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(7);
         let (mut in_cells, mut hint) = (0, None);
         for _ in 0..400 {
             let dir = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X);
@@ -636,26 +626,13 @@ mod tests {
     fn verify_cell_line_queries_against_brute_force() {
         let m = sphere_with_a_big_triangle();
         let bvh = Bvh::build(&m);
-        let mut s = 3u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(3);
         let (mut hits, mut in_cells) = (0, 0);
         for _ in 0..400 {
             let o = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X) * (1.0 + 0.1 * rnd());
             let dir = (o.normalize() + 0.3 * DVec3::new(rnd(), rnd(), rnd())).normalize_or(DVec3::Z);
             let reach = 0.05 + 0.1 * rnd().abs();
-            let want = m
-                .faces
-                .iter()
-                .filter_map(|f| {
-                    let [a, b, c] = f.map(|v| m.positions[v as usize]);
-                    line_triangle(o, dir, a, b, c)
-                })
-                .filter(|t| t.abs() <= reach)
-                .map(f64::abs)
-                .min_by(f64::total_cmp);
+            let want = brute_line(&m, o, dir, reach);
             let got = bvh.nearest_on_line(o, dir, reach).map(|h| h.t.abs());
             assert_eq!(got.is_some(), want.is_some(), "{got:?} vs {want:?}");
             if let (Some(g), Some(w)) = (got, want) {
