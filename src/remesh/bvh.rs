@@ -190,7 +190,7 @@ impl Bvh {
         if range.len() > MAX_CELLS_PER_QUERY {
             return None;
         }
-        cells.for_each_triangle_except(range, home, |t| consider(t, &mut best));
+        cells.for_each_triangle_except(range, Some(home), |t| consider(t, &mut best));
         Some(best)
     }
 }
@@ -299,7 +299,7 @@ impl Bvh {
                 reach = s.abs();
             }
         };
-        cells.for_each_triangle_except(range, usize::MAX, &mut consider);
+        cells.for_each_triangle_except(range, None, &mut consider);
         for &t in cells.oversized() {
             consider(t);
         }

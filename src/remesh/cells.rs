@@ -158,12 +158,12 @@ impl CellGrid {
         (r.lo[2] as usize * self.dims[1] as usize + r.lo[1] as usize) * self.dims[0] as usize + r.lo[0] as usize
     }
 
-    /// Calls `f` with every triangle listed in the cells of `r` other than cell `skip` (a
-    /// triangle in several cells, several times). Oversized triangles are not included.
+    /// Calls `f` with every triangle listed in the cells of `r`, other than cell `skip` if given
+    /// (a triangle in several cells, several times). Oversized triangles are not included.
     #[inline]
-    pub fn for_each_triangle_except(&self, r: CellRange, skip: usize, mut f: impl FnMut(u32)) {
+    pub fn for_each_triangle_except(&self, r: CellRange, skip: Option<usize>, mut f: impl FnMut(u32)) {
         self.for_each_cell(r, |c| {
-            if c != skip {
+            if Some(c) != skip {
                 for &t in self.triangles(c) {
                     f(t);
                 }
