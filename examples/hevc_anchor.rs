@@ -2,7 +2,8 @@
 //! the `paper` and `ctx` zerotree profiles, by `x265 --lossless` on the V-DMC TM v4 packing
 //! ([`ztmesh::eval::hevc`]), and their order-0 entropy.
 //!
-//! `cargo run --release --example hevc_anchor -- [--frames N] [--qps 22,27,32] [--skip-tm]`
+//! `cargo run --release --example hevc_anchor -- [--frames N] [--qps 22,27,32] [--skip-tm]
+//! [--curves-only] [--points]`
 //!
 //! Needs x265 (`apt-get install x265`). Three tables:
 //! 1. the packing checked against the TM: its own basketball_player coefficients
@@ -13,7 +14,9 @@
 //!    intra, one picture per frame) and order-0, summed over the first N frames (default 3);
 //! 3. pass-by-pass: one `ctx` stream per setting, cut after each pass, against the anchor coded
 //!    separately at the stream's QP and each coarser QP (+6, +12, +18, +24), as BD-rate on
-//!    displacement bits vs D1 PSNR of the decoded mesh against the input.
+//!    displacement bits vs D1 PSNR of the decoded mesh against the input. A frame with fewer
+//!    passes than the others is whole at the later cuts. `--curves-only` prints this table
+//!    alone, `--points` also prints each curve's points (to stderr).
 use std::path::{Path, PathBuf};
 use ztmesh::bitstream::pass;
 use ztmesh::codec::encode::{Analysis, encode_analysis, remesh_stage, wavelet_stage};
@@ -119,13 +122,16 @@ fn mode_name(f: DisplacementFrame) -> &'static str {
 }
 
 fn main() {
-    let (mut frames, mut qps, mut skip_tm) = (3usize, vec![22, 27, 32], false);
+    let (mut frames, mut qps, mut skip_tm, mut curves_only, mut points) =
+        (3usize, vec![22, 27, 32], false, false, false);
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--frames" => frames = args.next().expect("N").parse().expect("N"),
             "--qps" => qps = args.next().expect("list").split(',').map(|q| q.parse().expect("QP")).collect(),
             "--skip-tm" => skip_tm = true,
+            "--curves-only" => (skip_tm, curves_only) = (true, true),
+            "--points" => points = true,
             other => panic!("unknown argument {other}"),
         }
     }
@@ -134,10 +140,12 @@ fn main() {
         tm_check(&work);
     }
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/dynamic");
-    println!(
-        "| sequence | base ratio | L | frame | QP | coefficients | paper bits | ctx bits | HEVC bits | order-0 bits | ctx / HEVC | paper / HEVC | order-0 / HEVC |"
-    );
-    println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    if !curves_only {
+        println!(
+            "| sequence | base ratio | L | frame | QP | coefficients | paper bits | ctx bits | HEVC bits | order-0 bits | ctx / HEVC | paper / HEVC | order-0 / HEVC |"
+        );
+        println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    }
     let mut worst: f64 = 0.0;
     let mut curves = Vec::new();
     for seq in ["basketball_player", "mitch", "samba", "collision"] {
@@ -146,6 +154,15 @@ fn main() {
             for levels in [2u8, 3] {
                 for frame in [DisplacementFrame::Global, DisplacementFrame::Local] {
                     let s = Setting { seq: seq.into(), ratio, levels, frame };
+                    let curve = levels == 2
+                        && frame == DisplacementFrame::Local
+                        && (seq == "basketball_player" || seq == "mitch");
+                    if curves_only {
+                        if curve {
+                            curves.push((s, meshes.clone()));
+                        }
+                        continue;
+                    }
                     let per_qp = analyses(&meshes, &s, &qps);
                     for (q, frames_at_q) in qps.iter().zip(&per_qp) {
                         let (mut paper, mut ctx, mut order0, mut n) = (0u64, 0u64, 0f64, 0usize);
@@ -169,23 +186,22 @@ fn main() {
                             order0 / h
                         );
                     }
-                    if levels == 2
-                        && frame == DisplacementFrame::Local
-                        && (seq == "basketball_player" || seq == "mitch")
-                    {
+                    if curve {
                         curves.push((s, meshes.clone()));
                     }
                 }
             }
         }
     }
-    println!("\nWorst ctx / HEVC over all rows: {worst:.3}\n");
-    pass_curves(&curves, qps[0], &work);
+    if !curves_only {
+        println!("\nWorst ctx / HEVC over all rows: {worst:.3}\n");
+    }
+    pass_curves(&curves, qps[0], &work, points);
     let _ = std::fs::remove_dir_all(&work);
 }
 
 /// Table 3 (see the module docs).
-fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path) {
+fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path, points: bool) {
     println!(
         "| sequence | base ratio | L | QP | ctx passes | anchor QPs | BD-rate (D1), ctx passes vs HEVC at each QP |"
     );
@@ -195,19 +211,22 @@ fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path) {
     for (s, meshes) in curves {
         let per_qp = analyses(meshes, s, &anchor_qps);
         // The ctx stream at q0, cut after each pass: displacement bits and mean D1.
-        let mut ctx_rate: Vec<f64> = Vec::new();
-        let mut ctx_d1: Vec<f64> = Vec::new();
-        for (mesh, a) in meshes.iter().zip(&per_qp[0]) {
-            let enc = encode_analysis(a.clone(), None).expect("encode");
-            let start = enc.pass_ends[0];
-            for k in 1..enc.pass_ends.len() {
-                if ctx_rate.len() < k {
-                    ctx_rate.push(0.0);
-                    ctx_d1.push(0.0);
+        // A frame with fewer passes than another is whole at the later cuts: cut k is every frame
+        // cut after min(k, its passes).
+        let encoded: Vec<_> = per_qp[0].iter().map(|a| encode_analysis(a.clone(), None).expect("encode")).collect();
+        let most = encoded.iter().map(|e| e.pass_ends.len() - 1).max().unwrap_or(0);
+        let mut ctx_rate = vec![0.0; most];
+        let mut ctx_d1 = vec![0.0; most];
+        for (mesh, enc) in meshes.iter().zip(&encoded) {
+            let (start, passes) = (enc.pass_ends[0], enc.pass_ends.len() - 1);
+            let mut d1 = 0.0;
+            for k in 1..=most {
+                if k <= passes {
+                    let dec = ztmesh::decode_frame(enc.truncated(k), &Default::default()).expect("decode");
+                    d1 = compare(mesh, &dec.mesh, &metrics).d1_psnr;
                 }
-                let dec = ztmesh::decode_frame(enc.truncated(k), &Default::default()).expect("decode");
-                ctx_rate[k - 1] += 8.0 * (enc.pass_ends[k] - start) as f64;
-                ctx_d1[k - 1] += compare(mesh, &dec.mesh, &metrics).d1_psnr / meshes.len() as f64;
+                ctx_rate[k - 1] += 8.0 * (enc.pass_ends[k.min(passes)] - start) as f64;
+                ctx_d1[k - 1] += d1 / meshes.len() as f64;
             }
         }
         // The anchor at each QP: x265 bits of the coefficients, D1 of their lossless decode.
@@ -223,6 +242,13 @@ fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path) {
                 })
                 .sum();
             a_d1.push(d1 / meshes.len() as f64);
+        }
+        if points {
+            let show = |r: &[f64], d: &[f64]| {
+                r.iter().zip(d).map(|(r, d)| format!("{r:.0} b {d:.3} dB")).collect::<Vec<_>>().join(", ")
+            };
+            eprintln!("{} {}: anchor {}", s.seq, s.ratio, show(&a_rate, &a_d1));
+            eprintln!("{} {}: ctx passes {}", s.seq, s.ratio, show(&ctx_rate, &ctx_d1));
         }
         let bd = match bd_rate(&a_rate, &a_d1, &ctx_rate, &ctx_d1, Fit::Pchip) {
             Ok(x) => format!("{:+.1}%", 100.0 * x),
