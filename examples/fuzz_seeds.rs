@@ -29,8 +29,14 @@ fn main() {
             ("g1", DisplacementFrame::Global, 1),
             ("l2", DisplacementFrame::Local, 2),
             ("n2", DisplacementFrame::Normal, 2),
+            ("c2", DisplacementFrame::Local, 2),
         ] {
-            let cfg = EncoderConfig { frame, levels, base: BaseTarget::Faces(40), ..Default::default() };
+            let mut cfg = EncoderConfig { frame, levels, base: BaseTarget::Faces(40), ..Default::default() };
+            if tag == "c2" {
+                // Closest-point displacements have tangential components, so the tangential
+                // components are delayed (spec §8.1 `delay`).
+                cfg.displacement = ztmesh::remesh::DisplacementMethod::Closest;
+            }
             let enc = encode_frame(m, &cfg).expect("encode");
             // The decode_frame harness reads a first options byte; 0 = defaults.
             let with_opts = |b: &[u8]| [&[0u8][..], b].concat();
@@ -47,6 +53,9 @@ fn main() {
             }
             let mut r = ByteReader::new(&enc.bytes);
             let header = FrameHeader::read(&mut r).expect("header");
+            if tag == "c2" {
+                assert!(header.plans.iter().any(|p| p.delay > 0), "{name}: a delayed component");
+            }
             let unit = r.sized("base").expect("base unit");
             put("base_mesh", &format!("{name}_{tag}"), &[&[header.bitdepth - 6][..], unit].concat());
             let arrays =

@@ -3,7 +3,7 @@
 //! ([`ztmesh::eval::hevc`]), and their order-0 entropy.
 //!
 //! `cargo run --release --example hevc_anchor -- [--frames N] [--qps 22,27,32] [--skip-tm]
-//! [--curves-only] [--points]`
+//! [--curves-only] [--points] [--tangent-delay N]`
 //!
 //! Needs x265 (`apt-get install x265`). Three tables:
 //! 1. the packing checked against the TM: its own basketball_player coefficients
@@ -26,12 +26,17 @@ use ztmesh::metrics::{MetricsConfig, compare};
 use ztmesh::quant::Coefficients;
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
-use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeEncoder};
+use ztmesh::zerotree::{Profile, ZerotreeEncoder};
 use ztmesh::{EncoderConfig, Mesh};
 
-/// Bits of all pass units of one profile, each with its size prefix (as in a frame).
-fn zerotree_bits(tree: &EdgeTree, c: &Coefficients, n0: usize, profile: Profile) -> u64 {
-    let mut enc = ZerotreeEncoder::new(tree, c, n0, profile);
+/// Bits of all pass units of one profile, each with its size prefix (as in a frame). `ctx` follows
+/// the frame header's plans (its components' pass delays included).
+fn zerotree_bits(a: &Analysis, profile: Profile) -> u64 {
+    let (tree, c, n0) = (&a.geometry.tree, &a.coefficients, a.geometry.hierarchy.base_vertices());
+    let mut enc = match profile {
+        Profile::Ctx => ZerotreeEncoder::with_plans(tree, c, n0, profile, a.header.plans.clone()),
+        Profile::Paper => ZerotreeEncoder::new(tree, c, n0, profile),
+    };
     let mut bits = 0;
     while let Some((unit, _)) = enc.encode_pass() {
         let mut bytes = Vec::new();
@@ -86,12 +91,18 @@ struct Setting {
     ratio: f64,
     levels: u8,
     frame: DisplacementFrame,
+    tangent_delay: u8,
 }
 
 /// The analyses of `meshes` at each QP, from one front-end run per mesh.
 fn analyses(meshes: &[Mesh], s: &Setting, qps: &[i32]) -> Vec<Vec<Analysis>> {
-    let base =
-        EncoderConfig { levels: s.levels, base: BaseTarget::Ratio(s.ratio), frame: s.frame, ..Default::default() };
+    let base = EncoderConfig {
+        levels: s.levels,
+        base: BaseTarget::Ratio(s.ratio),
+        frame: s.frame,
+        tangent_delay: s.tangent_delay,
+        ..Default::default()
+    };
     let workers = ztmesh::parallel::default_workers(meshes.len());
     let mut out: Vec<Option<Vec<Analysis>>> = (0..meshes.len()).map(|_| None).collect();
     ztmesh::parallel::run_jobs(
@@ -124,6 +135,7 @@ fn mode_name(f: DisplacementFrame) -> &'static str {
 fn main() {
     let (mut frames, mut qps, mut skip_tm, mut curves_only, mut points) =
         (3usize, vec![22, 27, 32], false, false, false);
+    let mut tangent_delay = ztmesh::codec::encode::DEFAULT_TANGENT_DELAY;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -132,6 +144,7 @@ fn main() {
             "--skip-tm" => skip_tm = true,
             "--curves-only" => (skip_tm, curves_only) = (true, true),
             "--points" => points = true,
+            "--tangent-delay" => tangent_delay = args.next().expect("N").parse().expect("N"),
             other => panic!("unknown argument {other}"),
         }
     }
@@ -153,7 +166,7 @@ fn main() {
         for ratio in [0.03, 0.12] {
             for levels in [2u8, 3] {
                 for frame in [DisplacementFrame::Global, DisplacementFrame::Local] {
-                    let s = Setting { seq: seq.into(), ratio, levels, frame };
+                    let s = Setting { seq: seq.into(), ratio, levels, frame, tangent_delay };
                     let curve = levels == 2
                         && frame == DisplacementFrame::Local
                         && (seq == "basketball_player" || seq == "mitch");
@@ -168,9 +181,8 @@ fn main() {
                         let (mut paper, mut ctx, mut order0, mut n) = (0u64, 0u64, 0f64, 0usize);
                         let mut pictures = Vec::new();
                         for a in frames_at_q {
-                            let n0 = a.geometry.hierarchy.base_vertices();
-                            paper += zerotree_bits(&a.geometry.tree, &a.coefficients, n0, Profile::Paper);
-                            ctx += zerotree_bits(&a.geometry.tree, &a.coefficients, n0, Profile::Ctx);
+                            paper += zerotree_bits(a, Profile::Paper);
+                            ctx += zerotree_bits(a, Profile::Ctx);
                             order0 += hevc::order0_bits(&a.coefficients);
                             n += a.coefficients.comps.iter().map(Vec::len).sum::<usize>();
                             pictures.push(hevc::pack(&a.coefficients).expect("pack"));

@@ -14,6 +14,8 @@ pub const MAX_LEVELS: u8 = 6;
 pub const MAX_SUBDIVIDED_FACES: u64 = 1 << 24;
 /// Largest zerotree start exponent: T0 = 2^k0 with k0 ≤ this. Spec §10.
 pub const MAX_T0_EXPONENT: u8 = 24;
+/// Largest pass delay of a component (`delay[c]`, spec §8.1): 3 bits of `component_flags`.
+pub const MAX_PASS_DELAY: u8 = 7;
 /// Largest magnitude of a quantized coefficient (LoD 0 included). Spec §10.
 pub const MAX_COEFF_MAGNITUDE: u32 = (1 << (MAX_T0_EXPONENT as u32 + 1)) - 1;
 /// Range of the position bit depth. Spec §8.1.

@@ -224,6 +224,12 @@ struct CodecArgs {
     /// Displacement coordinates.
     #[arg(long, value_enum, default_value = "local")]
     frame: FrameArg,
+    /// Local frame, profile ctx: how many passes the tangent and bitangent components run
+    /// behind the normal one, in [0, 7] (a cut stream holds them 2^N times coarser; the
+    /// lossless point is the same).
+    #[arg(long, default_value_t = ztmesh::codec::encode::DEFAULT_TANGENT_DELAY,
+          value_parser = clap::value_parser!(u8).range(0..=7))]
+    tangent_delay: u8,
     /// Zerotree coding profile: context-modelled (ctx) or the paper's plain coder.
     #[arg(long, value_enum, default_value = "ctx")]
     profile: ProfileArg,
@@ -277,6 +283,7 @@ impl CodecArgs {
             max_passes: self.passes,
             update_weight: self.update_weight,
             frame,
+            tangent_delay: self.tangent_delay,
             profile: match self.profile {
                 ProfileArg::Ctx => ztmesh::zerotree::Profile::Ctx,
                 ProfileArg::Paper => ztmesh::zerotree::Profile::Paper,
@@ -603,6 +610,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "passes" => codec.passes = Some(n()? as u32),
                         "update_weight" => codec.update_weight = f()? as f32,
                         "fit_iterations" => codec.fit_iterations = n()? as u8,
+                        "tangent_delay" => match n()? {
+                            d @ 0..=7 => codec.tangent_delay = d as u8,
+                            _ => return Err(bad(&k, v)),
+                        },
                         "fit_level" => match n()? {
                             l @ 1..=6 => codec.fit_level = l as u8,
                             _ => return Err(bad(&k, v)),
@@ -769,7 +780,15 @@ fn print_frame(v: &serde_json::Value) {
         s(&v["subdivided_faces"])
     );
     for c in v["components"].as_array().into_iter().flatten() {
-        out!("component {}: qp {}, LoD 0 {}, T0 {}", s(&c["name"]), s(&c["qp"]), s(&c["lod0"]), s(&c["t0"]));
+        out!(
+            "component {}: qp {}, LoD 0 {}, T0 {}, first pass {}, delay {}",
+            s(&c["name"]),
+            s(&c["qp"]),
+            s(&c["lod0"]),
+            s(&c["t0"]),
+            s(&c["first_pass"]),
+            s(&c["delay"])
+        );
     }
     let mut tail = if v["truncated_bytes"].as_u64().unwrap_or(0) > 0 { " (incomplete final pass ignored)" } else { "" };
     if v["last_pass_partial"].as_bool().unwrap_or(false) {

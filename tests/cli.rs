@@ -106,3 +106,34 @@ fn fit_level_is_honoured_and_checked() {
     let (ok, log) = enc("bad.ztm", &["--fit-level", "0"]);
     assert!(!ok && log.contains("fit-level"), "{log}");
 }
+
+#[test]
+fn tangent_delay_is_honoured_and_checked() {
+    let d = common::fresh_dir("cli_tangent_delay");
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
+    // Closest-point displacements: along the normal, the generated surface has no tangential
+    // components to delay.
+    let enc = |out: &str, extra: &[&str]| {
+        let mut args = vec!["encode", &p("f.ply")].into_iter().map(String::from).collect::<Vec<_>>();
+        args.extend(["-o".into(), p(out), "--levels".into(), "2".into(), "--displace".into(), "closest".into()]);
+        args.extend(extra.iter().map(|s| s.to_string()));
+        ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    for (out, extra) in [
+        ("d.ztm", &[][..]),
+        ("d2.ztm", &["--tangent-delay", "2"][..]),
+        ("d0.ztm", &["--tangent-delay", "0"][..]),
+        ("g.ztm", &["--frame", "global"][..]),
+        ("g2.ztm", &["--frame", "global", "--tangent-delay", "5"][..]),
+    ] {
+        let (ok, log) = enc(out, extra);
+        assert!(ok, "{log}");
+    }
+    let read = |s: &str| std::fs::read(p(s)).unwrap();
+    assert_eq!(read("d.ztm"), read("d2.ztm"), "2 is the default");
+    assert_ne!(read("d.ztm"), read("d0.ztm"), "0 aligns the tangential passes with the normal's");
+    assert_eq!(read("g.ztm"), read("g2.ztm"), "a global frame has no tangential components");
+    let (ok, log) = enc("bad.ztm", &["--tangent-delay", "8"]);
+    assert!(!ok && log.contains("tangent-delay"), "{log}");
+}

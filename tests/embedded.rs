@@ -147,3 +147,76 @@ fn ctx_components_share_each_pass_threshold() {
         assert_eq!(dec.reconstruction().comps, comps, "{profile:?} is lossless");
     }
 }
+
+/// A delayed component (spec §8.1 `delay`) runs its own passes `delay` frame passes late: after
+/// frame pass n its values are within 2^(K + delay − n), its first section is at pass
+/// K − k0 + delay, the frame has K + max delay + 1 passes, and it still ends lossless.
+#[test]
+fn ctx_delayed_components_run_behind_the_shared_threshold() {
+    use ztmesh::quant::Coefficients;
+    use ztmesh::remesh::Hierarchy;
+    use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeDecoder, ZerotreeEncoder, plan_delayed};
+    let n0 = 4;
+    let h = Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree = EdgeTree::build(&h);
+    let len = n0 + tree.len();
+    let wave = |scale: i32, j: usize| [3, -1, 0, 2, -5, 1, 0, -2, 7, 0][(j * 13) % 10] * scale / 4;
+    let comps: Vec<Vec<i32>> = [300, 9, 40].iter().map(|&s| (0..len).map(|j| wave(s, j)).collect()).collect();
+    let coeffs = Coefficients { comps: comps.clone() };
+    let delays = [0u8, 3, 1];
+    let plans = plan_delayed(&coeffs, n0, Profile::Ctx, &delays);
+    let k: Vec<u32> = plans.iter().map(|p| p.k0.expect("non-zero component") as u32).collect();
+    let top = *k.iter().max().unwrap();
+    let mut enc = ZerotreeEncoder::with_plans(&tree, &coeffs, n0, Profile::Ctx, plans.clone());
+    assert_eq!(enc.total_passes(), top + 3 + 1);
+    let mut dec = ZerotreeDecoder::new(&tree, &plans, n0, Profile::Ctx);
+    let mut n = 0u32;
+    while let Some((unit, _)) = enc.encode_pass() {
+        dec.decode_pass(&unit).unwrap();
+        let rec = dec.reconstruction();
+        for c in 0..3 {
+            let d = delays[c] as u32;
+            let first = top - k[c] + d;
+            assert_eq!((plans[c].delay as u32, plans[c].start as u32), (d, first), "component {c}");
+            assert_eq!(unit.comps[c].dominant.is_some(), n >= first && n <= first + k[c], "pass {n}, {c}");
+            let worst = rec.comps[c].iter().zip(&comps[c]).map(|(a, b)| (a - b).unsigned_abs()).max().unwrap();
+            let bound = 1u64 << (top + d).saturating_sub(n);
+            assert!((worst as u64) < bound, "pass {n} component {c}: error {worst} vs threshold {bound}");
+            if n < first {
+                assert_eq!(rec.comps[c], vec![0; len], "pass {n}: component {c} has not started");
+            }
+        }
+        n += 1;
+    }
+    assert_eq!(n, top + 4);
+    assert_eq!(dec.reconstruction().comps, comps, "lossless with delays");
+    // `paper` ignores delays.
+    assert!(plan_delayed(&coeffs, n0, Profile::Paper, &delays).iter().all(|p| p.delay == 0 && p.start == 0));
+}
+
+/// The encoder delays a local frame's tangential components by `tangent_delay` passes: the
+/// header carries the delays, the frame gains that many passes, the stream stays embedded, and
+/// the lossless point is the same as without the delay; global frames are not delayed.
+#[test]
+fn tangent_delay_moves_passes_not_the_lossless_point() {
+    // A capture frame: the generated surfaces are displaced along their normals, so their
+    // tangential components quantize to zero and have nothing to delay.
+    let Some(m) = load(BASKETBALL) else { return };
+    let cfg = EncoderConfig { levels: 2, ..Default::default() };
+    let plain = encode_frame(&m, &EncoderConfig { tangent_delay: 0, ..cfg.clone() }).unwrap();
+    let delayed = encode_frame(&m, &EncoderConfig { tangent_delay: 2, ..cfg.clone() }).unwrap();
+    let header = |f: &ztmesh::EncodedFrame| {
+        let mut r = ztmesh::bitstream::ByteReader::new(&f.bytes);
+        ztmesh::bitstream::FrameHeader::read(&mut r).unwrap()
+    };
+    let (p0, p2) = (plain.pass_ends.len() - 1, delayed.pass_ends.len() - 1);
+    assert_eq!(p2, p0 + 2, "two more passes");
+    assert_eq!(plain.reconstruction, delayed.reconstruction, "same lossless point");
+    let delays: Vec<u8> = header(&delayed).plans.iter().map(|p| p.delay).collect();
+    assert_eq!(delays, [0, 2, 2]);
+    assert!(header(&plain).plans.iter().all(|p| p.delay == 0));
+    check_embedded(&m, &EncoderConfig { tangent_delay: 3, ..cfg.clone() }, "basketball_player, delay 3");
+    let global = EncoderConfig { frame: ztmesh::wavelet::DisplacementFrame::Global, ..cfg };
+    assert!(header(&encode_frame(&m, &global).unwrap()).plans.iter().all(|p| p.delay == 0));
+    assert!(EncoderConfig { tangent_delay: 8, ..Default::default() }.validate().is_err());
+}

@@ -3,6 +3,7 @@
 use super::reader::ByteReader;
 use crate::error::{Result, decode_error};
 use crate::limits::{BITDEPTH_RANGE, MAX_LEVELS, MAX_T0_EXPONENT, QP_RANGE};
+const _: () = assert!(crate::limits::MAX_PASS_DELAY == 7, "delay is 3 bits of component_flags");
 use crate::wavelet::DisplacementFrame;
 use crate::zerotree::{ComponentPlan, Profile};
 use glam::DVec3;
@@ -43,7 +44,7 @@ impl FrameHeader {
         out.extend_from_slice(&self.scale.to_le_bytes());
         for (qp, p) in self.qp.iter().zip(&self.plans) {
             out.push(*qp as u8);
-            out.push(p.lod0 as u8 | (p.k0.is_some() as u8) << 1);
+            out.push(p.lod0 as u8 | (p.k0.is_some() as u8) << 1 | p.delay << 2);
             if let Some(k) = p.k0 {
                 out.push(k);
             }
@@ -91,8 +92,15 @@ impl FrameHeader {
                 return decode_error(format!("header: qp {q} outside {QP_RANGE:?}"));
             }
             let flags = r.u8("header: component_flags")?;
-            if flags > 3 {
+            if flags >> 5 != 0 {
                 return decode_error(format!("header: component_flags {flags} has reserved bits set"));
+            }
+            // Bits 2..4: the component's pass delay (§8.1), ctx only and only with passes.
+            let delay = flags >> 2;
+            if delay != 0 && (profile != Profile::Ctx || flags & 2 == 0) {
+                return decode_error(format!(
+                    "header: pass delay {delay} on a component without ctx passes (component_flags {flags})"
+                ));
             }
             let k0 = if flags & 2 != 0 {
                 let k = r.u8("header: k0")?;
@@ -104,7 +112,7 @@ impl FrameHeader {
                 None
             };
             qp.push(q);
-            plans.push(ComponentPlan { lod0: flags & 1 != 0, k0, start: 0 });
+            plans.push(ComponentPlan { lod0: flags & 1 != 0, k0, delay, start: 0 });
         }
         // In `paper` the passes code tree nodes only; `ctx` codes LoD 0 in them (§9.3.2) and has
         // no LoD-0 section.
@@ -116,5 +124,64 @@ impl FrameHeader {
         }
         crate::zerotree::frame::align(&mut plans, profile);
         Ok(FrameHeader { profile, levels, bitdepth, frame, update_weight, origin, scale, qp, plans })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(profile: Profile, plans: Vec<ComponentPlan>) -> FrameHeader {
+        FrameHeader {
+            profile,
+            levels: 2,
+            bitdepth: 12,
+            frame: DisplacementFrame::Local,
+            update_weight: 0.125,
+            origin: DVec3::ZERO,
+            scale: 1.0,
+            qp: vec![16; 3],
+            plans,
+        }
+    }
+
+    fn plan(k0: Option<u8>, delay: u8) -> ComponentPlan {
+        ComponentPlan { lod0: false, k0, delay, start: 0 }
+    }
+
+    fn read(bytes: &[u8]) -> Result<FrameHeader> {
+        FrameHeader::read(&mut ByteReader::new(bytes))
+    }
+
+    #[test]
+    fn delays_round_trip_and_set_the_starts() {
+        let h = header(Profile::Ctx, vec![plan(Some(9), 0), plan(Some(6), 2), plan(Some(5), 7)]);
+        let mut bytes = Vec::new();
+        h.write(&mut bytes);
+        let back = read(&bytes).unwrap();
+        let got: Vec<(u8, u8)> = back.plans.iter().map(|p| (p.delay, p.start)).collect();
+        assert_eq!(got, [(0, 0), (2, 5), (7, 11)]);
+    }
+
+    #[test]
+    fn misplaced_delays_and_reserved_bits_are_refused() {
+        // The flags byte of component 1 sits after the fixed fields and component 0's three bytes.
+        let flags_at = 4 + 5 + 4 + 32 + 3 + 1;
+        let mut bytes = Vec::new();
+        header(Profile::Ctx, vec![plan(Some(9), 0), plan(Some(6), 0), plan(Some(5), 0)]).write(&mut bytes);
+        assert_eq!(bytes[flags_at], 2, "test layout: component 1's tree_flag");
+        for (flags, why) in [(2 | 1 << 5, "reserved"), (1 << 2, "without ctx passes")] {
+            let mut b = bytes.clone();
+            b[flags_at] = flags;
+            if flags & 2 == 0 {
+                b.remove(flags_at + 1); // no k0 byte without the tree flag
+            }
+            let e = read(&b).unwrap_err().to_string();
+            assert!(e.contains(why), "{flags:#x}: {e}");
+        }
+        let mut paper = Vec::new();
+        header(Profile::Paper, vec![plan(Some(9), 0), plan(Some(6), 1), plan(Some(5), 0)]).write(&mut paper);
+        let e = read(&paper).unwrap_err().to_string();
+        assert!(e.contains("without ctx passes"), "{e}");
     }
 }

@@ -30,6 +30,12 @@ pub struct EncoderConfig {
     pub update_weight: f32,
     /// Displacement coordinates. Default: local.
     pub frame: DisplacementFrame,
+    /// In the local frame with profile `ctx`: how many passes the tangent and bitangent
+    /// components run behind the normal one (spec §8.1 `delay`), 0..=7. A stream cut after a
+    /// pass then holds them 2^N times coarser than the normal component, which spends the early
+    /// passes where D1/D2 PSNR gains most: a tangential error moves a vertex along the surface.
+    /// The lossless point is the same. Default: [`DEFAULT_TANGENT_DELAY`].
+    pub tangent_delay: u8,
     pub profile: Profile,
     /// Base-mesh fitting (encoder only). Default: [`FitConfig::default`].
     pub fit: FitConfig,
@@ -47,6 +53,7 @@ impl Default for EncoderConfig {
             max_passes: None,
             update_weight: lifting::DEFAULT_UPDATE_WEIGHT,
             frame: DisplacementFrame::default(),
+            tangent_delay: DEFAULT_TANGENT_DELAY,
             profile: Profile::default(),
             fit: FitConfig::default(),
             displacement: DisplacementMethod::default(),
@@ -54,7 +61,20 @@ impl Default for EncoderConfig {
     }
 }
 
+/// The default [`EncoderConfig::tangent_delay`]: on the pass-by-pass curves of README's HEVC
+/// anchor table, 2 gave the best BD-rates of 0..4 on three of the four curves.
+pub const DEFAULT_TANGENT_DELAY: u8 = 2;
+
 impl EncoderConfig {
+    /// Each coded component's pass delay (spec §8.1): the tangential ones of a local frame in
+    /// `ctx` by [`EncoderConfig::tangent_delay`], none otherwise.
+    pub fn pass_delays(&self) -> [u8; 3] {
+        match (self.frame, self.profile) {
+            (DisplacementFrame::Local, Profile::Ctx) => [0, self.tangent_delay, self.tangent_delay],
+            _ => [0; 3],
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         if self.levels > crate::limits::MAX_LEVELS {
             return config_error(format!("levels {} is outside [0, {}]", self.levels, crate::limits::MAX_LEVELS));
@@ -64,6 +84,13 @@ impl EncoderConfig {
         }
         for &q in &self.qp {
             check_qp(q)?;
+        }
+        if self.tangent_delay > crate::limits::MAX_PASS_DELAY {
+            return config_error(format!(
+                "tangent delay {} is outside [0, {}]",
+                self.tangent_delay,
+                crate::limits::MAX_PASS_DELAY
+            ));
         }
         if !(0.0..=1.0).contains(&self.update_weight) {
             return config_error(format!("update weight {} is outside [0, 1]", self.update_weight));
@@ -229,7 +256,7 @@ pub fn quantized(r: &Remeshed, lifted: &[glam::DVec3], cfg: &EncoderConfig) -> R
     let h = &r.geometry.hierarchy;
     let ncomp = cfg.frame.components();
     let coefficients = quantize(h, lifted, ncomp, cfg.bitdepth, &cfg.qp[..ncomp])?;
-    let plans = crate::zerotree::plan(&coefficients, h.base_vertices(), cfg.profile);
+    let plans = crate::zerotree::plan_delayed(&coefficients, h.base_vertices(), cfg.profile, &cfg.pass_delays());
     let header = FrameHeader {
         profile: cfg.profile,
         levels: cfg.levels,
@@ -265,8 +292,13 @@ pub fn encode_analysis(a: Analysis, max_passes: Option<u32>) -> Result<EncodedFr
     bytes.extend_from_slice(&unit);
     let mut pass_ends = vec![bytes.len()];
     let mut stats = Vec::new();
-    let mut zt =
-        ZerotreeEncoder::new(&geometry.tree, &coefficients, geometry.hierarchy.base_vertices(), header.profile);
+    let mut zt = ZerotreeEncoder::with_plans(
+        &geometry.tree,
+        &coefficients,
+        geometry.hierarchy.base_vertices(),
+        header.profile,
+        header.plans.clone(),
+    );
     let limit = max_passes.unwrap_or(u32::MAX);
     while zt.passes_done() < limit {
         let Some((unit, s)) = zt.encode_pass() else { break };

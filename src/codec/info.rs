@@ -32,7 +32,10 @@ pub fn describe(frame: &DecodedFrame, total_bytes: usize) -> Value {
                 (Profile::Ctx, false) if p.k0.is_some() => "in passes",
                 _ => "zero",
             };
-            json!({"name": name, "qp": qp, "lod0": lod0, "k0": p.k0, "t0": p.k0.map(|k| 1u32 << k)})
+            json!({
+                "name": name, "qp": qp, "lod0": lod0, "k0": p.k0, "t0": p.k0.map(|k| 1u32 << k),
+                "first_pass": p.k0.map(|_| p.start), "delay": p.delay,
+            })
         })
         .collect();
     let passes: Vec<Value> = frame

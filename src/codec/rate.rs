@@ -82,7 +82,8 @@ pub fn encode_to_target(
         header.write(&mut bytes);
         let mut parts = FrameParts { header: bytes, base: remeshed.base_unit.clone(), passes: Vec::new() };
         let n0 = geometry.hierarchy.base_vertices();
-        let mut zt = ZerotreeEncoder::new(&geometry.tree, &coefficients, n0, header.profile);
+        let mut zt =
+            ZerotreeEncoder::with_plans(&geometry.tree, &coefficients, n0, header.profile, header.plans.clone());
         loop {
             let rec = reconstruct(geometry, &header, &zt.reconstruction(), None);
             let mse: f64 = (rec.positions.iter().zip(&targets))

@@ -22,8 +22,8 @@ use crate::error::{Error, Result, decode_error};
 use std::collections::VecDeque;
 use std::io::{Read, Seek, SeekFrom, Write};
 
-/// Largest pass index a frame can have: k0 ≤ 24 gives passes 0..=24 (spec §10).
-pub const MAX_PASS_INDEX: u32 = crate::limits::MAX_T0_EXPONENT as u32;
+/// Largest pass index a frame can have: k0 ≤ 24 and a delay ≤ 7 give passes 0..=31 (spec §10).
+pub const MAX_PASS_INDEX: u32 = crate::limits::MAX_T0_EXPONENT as u32 + crate::limits::MAX_PASS_DELAY as u32;
 /// Byte size of the INDEX_POINTER chunk that ends an indexed file.
 pub const INDEX_POINTER_LEN: usize = 20;
 

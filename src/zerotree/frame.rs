@@ -8,7 +8,10 @@
 //!   threshold `T = 2^(K − n)` (K the largest k0), as EZW's single threshold over all subbands
 //!   does. A cut stream then has one quantization step for every component, instead of, say,
 //!   the small tangential components of a local frame already lossless while the normal one is
-//!   still coarse.
+//!   still coarse. A component may also run `delay` passes behind that schedule, at
+//!   `T = 2^(K + delay − n)`: the encoder delays the tangential components of a local frame,
+//!   which move a vertex along the surface and so change D1/D2 far less per bit than the
+//!   normal one does (see [`crate::EncoderConfig::tangent_delay`]).
 //!
 //! LoD 0 (the base vertices' values) differs too:
 //! - `paper`: RLGR-coded, exactly, in pass 0's own section; cmax is over levels 1..L;
@@ -34,8 +37,11 @@ pub struct ComponentPlan {
     pub lod0: bool,
     /// The zerotree start exponent, `None` if every level-1..L coefficient is zero.
     pub k0: Option<u8>,
-    /// The frame pass of the component's first pass: 0 in `paper`, K − k0 in `ctx` (see the
-    /// module docs; spec §8.1). Set by [`align`].
+    /// How many frame passes the component runs behind the shared threshold (`ctx` only,
+    /// spec §8.1 `delay`; at most [`crate::limits::MAX_PASS_DELAY`]).
+    pub delay: u8,
+    /// The frame pass of the component's first pass: 0 in `paper`, K − k0 + delay in `ctx`
+    /// (see the module docs; spec §8.1). Set by [`align`].
     pub start: u8,
 }
 
@@ -55,13 +61,14 @@ impl ComponentPlan {
     }
 }
 
-/// Sets each plan's `start` (spec §8.1): in `ctx` every component's passes end at the frame's
-/// last pass, so all of them share the frame pass's threshold; in `paper` they all start at 0.
+/// Sets each plan's `start` (spec §8.1): in `ctx` every component's passes end `delay` passes
+/// after the frame's last undelayed pass, so all of them share the frame pass's threshold (times
+/// 2^delay); in `paper` they all start at 0.
 pub fn align(plans: &mut [ComponentPlan], profile: Profile) {
     let top = plans.iter().filter_map(|p| p.k0).max().unwrap_or(0);
     for p in plans {
         p.start = match (profile, p.k0) {
-            (Profile::Ctx, Some(k)) => top - k,
+            (Profile::Ctx, Some(k)) => top - k + p.delay,
             _ => 0,
         };
     }
@@ -69,19 +76,31 @@ pub fn align(plans: &mut [ComponentPlan], profile: Profile) {
 
 /// The plan of every component of `coeffs`, whose first `n0` values are LoD 0. In `paper`
 /// LoD 0 has its own section and k0 covers the tree nodes; in `ctx` LoD 0 rides in the passes
-/// (§9.3.2), so k0 covers every value and there is no LoD-0 section.
+/// (§9.3.2), so k0 covers every value and there is no LoD-0 section. No component is delayed.
 pub fn plan(coeffs: &Coefficients, n0: usize, profile: Profile) -> Vec<ComponentPlan> {
+    plan_delayed(coeffs, n0, profile, &[])
+}
+
+/// [`plan`], with component c running `delays[c]` passes behind (`ctx` only: `paper` ignores
+/// them; missing entries are 0, each is capped at [`crate::limits::MAX_PASS_DELAY`]). A
+/// component with no passes gets no delay.
+pub fn plan_delayed(coeffs: &Coefficients, n0: usize, profile: Profile, delays: &[u8]) -> Vec<ComponentPlan> {
     let mut plans: Vec<ComponentPlan> = coeffs
         .comps
         .iter()
-        .map(|c| {
+        .enumerate()
+        .map(|(i, c)| {
             let (lod0, coded) = match profile {
                 Profile::Paper => (c[..n0].iter().any(|&v| v != 0), &c[n0..]),
                 Profile::Ctx => (false, &c[..]),
             };
             let cmax = coded.iter().map(|v| v.unsigned_abs()).max().unwrap_or(0);
             let k0 = (cmax > 0).then(|| (31 - cmax.leading_zeros()) as u8);
-            ComponentPlan { lod0, k0, start: 0 }
+            let delay = match (profile, k0) {
+                (Profile::Ctx, Some(_)) => delays.get(i).copied().unwrap_or(0).min(crate::limits::MAX_PASS_DELAY),
+                _ => 0,
+            };
+            ComponentPlan { lod0, k0, delay, start: 0 }
         })
         .collect();
     align(&mut plans, profile);
@@ -142,8 +161,24 @@ pub struct ZerotreeEncoder<'a> {
 }
 
 impl<'a> ZerotreeEncoder<'a> {
+    /// An encoder with [`plan`]'s plans (no component delayed).
     pub fn new(tree: &'a EdgeTree, coeffs: &Coefficients, n0: usize, profile: Profile) -> Self {
-        let plans = plan(coeffs, n0, profile);
+        Self::with_plans(tree, coeffs, n0, profile, plan(coeffs, n0, profile))
+    }
+
+    /// An encoder following `plans`, which must be [`plan_delayed`]'s for these coefficients
+    /// (the frame header's, so that header and passes agree).
+    pub fn with_plans(
+        tree: &'a EdgeTree,
+        coeffs: &Coefficients,
+        n0: usize,
+        profile: Profile,
+        plans: Vec<ComponentPlan>,
+    ) -> Self {
+        debug_assert_eq!(
+            plans.iter().map(|p| p.k0).collect::<Vec<_>>(),
+            plan(coeffs, n0, profile).iter().map(|p| p.k0).collect::<Vec<_>>()
+        );
         let states = new_states(&plans, tree, n0, profile);
         let l0 = lod0_nodes(n0, profile);
         ZerotreeEncoder {

@@ -15,7 +15,7 @@ pub mod frame;
 pub mod tree;
 
 pub use component::{PassStats, Symbol};
-pub use frame::{ComponentPass, ComponentPlan, PassUnit, ZerotreeDecoder, ZerotreeEncoder, plan};
+pub use frame::{ComponentPass, ComponentPlan, PassUnit, ZerotreeDecoder, ZerotreeEncoder, plan, plan_delayed};
 pub use tree::EdgeTree;
 
 /// The coding profile (spec §8.1 `profile`).
