@@ -3,10 +3,12 @@
 use super::reader::ByteReader;
 use crate::error::{Result, decode_error};
 use crate::limits::{BITDEPTH_RANGE, MAX_LEVELS, MAX_T0_EXPONENT, QP_RANGE};
-const _: () = assert!(crate::limits::MAX_PASS_DELAY == 7, "delay is 3 bits of component_flags");
 use crate::wavelet::DisplacementFrame;
 use crate::zerotree::{ComponentPlan, Profile};
 use glam::DVec3;
+
+// `delay[c]` is bits 2..4 of `component_flags` (§8.1).
+const _: () = assert!(crate::limits::MAX_PASS_DELAY == 7, "delay is 3 bits of component_flags");
 
 /// `frame_magic`: "ZTMF".
 pub const MAGIC: [u8; 4] = *b"ZTMF";

@@ -61,8 +61,8 @@ impl Default for EncoderConfig {
     }
 }
 
-/// The default [`EncoderConfig::tangent_delay`]: on the pass-by-pass curves of README's HEVC
-/// anchor table, 2 gave the best BD-rates of 0..4 on three of the four curves.
+/// The default [`EncoderConfig::tangent_delay`]: of delays 0..4, 2 gave the best sum of the
+/// BD-rates of the four pass-by-pass curves against the HEVC anchor (README, "Pass-by-pass").
 pub const DEFAULT_TANGENT_DELAY: u8 = 2;
 
 impl EncoderConfig {
