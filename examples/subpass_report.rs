@@ -1,14 +1,18 @@
 //! Sub-pass truncation against pass-boundary truncation at the same byte budgets (spec §7.4.1,
-//! §11.7): `cargo run --release --example subpass_report [-- FRAMES]`.
+//! §11.7): `cargo run --release --example subpass_report [-- FRAMES] [--d1]`.
 //!
 //! Each frame of basketball_player and mitch (the first FRAMES of each, default 5) is encoded
 //! at the defaults, then cut to byte budgets from 2% to 95% of its full size, once at the last
 //! whole pass that fits and once with as many sections of the next pass as fit (what
 //! `truncate --bytes-per-frame` does). Distortion is the vertex PSNR of the decoded mesh against
 //! the lossless decode (same connectivity, peak = the largest side of its bounding box), so it
-//! isolates what truncation loses. Per sequence it prints mean bytes and PSNR per budget, and
-//! the BD-rate of the sub-pass curve against the pass-boundary curve (mean curves).
+//! isolates what truncation loses. With `--d1` it is instead the D1 PSNR against the input frame
+//! (grid sampling, as `eval` measures), which sees what a cut costs on the surface: an error
+//! along the surface (the delayed tangential components, spec §8.1) costs it little. Per sequence
+//! it prints mean bytes and PSNR per budget, and the BD-rate of the sub-pass curve against the
+//! pass-boundary curve (mean curves).
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use ztmesh::bitstream::FrameParts;
 use ztmesh::container::truncate::{self, Budget};
@@ -37,19 +41,38 @@ fn frames(seq: &str, n: usize) -> Vec<PathBuf> {
     v
 }
 
-/// Per budget fraction, the pass cut and the sub-pass cut of every frame, summed.
-fn measure_budgets(parts_of: &[(FrameParts, Mesh)], fractions: &[f64]) -> Vec<Row> {
+/// A coded frame: its parts, its lossless decode and its input.
+struct Coded {
+    parts: FrameParts,
+    lossless: Mesh,
+    input: Mesh,
+}
+
+/// Per budget fraction, the pass cut and the sub-pass cut of every frame, summed. `d1`: D1 PSNR
+/// against the input instead of vertex PSNR against the lossless decode (memoised per cut, as
+/// many budgets give the same one).
+fn measure_budgets(coded: &[Coded], fractions: &[f64], d1: bool) -> Vec<Row> {
     let mut rows = vec![Row::default(); fractions.len()];
-    for (parts, lossless) in parts_of {
+    let metrics = ztmesh::metrics::MetricsConfig::default();
+    let mut memo: HashMap<(usize, usize), f64> = HashMap::new();
+    for (i, Coded { parts, lossless, input }) in coded.iter().enumerate() {
         let full = truncate::frame_bytes(0, parts, parts.passes.len());
         for (row, frac) in rows.iter_mut().zip(fractions) {
             let budget = Budget::BytesPerFrame((full as f64 * frac) as u64);
             let k = truncate::passes_to_keep(0, parts, budget);
             let pass_cut = truncate::cut(parts, k);
             let sub_cut = truncate::cut_to_budget(0, parts, budget);
-            let measure = |p: &FrameParts| {
-                let d = decode_frame(&p.join(usize::MAX), &DecodeOptions::default()).expect("cut decodes");
-                (truncate::frame_bytes(0, p, p.passes.len()) as f64, vertex_psnr(&d.mesh, lossless))
+            let mut measure = |p: &FrameParts| {
+                let bytes = p.join(usize::MAX);
+                let psnr = *memo.entry((i, bytes.len())).or_insert_with(|| {
+                    let d = decode_frame(&bytes, &DecodeOptions::default()).expect("cut decodes");
+                    if d1 {
+                        ztmesh::metrics::compare(input, &d.mesh, &metrics).d1_psnr
+                    } else {
+                        vertex_psnr(&d.mesh, lossless)
+                    }
+                });
+                (truncate::frame_bytes(0, p, p.passes.len()) as f64, psnr)
             };
             let (pb, pp) = measure(&pass_cut);
             let (sb, sp) = measure(&sub_cut.parts);
@@ -75,7 +98,9 @@ fn bd(rows: &[Row], m: f64) -> String {
 }
 
 fn main() {
-    let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let d1 = args.iter().any(|a| a == "--d1");
+    let n: usize = args.iter().find_map(|a| a.parse().ok()).unwrap_or(5);
     let cfg = EncoderConfig::default();
     // Budgets every 2.5%, for a BD-rate that does not hang on the few budgets of the table.
     let dense: Vec<f64> = (1..40).map(|k| k as f64 * 0.025).collect();
@@ -85,17 +110,17 @@ fn main() {
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for seq in ["basketball_player", "mitch"] {
         let files = frames(seq, n);
-        let coded: Vec<(FrameParts, Mesh)> = files
+        let coded: Vec<Coded> = files
             .iter()
             .map(|f| {
-                let mesh = ztmesh::mesh::load(f).expect("load");
-                let parts = FrameParts::split(&encode_frame(&mesh, &cfg).expect("encode").bytes).expect("split");
+                let input = ztmesh::mesh::load(f).expect("load");
+                let parts = FrameParts::split(&encode_frame(&input, &cfg).expect("encode").bytes).expect("split");
                 let lossless = decode_frame(&parts.join(usize::MAX), &DecodeOptions::default()).expect("decode").mesh;
-                (parts, lossless)
+                Coded { parts, lossless, input }
             })
             .collect();
         let m = files.len().max(1) as f64;
-        let rows = measure_budgets(&coded, &FRACTIONS);
+        let rows = measure_budgets(&coded, &FRACTIONS, d1);
         for (r, frac) in rows.iter().zip(FRACTIONS) {
             println!(
                 "| {seq} | {:.0} | {:.0} | {:.2} | {:.0} | {:.2} | {} of {} |",
@@ -109,7 +134,7 @@ fn main() {
             );
         }
         println!("| {seq} | BD-rate, sub-pass vs pass cuts | | | | {} | |", bd(&rows, m));
-        let dense_rows = measure_budgets(&coded, &dense);
+        let dense_rows = measure_budgets(&coded, &dense, d1);
         let mid: usize = dense_rows.iter().map(|r| r.4).sum();
         println!(
             "| {seq} | BD-rate over {} budgets, 2.5% apart ({mid} of {} cuts mid-pass) | | | | {} | |",
