@@ -98,6 +98,18 @@ fn truncated_final_pass_is_ignored_and_reported() {
     assert_eq!(d.mesh, two.mesh);
 }
 
+/// Two triangles subdivided 3 times, and one component per scale of the same fixed wave: the
+/// tree, the LoD-0 count and the components (LoD 0 first), for the pass-schedule tests.
+fn two_triangle_components(scales: [i32; 3]) -> (ztmesh::zerotree::EdgeTree, usize, Vec<Vec<i32>>) {
+    let n0 = 4;
+    let h = ztmesh::remesh::Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
+    let tree = ztmesh::zerotree::EdgeTree::build(&h);
+    let len = n0 + tree.len();
+    let wave = |scale: i32, j: usize| [3, -1, 0, 2, -5, 1, 0, -2, 7, 0][(j * 13) % 10] * scale / 4;
+    let comps = scales.iter().map(|&s| (0..len).map(|j| wave(s, j)).collect()).collect();
+    (tree, n0, comps)
+}
+
 /// Components of very different size (a local frame's normal against its tangents): in `ctx`
 /// every component's passes end at the frame's last pass (spec §8.1 `start`), so after frame
 /// pass n every value of every component is within the one threshold 2^(K − n), and a small
@@ -106,17 +118,8 @@ fn truncated_final_pass_is_ignored_and_reported() {
 #[test]
 fn ctx_components_share_each_pass_threshold() {
     use ztmesh::quant::Coefficients;
-    use ztmesh::remesh::Hierarchy;
-    use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeDecoder, ZerotreeEncoder};
-    let n0 = 4;
-    let h = Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
-    let tree = EdgeTree::build(&h);
-    let len = n0 + tree.len();
-    let wave = |scale: i32, j: usize| {
-        let v = [3, -1, 0, 2, -5, 1, 0, -2, 7, 0][(j * 13) % 10] * scale;
-        v / 4
-    };
-    let comps: Vec<Vec<i32>> = [300, 9, 4].iter().map(|&s| (0..len).map(|j| wave(s, j)).collect()).collect();
+    use ztmesh::zerotree::{Profile, ZerotreeDecoder, ZerotreeEncoder};
+    let (tree, n0, comps) = two_triangle_components([300, 9, 4]);
     let coeffs = Coefficients { comps: comps.clone() };
     for profile in [Profile::Ctx, Profile::Paper] {
         let mut enc = ZerotreeEncoder::new(&tree, &coeffs, n0, profile);
@@ -154,14 +157,9 @@ fn ctx_components_share_each_pass_threshold() {
 #[test]
 fn ctx_delayed_components_run_behind_the_shared_threshold() {
     use ztmesh::quant::Coefficients;
-    use ztmesh::remesh::Hierarchy;
-    use ztmesh::zerotree::{EdgeTree, Profile, ZerotreeDecoder, ZerotreeEncoder, plan_delayed};
-    let n0 = 4;
-    let h = Hierarchy::build(n0, &[[0, 1, 2], [1, 3, 2]], 3).unwrap();
-    let tree = EdgeTree::build(&h);
-    let len = n0 + tree.len();
-    let wave = |scale: i32, j: usize| [3, -1, 0, 2, -5, 1, 0, -2, 7, 0][(j * 13) % 10] * scale / 4;
-    let comps: Vec<Vec<i32>> = [300, 9, 40].iter().map(|&s| (0..len).map(|j| wave(s, j)).collect()).collect();
+    use ztmesh::zerotree::{Profile, ZerotreeDecoder, ZerotreeEncoder, plan_delayed};
+    let (tree, n0, comps) = two_triangle_components([300, 9, 40]);
+    let len = comps[0].len();
     let coeffs = Coefficients { comps: comps.clone() };
     let delays = [0u8, 3, 1];
     let plans = plan_delayed(&coeffs, n0, Profile::Ctx, &delays);
