@@ -81,19 +81,30 @@ fn closed_stdout_ends_quietly() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// A generated frame saved in a fresh directory, and an encoder of it: `enc(out, flags)` runs
+/// `ztmesh encode f.ply -o out` with `base` then `flags` and returns (success, log). Also a
+/// path maker for files in the directory.
+fn encode_in_fresh_dir(
+    name: &str,
+    base: &'static [&'static str],
+) -> (impl Fn(&str) -> String, impl Fn(&str, &[&str]) -> (bool, String)) {
+    let d = common::fresh_dir(name);
+    let p = move |s: &str| d.join(s).to_str().unwrap().to_string();
+    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
+    let p2 = p.clone();
+    let enc = move |out: &str, extra: &[&str]| {
+        let mut args = vec!["encode".to_string(), p2("f.ply"), "-o".into(), p2(out)];
+        args.extend(base.iter().chain(extra).map(|s| s.to_string()));
+        ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    (p, enc)
+}
+
 /// `--fit-level` reaches the fit: at L = 3, fitting on level 3 instead of the default 2 moves
 /// the base, so the stream differs; an out-of-range level is refused by name.
 #[test]
 fn fit_level_is_honoured_and_checked() {
-    let d = common::fresh_dir("cli_fit_level");
-    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
-    let enc = |out: &str, extra: &[&str]| {
-        let mut args = vec!["encode", &p("f.ply")].into_iter().map(String::from).collect::<Vec<_>>();
-        args.extend(["-o".into(), p(out), "--levels".into(), "3".into(), "--base-faces".into(), "120".into()]);
-        args.extend(extra.iter().map(|s| s.to_string()));
-        ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
-    };
+    let (p, enc) = encode_in_fresh_dir("cli_fit_level", &["--levels", "3", "--base-faces", "120"]);
     for (out, extra) in
         [("l2.ztm", &[][..]), ("l2b.ztm", &["--fit-level", "2"][..]), ("l3.ztm", &["--fit-level", "3"][..])]
     {
@@ -107,19 +118,13 @@ fn fit_level_is_honoured_and_checked() {
     assert!(!ok && log.contains("fit-level"), "{log}");
 }
 
+/// `--tangent-delay` reaches the encoder: 2 is the default, 0 changes a local-frame stream, a
+/// global frame has nothing to delay, and an out-of-range delay is refused by name.
 #[test]
 fn tangent_delay_is_honoured_and_checked() {
-    let d = common::fresh_dir("cli_tangent_delay");
-    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
     // Closest-point displacements: along the normal, the generated surface has no tangential
     // components to delay.
-    let enc = |out: &str, extra: &[&str]| {
-        let mut args = vec!["encode", &p("f.ply")].into_iter().map(String::from).collect::<Vec<_>>();
-        args.extend(["-o".into(), p(out), "--levels".into(), "2".into(), "--displace".into(), "closest".into()]);
-        args.extend(extra.iter().map(|s| s.to_string()));
-        ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
-    };
+    let (p, enc) = encode_in_fresh_dir("cli_tangent_delay", &["--levels", "2", "--displace", "closest"]);
     for (out, extra) in [
         ("d.ztm", &[][..]),
         ("d2.ztm", &["--tangent-delay", "2"][..]),
