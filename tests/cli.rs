@@ -81,30 +81,38 @@ fn closed_stdout_ends_quietly() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// A generated frame saved in a fresh directory, and an encoder of it: `enc(out, flags)` runs
-/// `ztmesh encode f.ply -o out` with `base` then `flags` and returns (success, log). Also a
-/// path maker for files in the directory.
-fn encode_in_fresh_dir(
-    name: &str,
+/// A generated frame saved as `f.ply` in a fresh directory, encoded with fixed flags (`base`)
+/// plus each call's own.
+struct EncodeDir {
+    dir: std::path::PathBuf,
     base: &'static [&'static str],
-) -> (impl Fn(&str) -> String, impl Fn(&str, &[&str]) -> (bool, String)) {
-    let d = common::fresh_dir(name);
-    let p = move |s: &str| d.join(s).to_str().unwrap().to_string();
-    mesh::save(&synth::remeshed_blob(3, 0), Path::new(&p("f.ply"))).unwrap();
-    let p2 = p.clone();
-    let enc = move |out: &str, extra: &[&str]| {
-        let mut args = vec!["encode".to_string(), p2("f.ply"), "-o".into(), p2(out)];
-        args.extend(base.iter().chain(extra).map(|s| s.to_string()));
+}
+
+impl EncodeDir {
+    fn new(name: &str, base: &'static [&'static str]) -> EncodeDir {
+        let e = EncodeDir { dir: common::fresh_dir(name), base };
+        mesh::save(&synth::remeshed_blob(3, 0), Path::new(&e.path("f.ply"))).unwrap();
+        e
+    }
+
+    fn path(&self, s: &str) -> String {
+        self.dir.join(s).to_str().unwrap().to_string()
+    }
+
+    /// `ztmesh encode f.ply -o out`, the fixed flags, then `extra`: (success, log).
+    fn encode(&self, out: &str, extra: &[&str]) -> (bool, String) {
+        let mut args = vec!["encode".to_string(), self.path("f.ply"), "-o".into(), self.path(out)];
+        args.extend(self.base.iter().chain(extra).map(|s| s.to_string()));
         ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
-    };
-    (p, enc)
+    }
 }
 
 /// `--fit-level` reaches the fit: at L = 3, fitting on level 3 instead of the default 2 moves
 /// the base, so the stream differs; an out-of-range level is refused by name.
 #[test]
 fn fit_level_is_honoured_and_checked() {
-    let (p, enc) = encode_in_fresh_dir("cli_fit_level", &["--levels", "3", "--base-faces", "120"]);
+    let e = EncodeDir::new("cli_fit_level", &["--levels", "3", "--base-faces", "120"]);
+    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
     for (out, extra) in
         [("l2.ztm", &[][..]), ("l2b.ztm", &["--fit-level", "2"][..]), ("l3.ztm", &["--fit-level", "3"][..])]
     {
@@ -124,7 +132,8 @@ fn fit_level_is_honoured_and_checked() {
 fn tangent_delay_is_honoured_and_checked() {
     // Closest-point displacements: along the normal, the generated surface has no tangential
     // components to delay.
-    let (p, enc) = encode_in_fresh_dir("cli_tangent_delay", &["--levels", "2", "--displace", "closest"]);
+    let e = EncodeDir::new("cli_tangent_delay", &["--levels", "2", "--displace", "closest"]);
+    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
     for (out, extra) in [
         ("d.ztm", &[][..]),
         ("d2.ztm", &["--tangent-delay", "2"][..]),
