@@ -13,7 +13,7 @@ const _: () = assert!(crate::limits::MAX_PASS_DELAY == 7, "delay is 3 bits of co
 /// `frame_magic`: "ZTMF".
 pub const MAGIC: [u8; 4] = *b"ZTMF";
 /// `version` this decoder implements.
-pub const VERSION: u8 = 3;
+pub const VERSION: u8 = 4;
 
 /// Everything a decoder needs besides the units.
 #[derive(Clone, Debug, PartialEq)]

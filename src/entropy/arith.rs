@@ -67,45 +67,62 @@ impl<const N: usize> AdaptiveModel<N> {
     }
 }
 
-/// An adaptive binary model with a two-rate estimator (spec §9.5.3): the probability of a 0 is
-/// the mean of a fast estimate (adapting by 1/16 per bit) and a slow one (1/128), each in 15-bit
-/// fixed point. The fast half learns a short stream quickly; the slow half settles precisely on
-/// a long one. Coding a bit with it needs no division.
+/// An adaptive binary model (spec §9.5.3): a 15-bit estimate of the probability of a 0 that
+/// moves by 1/2^s of the way towards each coded bit, with a rate that starts fast and settles.
+/// The shift s follows the count n of bits coded so far, `s = ceil(log2(n + 3))` up to 6: the
+/// Laplace estimator's rate 1/(n + 3), rounded down to a power of two, until it reaches 1/64.
+/// So a context learns its first bits almost as fast as a count would, and a long run settles
+/// as a slow fixed-rate estimator does. Coding a bit with it needs no division.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BitModel {
-    fast: u16,
-    slow: u16,
+    p: u16,
+    /// min(bits coded, [`BitModel::SETTLED`]).
+    n: u8,
 }
 
 impl Default for BitModel {
     fn default() -> Self {
-        BitModel { fast: 1 << 14, slow: 1 << 14 }
+        BitModel { p: 1 << 14, n: 0 }
     }
 }
 
+/// For each count n: the shift s (low 3 bits) and the next count (high 5 bits), so that an
+/// update reads one byte.
+const RATE: [u8; BitModel::SETTLED as usize + 1] = {
+    let mut t = [0u8; BitModel::SETTLED as usize + 1];
+    let mut n = 0;
+    while n <= BitModel::SETTLED as usize {
+        let shift = 32 - (n as u32 + 2).leading_zeros(); // ceil(log2(n + 3))
+        let next = if n < BitModel::SETTLED as usize { n + 1 } else { n };
+        t[n] = (shift | (next as u32) << 3) as u8;
+        n += 1;
+    }
+    t
+};
+
 impl BitModel {
-    const FAST: u32 = 4;
-    const SLOW: u32 = 7;
+    /// The count from which the shift stays at its largest, 6: ceil(log2(30 + 3)) = 6.
+    pub const SETTLED: u8 = 30;
 
     /// P(0) in 15-bit fixed point, in [1, 2^15 − 1]. The spec's clamp to that range is never
-    /// needed: an update moves an estimate by at least 1 only while it is 16 (fast) or 128
-    /// (slow) away from 0 or 2^15, so fast stays in [15, 2^15 − 15] and slow in
-    /// [127, 2^15 − 127], and the mean is always inside.
+    /// needed: with every shift ≥ 2, an update that would take p or 2^15 − p below 3 moves it
+    /// by 0, so p stays in [3, 2^15 − 3].
     #[inline]
     fn p0(&self) -> u32 {
-        let p = (self.fast as u32 + self.slow as u32) >> 1;
+        let p = self.p as u32;
         debug_assert!((1..1 << 15).contains(&p));
         p
     }
 
     #[inline]
     fn update(&mut self, bit: bool) {
+        let r = RATE[self.n as usize];
+        let shift = r & 7;
+        self.n = r >> 3;
         if bit {
-            self.fast -= self.fast >> Self::FAST;
-            self.slow -= self.slow >> Self::SLOW;
+            self.p -= self.p >> shift;
         } else {
-            self.fast += ((1 << 15) - self.fast) >> Self::FAST;
-            self.slow += ((1 << 15) - self.slow) >> Self::SLOW;
+            self.p += ((1 << 15) - self.p) >> shift;
         }
     }
 
@@ -383,6 +400,53 @@ impl<'a> RangeDecoder<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The binary model follows spec §9.5.3 exactly: p moves by 2^−s with
+    /// s = ceil(log2(n + 3)) capped at 6, written here from the formula, not from the table.
+    #[test]
+    fn verify_bit_model_follows_the_spec_schedule() {
+        let mut m = BitModel::default();
+        let (mut p, mut n) = (1u32 << 14, 0u32);
+        let mut x = 99u32;
+        for i in 0..400 {
+            x = x.wrapping_mul(1103515245).wrapping_add(12345);
+            // Skewed at first, then flat, then skewed the other way.
+            let bit = match i {
+                0..100 => (x >> 16).is_multiple_of(10),
+                100..250 => (x >> 16).is_multiple_of(2),
+                _ => !(x >> 16).is_multiple_of(10),
+            };
+            m.update(bit);
+            let shift = ((n + 3) as f64).log2().ceil().min(6.0) as u32;
+            if bit {
+                p -= p >> shift;
+            } else {
+                p += ((1 << 15) - p) >> shift;
+            }
+            n = (n + 1).min(30);
+            assert_eq!(m.p0(), p, "after bit {i}");
+        }
+    }
+
+    /// A fresh context learns fast: after 8 zeros P(0) is above 0.8 (a fixed rate of 1/16
+    /// would give 0.70, version 3's two-rate mean 0.62), and after a long run of zeros it is
+    /// within 1/64 of 1.
+    #[test]
+    fn verify_bit_model_learns_fast_then_settles() {
+        let mut m = BitModel::default();
+        for _ in 0..8 {
+            m.update(false);
+        }
+        assert!(m.p0() as f64 / 32768.0 > 0.8, "P(0) after 8 zeros: {}", m.p0() as f64 / 32768.0);
+        for _ in 0..1000 {
+            m.update(false);
+        }
+        assert!(m.p0() >= (1 << 15) - 64, "P(0) after 1008 zeros: {}", m.p0());
+        // Settled: one 1 moves p by 1/64 of the way, not more.
+        let before = m.p0();
+        m.update(true);
+        assert_eq!(m.p0(), before - (before >> 6));
+    }
 
     #[test]
     fn verify_round_trip_skewed_and_flat() {

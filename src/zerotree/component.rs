@@ -71,7 +71,7 @@ pub struct Refinement {
     pub bytes: Vec<u8>,
 }
 
-/// The binary models of profile `ctx` (spec §9.3.5, §9.3.6), all two-rate [`BitModel`]s.
+/// The binary models of profile `ctx` (spec §9.3.5, §9.3.6), all adaptive [`BitModel`]s (§9.5.3).
 ///
 /// A node's dominant symbol is binarised: a node not yet significant codes *zerotree?* if it
 /// has children, then (unless ZTR) *significant?* and, if significant, the sign; a node already

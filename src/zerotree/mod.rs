@@ -24,7 +24,7 @@ pub enum Profile {
     /// The paper's coder: one adaptive 4-symbol model per component, raw or RLGR refinement.
     Paper,
     /// Context modelling (spec §9.3.5, §9.3.6): the dominant symbol is binarised and each
-    /// decision has two-rate binary models chosen by the parent's state, the level, the
+    /// decision has adaptive binary models chosen by the parent's state, the level, the
     /// siblings and (for the sign) the neighbours' signs; refinement bits are range coded by
     /// age and level. The default.
     #[default]
