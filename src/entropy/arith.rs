@@ -99,6 +99,8 @@ const RATE: [u8; BitModel::SETTLED as usize + 1] = {
     }
     t
 };
+// The packing above: a count in 5 bits, a shift in 3.
+const _: () = assert!(BitModel::SETTLED < 32 && RATE[BitModel::SETTLED as usize] & 7 == 6);
 
 impl BitModel {
     /// The count from which the shift stays at its largest, 6: ceil(log2(30 + 3)) = 6.
