@@ -228,7 +228,7 @@ struct CodecArgs {
     /// behind the normal one, in [0, 7] (a cut stream holds them 2^N times coarser; the
     /// lossless point is the same).
     #[arg(long, default_value_t = ztmesh::codec::encode::DEFAULT_TANGENT_DELAY,
-          value_parser = clap::value_parser!(u8).range(0..=7))]
+          value_parser = clap::value_parser!(u8).range(0..=ztmesh::limits::MAX_PASS_DELAY as i64))]
     tangent_delay: u8,
     /// Zerotree coding profile: context-modelled (ctx) or the paper's plain coder.
     #[arg(long, value_enum, default_value = "ctx")]
@@ -611,7 +611,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "update_weight" => codec.update_weight = f()? as f32,
                         "fit_iterations" => codec.fit_iterations = n()? as u8,
                         "tangent_delay" => match n()? {
-                            d @ 0..=7 => codec.tangent_delay = d as u8,
+                            d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => codec.tangent_delay = d as u8,
                             _ => return Err(bad(&k, v)),
                         },
                         "fit_level" => match n()? {

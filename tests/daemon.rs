@@ -288,4 +288,9 @@ fn config_file_is_read_and_flags_override_it() {
     let o =
         Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("bogus"));
+    // So is a tangential delay beyond the header's 3 bits (limits::MAX_PASS_DELAY).
+    std::fs::write(&cfg, "tangent-delay = 8\nout = \"x\"\n").unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("tangent"), "{o:?}");
 }
