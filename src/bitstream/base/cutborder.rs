@@ -95,7 +95,6 @@ struct Border {
 }
 
 /// The traversal state shared, step for step, by the encoder and the decoder.
-#[derive(Default)]
 struct Machine {
     nodes: Vec<Node>,
     stack: Vec<Border>,
@@ -109,6 +108,21 @@ struct Machine {
 }
 
 impl Machine {
+    /// A machine with room for `nf` faces (and at most 3 vertices per face), so that its
+    /// tables do not grow while it runs; past that they grow as they fill.
+    fn with_capacity(nv: usize, nf: usize) -> Machine {
+        let nv = nv.min(3 * nf);
+        Machine {
+            // One node per vertex, plus one per split or merge (at most one per face).
+            nodes: Vec::with_capacity(nv + nf.min(nv)),
+            stack: Vec::new(),
+            faces: Vec::with_capacity(nf),
+            opposite: Vec::with_capacity(3 * nf),
+            degree: vec![0; nv],
+            work: 0,
+        }
+    }
+
     fn node(&mut self, from: u32, opp: u32) -> u32 {
         self.nodes.push(Node { from, opp, closed: false, next: NONE, prev: NONE });
         (self.nodes.len() - 1) as u32
@@ -811,7 +825,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
     let mut new_id = vec![NONE; nv];
     let mut order: Vec<u32> = Vec::with_capacity(nv);
     let mut visited = vec![false; nf];
-    let mut mach = Machine::default();
+    let mut mach = Machine::with_capacity(nv, nf);
     let mut models = Models::new();
     let mut enc = RangeEncoder::new();
     let mut prev_op = Op::C;
@@ -982,7 +996,9 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
     }
     let mut dec = RangeDecoder::new(data);
     let mut models = Models::new();
-    let mut mach = Machine::default();
+    // Room for the declared mesh, but no more than its data could plausibly hold (a real unit
+    // spends well over half a bit per face), so that a hostile count reserves little.
+    let mut mach = Machine::with_capacity(nv, nf.min(16 * data.len() + 64));
     let mut vertices = 0usize;
     let mut prev_op = Op::C;
     let limit = work_limit(nf);
