@@ -338,12 +338,18 @@ impl Collapser {
         let mut q = self.quadric[a as usize];
         q.add(&self.quadric[b as usize]);
         let (cands, n) = self.candidates(a, b, &q, a_bnd, b_bnd);
-        cands[..n]
-            .iter()
-            .copied()
-            .filter(|&(_, _, to)| Self::keeps_faces(ring, to))
-            .map(|(from, into, to)| Plan { from, into, to, cost: q.error(to) })
-            .min_by(|x, y| x.cost.total_cmp(&y.cost))
+        // The cheapest candidate that keeps the ring's faces (the first of equal costs): try
+        // them in order of cost, so that usually only the first needs the ring checked.
+        let mut order: [(f64, usize); 4] = [(0.0, 0); 4];
+        for (k, c) in cands[..n].iter().enumerate() {
+            order[k] = (q.error(c.2), k);
+        }
+        let order = &mut order[..n];
+        order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        order.iter().find(|&&(_, k)| Self::keeps_faces(ring, cands[k].2)).map(|&(cost, k)| {
+            let (from, into, to) = cands[k];
+            Plan { from, into, to, cost }
+        })
     }
 
     /// Whether moving the edge's end points to `to` keeps every other face around them (`ring`)
