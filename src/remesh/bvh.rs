@@ -79,9 +79,14 @@ impl Bvh {
         let tris: Vec<[DVec3; 3]> = mesh.faces.iter().map(|f| f.map(|v| mesh.positions[v as usize])).collect();
         let mut ids: Vec<u32> = (0..tris.len() as u32).collect();
         let centroids: Vec<DVec3> = tris.iter().map(|t| (t[0] + t[1] + t[2]) / 3.0).collect();
+        let input = BuildInput {
+            boxes: tris.iter().map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])]).collect(),
+            keys: std::array::from_fn(|axis| centroids.iter().map(|c| c[axis]).collect()),
+            centroids,
+        };
         let mut nodes = Vec::with_capacity(2 * tris.len() / LEAF_SIZE + 1);
         if !tris.is_empty() {
-            build_node(&tris, &centroids, &mut ids, 0, &mut nodes);
+            build_node(&input, &mut ids, 0, &mut nodes);
         }
         // Store triangles in leaf order so a leaf's triangles are contiguous.
         let tris: Vec<[DVec3; 3]> = ids.iter().map(|&i| tris[i as usize]).collect();
@@ -363,16 +368,23 @@ fn box_dist2_of(lo: DVec3, hi: DVec3, p: DVec3) -> f64 {
     d.length_squared()
 }
 
-fn build_node(tris: &[[DVec3; 3]], cent: &[DVec3], ids: &mut [u32], offset: usize, nodes: &mut Vec<Node>) -> u32 {
+/// What [`build_node`] reads per input triangle: its box and centroid, and each axis of the
+/// centroids on its own, so that the median split's comparisons read one array of keys.
+struct BuildInput {
+    boxes: Vec<[DVec3; 2]>,
+    centroids: Vec<DVec3>,
+    keys: [Vec<f64>; 3],
+}
+
+fn build_node(input: &BuildInput, ids: &mut [u32], offset: usize, nodes: &mut Vec<Node>) -> u32 {
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     let (mut clo, mut chi) = (lo, hi);
     for &i in ids.iter() {
-        for v in tris[i as usize] {
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-        clo = clo.min(cent[i as usize]);
-        chi = chi.max(cent[i as usize]);
+        let b = &input.boxes[i as usize];
+        lo = lo.min(b[0]);
+        hi = hi.max(b[1]);
+        clo = clo.min(input.centroids[i as usize]);
+        chi = chi.max(input.centroids[i as usize]);
     }
     let me = nodes.len() as u32;
     nodes.push(Node { lo, hi, index: offset as u32, count: ids.len() as u32 });
@@ -389,10 +401,11 @@ fn build_node(tris: &[[DVec3; 3]], cent: &[DVec3], ids: &mut [u32], offset: usiz
         2
     };
     let mid = ids.len() / 2;
-    ids.select_nth_unstable_by(mid, |&a, &b| cent[a as usize][axis].total_cmp(&cent[b as usize][axis]));
+    let keys = &input.keys[axis];
+    ids.select_nth_unstable_by(mid, |&a, &b| keys[a as usize].total_cmp(&keys[b as usize]));
     let (left, right) = ids.split_at_mut(mid);
-    build_node(tris, cent, left, offset, nodes);
-    let r = build_node(tris, cent, right, offset + mid, nodes);
+    build_node(input, left, offset, nodes);
+    let r = build_node(input, right, offset + mid, nodes);
     nodes[me as usize].index = r;
     nodes[me as usize].count = 0;
     me
