@@ -114,6 +114,12 @@ impl Bvh {
     /// answer is the same with any hint or none: the nearest triangle, and among triangles at
     /// exactly the same distance the first in storage order.
     pub fn closest_hinted(&self, p: DVec3, hint: Option<u32>) -> Option<Closest> {
+        self.closest_keeping(p, hint, &mut HomeBoxes::default())
+    }
+
+    /// [`Bvh::closest_hinted`], keeping the box distances of the point's own cell in `home`
+    /// where the cell grid answered (for [`Bvh::closest_and_line`]).
+    fn closest_keeping(&self, p: DVec3, hint: Option<u32>, home: &mut HomeBoxes) -> Option<Closest> {
         if self.nodes.is_empty() {
             return None;
         }
@@ -121,9 +127,10 @@ impl Bvh {
         if let Some(t) = hint.and_then(|h| self.tris.get(h as usize).map(|t| (h, t))) {
             let q = closest_on_triangle(p, t.1[0], t.1[1], t.1[2]);
             best = Closest { point: q, dist2: (q - p).length_squared(), triangle: t.0 };
-            if let Some(found) = self.closest_in_cells(p, best) {
+            if let Some(found) = self.closest_in_cells(p, best, home) {
                 return Some(found);
             }
+            home.len = None;
         }
         // Each entry carries its box distance, computed once when it was pushed.
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
@@ -171,22 +178,46 @@ impl Bvh {
     /// distance overlaps, starting from `best`; `None` when there is no grid or the ball spans
     /// too many cells. Every triangle nearer than `best` has a point in that ball, so in one of
     /// those cells: the answer is exact.
-    fn closest_in_cells(&self, p: DVec3, mut best: Closest) -> Option<Closest> {
+    fn closest_in_cells(&self, p: DVec3, mut best: Closest, keep: &mut HomeBoxes) -> Option<Closest> {
         let cells = self.cells.as_ref()?;
         let consider = |t: u32, best: &mut Closest| {
             let b = &self.boxes[t as usize];
             if box_dist2_of(b[0], b[1], p) <= best.dist2 {
-                let [a, b, c] = self.tris[t as usize];
-                let q = closest_on_triangle(p, a, b, c);
-                let d2 = (q - p).length_squared();
-                if best.beaten_by(d2, t) {
-                    *best = Closest { point: q, dist2: d2, triangle: t };
-                }
+                self.exact(p, t, best);
             }
         };
-        // The point's own cell first: its triangles usually shrink the ball to inside it.
+        // The point's own cell first: its triangles usually shrink the ball to inside it. The
+        // one whose box is nearest goes first, as it is usually the answer; after it most
+        // boxes are out of reach and need no exact distance. (The answer does not depend on
+        // the order, see [`Closest`].)
         let home = cells.cell_of(p);
-        for &t in cells.triangles(home).iter().chain(cells.oversized()) {
+        let own = cells.triangles(home);
+        keep.len = None;
+        if own.len() <= HOME_BATCH {
+            let near = &mut keep.near;
+            let (mut first, mut least) = (usize::MAX, f64::INFINITY);
+            for (k, &t) in own.iter().enumerate() {
+                let b = &self.boxes[t as usize];
+                near[k] = box_dist2_of(b[0], b[1], p);
+                if near[k] < least {
+                    (first, least) = (k, near[k]);
+                }
+            }
+            if first != usize::MAX && least <= best.dist2 {
+                self.exact(p, own[first], &mut best);
+            }
+            for (k, &t) in own.iter().enumerate() {
+                if k != first && near[k] <= best.dist2 {
+                    self.exact(p, t, &mut best);
+                }
+            }
+            (keep.cell, keep.len) = (home, Some(own.len()));
+        } else {
+            for &t in own {
+                consider(t, &mut best);
+            }
+        }
+        for &t in cells.oversized() {
             consider(t, &mut best);
         }
         // Widened a little so that rounding in p ± r never excludes a cell.
@@ -197,6 +228,37 @@ impl Bvh {
         }
         cells.for_each_triangle_except(range, Some(home), |t| consider(t, &mut best));
         Some(best)
+    }
+}
+
+/// The largest home cell whose box distances [`Bvh::closest_in_cells`] keeps on the stack.
+const HOME_BATCH: usize = 64;
+
+/// The squared box distances from a query point to the triangles of its own cell, as a
+/// closest-point query computed them (`near[k]` for the cell's k-th triangle); `len` is `None`
+/// when the query did not go through the cell grid's batch.
+struct HomeBoxes {
+    cell: usize,
+    len: Option<usize>,
+    near: [f64; HOME_BATCH],
+}
+
+impl Default for HomeBoxes {
+    fn default() -> Self {
+        HomeBoxes { cell: 0, len: None, near: [0.0; HOME_BATCH] }
+    }
+}
+
+impl Bvh {
+    /// The exact distance from `p` to triangle `t`, into `best` if it is the better answer.
+    #[inline]
+    fn exact(&self, p: DVec3, t: u32, best: &mut Closest) {
+        let [a, b, c] = self.tris[t as usize];
+        let q = closest_on_triangle(p, a, b, c);
+        let d2 = (q - p).length_squared();
+        if best.beaten_by(d2, t) {
+            *best = Closest { point: q, dist2: d2, triangle: t };
+        }
     }
 }
 
@@ -267,6 +329,99 @@ impl Bvh {
 }
 
 impl Bvh {
+    /// The closest point to `p` and, for a non-zero `dir`, the hit [`Bvh::nearest_on_line_seeded`]
+    /// gives along `p + t·dir` within `reach_factor` times the closest distance, seeded with the
+    /// closest triangle: the two queries of a normal displacement, with the same answers as
+    /// running them one after the other.
+    ///
+    /// The line's segment lies mostly in the point's own cell, whose triangles' box distances
+    /// the closest-point query has just computed. A triangle whose box is farther from `p` than
+    /// the segment reaches cannot meet it, so only the few near ones are looked at. Where the
+    /// grid cannot answer, the ordinary line query runs.
+    pub fn closest_and_line(
+        &self,
+        p: DVec3,
+        hint: Option<u32>,
+        dir: DVec3,
+        reach_factor: f64,
+    ) -> Option<(Closest, Option<LineHit>)> {
+        let mut home = HomeBoxes::default();
+        let c = self.closest_keeping(p, hint, &mut home)?;
+        if dir == DVec3::ZERO {
+            return Some((c, None));
+        }
+        let t_max = reach_factor * c.dist2.sqrt();
+        let hit = match self.line_in_home(p, dir, t_max, c.triangle, &home) {
+            Some(hit) => hit,
+            None => self.nearest_on_line_seeded(p, dir, t_max, Some(c.triangle)),
+        };
+        Some((c, hit))
+    }
+
+    /// [`Bvh::nearest_on_line_seeded`] from `o`, the point whose own cell `home` describes:
+    /// the same tests on the same triangles in the same order, less those of that cell whose
+    /// box is out of the segment's reach. `None` when the grid would not answer the query
+    /// (the caller then runs it).
+    fn line_in_home(&self, o: DVec3, dir: DVec3, t_max: f64, seed: u32, home: &HomeBoxes) -> Option<Option<LineHit>> {
+        let (cells, len) = (self.cells.as_ref()?, home.len?);
+        if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 {
+            return Some(None);
+        }
+        let inv = dir.recip();
+        let mut best: Option<LineHit> = None;
+        let mut reach = t_max;
+        if let Some(t) = self.tris.get(seed as usize)
+            && let Some(s) = line_triangle(o, dir, t[0], t[1], t[2])
+            && s.abs() <= reach
+        {
+            best = Some(LineHit { t: s, triangle: seed });
+            reach = s.abs();
+        }
+        // From here as `nearest_on_line_in_cells`, on one cell.
+        if !reach.is_finite() {
+            return None;
+        }
+        let half = (dir * reach).abs() * (1.0 + 1e-9) + DVec3::splat(1e-12);
+        let range = cells.range(o - half, o + half);
+        if range.len() > MAX_CELLS_PER_QUERY || cells.cell_of(o) != home.cell {
+            return None;
+        }
+        // A box that meets the segment's box is within |half| of o (widened against rounding).
+        let bound = half.length_squared() * (1.0 + 1e-6) + 1e-300;
+        let (seg_lo, seg_hi) = (o - half, o + half);
+        let mut consider = |t: u32| {
+            let b = &self.boxes[t as usize];
+            if !(b[0].cmple(seg_hi) & b[1].cmpge(seg_lo)).all() || !slab_overlaps_box(b[0], b[1], o, inv, reach) {
+                return;
+            }
+            let [a, b, c] = self.tris[t as usize];
+            if let Some(s) = line_triangle(o, dir, a, b, c)
+                && s.abs() <= reach
+                && best.is_none_or(|h| s.abs() < h.t.abs())
+            {
+                best = Some(LineHit { t: s, triangle: t });
+                reach = s.abs();
+            }
+        };
+        cells.for_each_cell(range, |c| {
+            if c == home.cell {
+                for (&t, &d) in cells.triangles(c).iter().zip(&home.near[..len]) {
+                    if d <= bound {
+                        consider(t);
+                    }
+                }
+            } else {
+                for &t in cells.triangles(c) {
+                    consider(t);
+                }
+            }
+        });
+        for &t in cells.oversized() {
+            consider(t);
+        }
+        Some(best)
+    }
+
     /// [`Bvh::nearest_on_line_seeded`] over the cells that the segment `|t| ≤ reach` overlaps,
     /// from `best` (the seed's hit); `None` when there is no grid or the segment's box spans too
     /// many cells. Every hit within reach is on a triangle listed in one of those cells.
@@ -588,7 +743,7 @@ mod tests {
                 let t = bvh.tris[h as usize];
                 let q = closest_on_triangle(p, t[0], t[1], t[2]);
                 let start = Closest { point: q, dist2: (q - p).length_squared(), triangle: h };
-                if let Some(c) = bvh.closest_in_cells(p, start) {
+                if let Some(c) = bvh.closest_in_cells(p, start, &mut HomeBoxes::default()) {
                     assert!((c.dist2 - want).abs() < 1e-12, "cells {} vs {want}", c.dist2);
                     in_cells += 1;
                 }
@@ -627,12 +782,47 @@ mod tests {
                 let t = bvh.tris[h as usize];
                 let q = closest_on_triangle(p, t[0], t[1], t[2]);
                 let start = Closest { point: q, dist2: (q - p).length_squared(), triangle: h };
-                if let Some(c) = bvh.closest_in_cells(p, start) {
+                if let Some(c) = bvh.closest_in_cells(p, start, &mut HomeBoxes::default()) {
                     assert_eq!(c.triangle, want, "vertex {v}, cells from hint {h}");
                 }
             }
         }
         assert!(tied_somewhere > 100, "the test must meet ties ({tied_somewhere})");
+    }
+
+    /// The fused query gives what the closest-point query and then the seeded line query give,
+    /// exactly, and mostly through the point's own cell.
+    #[test]
+    fn verify_closest_and_line_match_the_two_queries() {
+        for m in [sphere_with_a_big_triangle(), icosphere(4)] {
+            let bvh = Bvh::build(&m);
+            let mut rnd = uniform(11);
+            let (mut hint, mut hits, mut in_home) = (None, 0, 0);
+            for i in 0..600 {
+                // Points near the surface, coherent in runs (as subdivided vertices are).
+                // Every other point farther off, with a steeper line: there the nearest hit is
+                // more often on another triangle than the closest one.
+                let (off, tilt) = if i % 2 == 0 { (0.02, 0.4) } else { (0.1, 1.5) };
+                let o = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X) * (1.0 + off * rnd());
+                let dir = match i % 7 {
+                    0 => DVec3::ZERO,
+                    _ => (o.normalize() + tilt * DVec3::new(rnd(), rnd(), rnd())).normalize_or(DVec3::Z),
+                };
+                let c = bvh.closest_hinted(o, hint).unwrap();
+                let want = (dir != DVec3::ZERO)
+                    .then(|| bvh.nearest_on_line_seeded(o, dir, 2.0 * c.dist2.sqrt(), Some(c.triangle)))
+                    .flatten();
+                assert_eq!(bvh.closest_and_line(o, hint, dir, 2.0), Some((c, want)), "point {i}");
+                let mut home = HomeBoxes::default();
+                bvh.closest_keeping(o, hint, &mut home);
+                if dir != DVec3::ZERO && bvh.line_in_home(o, dir, 2.0 * c.dist2.sqrt(), c.triangle, &home).is_some() {
+                    in_home += 1;
+                }
+                hits += want.is_some() as usize;
+                hint = Some(c.triangle);
+            }
+            assert!(hits > 200 && in_home > 300, "hits {hits}, through the home cell {in_home}");
+        }
     }
 
     #[test]

@@ -59,15 +59,15 @@ pub fn displacements(
         .iter()
         .enumerate()
         .map(|(v, &p)| {
-            let Some(c) = surface.closest_hinted(p, hint) else { return DVec3::ZERO };
-            hint = Some(c.triangle);
             let n = match (method, normals) {
                 (DisplacementMethod::Normal, Some(ns)) => ns[v].normalize_or_zero(),
                 _ => DVec3::ZERO,
             };
-            if n != DVec3::ZERO
-                && let Some(h) = surface.nearest_on_line_seeded(p, n, NORMAL_REACH * c.dist2.sqrt(), Some(c.triangle))
-            {
+            // The closest point, and the normal line's nearest hit within NORMAL_REACH times
+            // its distance, seeded with its triangle (one query: see `Bvh::closest_and_line`).
+            let Some((c, hit)) = surface.closest_and_line(p, hint, n, NORMAL_REACH) else { return DVec3::ZERO };
+            hint = Some(c.triangle);
+            if let Some(h) = hit {
                 stats.along_normal += 1;
                 return n * h.t;
             }
