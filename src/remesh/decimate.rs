@@ -166,8 +166,10 @@ impl Collapser {
             scratch: Default::default(),
             live_faces: mesh.faces.len(),
         };
+        let mut nb = Neighbours::new();
         for v in 0..n as u32 {
-            c.boundary[v as usize] = Self::on_boundary(&c.neighbours(v));
+            c.neighbours_into(v, &mut nb);
+            c.boundary[v as usize] = Self::on_boundary(&nb);
         }
         // Boundary constraint planes.
         for t in 0..c.faces.len() {
@@ -210,14 +212,8 @@ impl Collapser {
         (out, n)
     }
 
-    /// Neighbours of `v` with how many live faces use the edge to each.
-    fn neighbours(&self, v: u32) -> Vec<(u32, u8)> {
-        let mut out: Vec<(u32, u8)> = Vec::with_capacity(8);
-        self.neighbours_into(v, &mut out);
-        out
-    }
-
-    /// [`Collapser::neighbours`] into a reused buffer (the hot path: two per collapse tried).
+    /// The neighbours of `v` into `out`, with how many live faces use the edge to each (the
+    /// hot path: two per collapse tried, one per collapse made).
     fn neighbours_into(&self, v: u32, out: &mut Vec<(u32, u8)>) {
         out.clear();
         for t in self.live_around(v) {
@@ -364,17 +360,17 @@ impl Collapser {
         })
     }
 
-    /// Collapses `p.from` into `p.into` and returns `p.into`'s neighbours afterwards (their
-    /// edges need new costs), with its boundary flag brought up to date from them.
-    fn apply(&mut self, p: &Plan) -> Neighbours {
+    /// Collapses `p.from` into `p.into` and puts `p.into`'s neighbours afterwards into `around`
+    /// (their edges need new costs), with its boundary flag brought up to date from them.
+    fn apply(&mut self, p: &Plan, around: &mut Neighbours) {
         let (from, into) = (p.from, p.into);
         let (shared, ns) = self.edge_faces(from, into);
         for &t in &shared[..ns] {
             self.alive[t as usize] = false;
             self.live_faces -= 1;
         }
-        let moved: Vec<u32> = self.live_around(from).collect();
-        for t in moved {
+        let moved = std::mem::take(&mut self.around[from as usize]);
+        for &t in moved.iter().filter(|&&t| self.alive[t as usize]) {
             for w in self.faces[t as usize].iter_mut() {
                 if *w == from {
                     *w = into;
@@ -382,16 +378,14 @@ impl Collapser {
             }
             self.around[into as usize].push(t);
         }
-        self.around[from as usize].clear();
         self.around[into as usize].retain(|&t| self.alive[t as usize]);
         self.pos[into as usize] = p.to;
         let qf = self.quadric[from as usize];
         self.quadric[into as usize].add(&qf);
         self.version[from as usize] = u32::MAX;
         self.version[into as usize] += 1;
-        let around = self.neighbours(into);
-        self.boundary[into as usize] = Self::on_boundary(&around);
-        around
+        self.neighbours_into(into, around);
+        self.boundary[into as usize] = Self::on_boundary(around);
     }
 }
 
@@ -416,6 +410,7 @@ const MAX_REFILLS: usize = 4;
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
     let mut c = Collapser::new(mesh);
     let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
+    let mut around = Neighbours::new();
     for _ in 0..MAX_REFILLS {
         let before = c.live_faces;
         heap.clear();
@@ -423,7 +418,8 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
             if c.version[v as usize] == u32::MAX {
                 continue;
             }
-            for (w, _) in c.neighbours(v) {
+            c.neighbours_into(v, &mut around);
+            for &(w, _) in &around {
                 if v < w {
                     push_edge(&c, &mut heap, v, w, c.estimate(v, w));
                 }
@@ -456,7 +452,8 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
                 continue;
             }
             let v = plan.into;
-            for (w, _) in c.apply(&plan) {
+            c.apply(&plan, &mut around);
+            for &(w, _) in &around {
                 let (x, y) = if v < w { (v, w) } else { (w, v) };
                 push_edge(&c, &mut heap, x, y, c.estimate(x, y));
             }
