@@ -377,7 +377,7 @@ impl Bvh {
             best = Some(LineHit { t: s, triangle: seed });
             reach = s.abs();
         }
-        // From here as `nearest_on_line_in_cells`, on one cell.
+        // From here as `nearest_on_line_in_cells`.
         if !reach.is_finite() {
             return None;
         }
