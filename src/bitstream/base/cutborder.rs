@@ -108,13 +108,14 @@ struct Machine {
 }
 
 impl Machine {
-    /// A machine with room for `nf` faces (and at most 3 vertices per face), so that its
-    /// tables do not grow while it runs; past that they grow as they fill.
+    /// A machine with room for a mesh of `nv` vertices and `nf` faces as meshes usually are (at
+    /// most one vertex per face, a split or merge for one face in eight), so that its tables do
+    /// not grow while it runs; past that they grow as they fill.
     fn with_capacity(nv: usize, nf: usize) -> Machine {
-        let nv = nv.min(3 * nf);
+        let nv = nv.min(nf + 2);
         Machine {
-            // One node per vertex, plus one per split or merge (at most one per face).
-            nodes: Vec::with_capacity(nv + nf.min(nv)),
+            // One node per vertex, plus one per split or merge.
+            nodes: Vec::with_capacity(nv + nf / 8),
             stack: Vec::new(),
             faces: Vec::with_capacity(nf),
             opposite: Vec::with_capacity(3 * nf),
@@ -996,9 +997,11 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
     }
     let mut dec = RangeDecoder::new(data);
     let mut models = Models::new();
-    // Room for the declared mesh, but no more than its data could plausibly hold (a real unit
-    // spends well over half a bit per face), so that a hostile count reserves little.
-    let mut mach = Machine::with_capacity(nv, nf.min(16 * data.len() + 64));
+    // Room for the declared mesh, but no more than its data could plausibly hold: a real unit
+    // spends at least a bit per face (1.7 on face_rangemap_86k, the least of the shared
+    // meshes), so 8 per byte. A hostile unit thus reserves under 0.5 KB per byte of data,
+    // less than the 64 faces per byte (§9.10.2) it may make the decoder build.
+    let mut mach = Machine::with_capacity(nv, nf.min(8 * data.len() + 64));
     let mut vertices = 0usize;
     let mut prev_op = Op::C;
     let limit = work_limit(nf);
