@@ -99,6 +99,14 @@ impl Quadric {
     }
 }
 
+/// `√x ≤ √y`, the comparison of two lengths from their squares, without the square roots
+/// where `x ≤ y` already decides it (the square root is monotone); where it does not, two
+/// squares can still round to equal roots, so those are compared.
+#[inline]
+fn within(x: f64, y: f64) -> bool {
+    x <= y || x.sqrt() <= y.sqrt()
+}
+
 /// A vertex's neighbours, each with how many live faces use the edge to it.
 type Neighbours = Vec<(u32, u8)>;
 
@@ -250,7 +258,7 @@ impl Collapser {
         // The optimum may lie far away on nearly flat or degenerate quadrics; keep it only near
         // the edge.
         match q.optimum() {
-            Some(o) if (o - (pa + pb) * 0.5).length() <= (pb - pa).length() => {
+            Some(o) if within((o - (pa + pb) * 0.5).length_squared(), (pb - pa).length_squared()) => {
                 out[3] = (a, b, o);
                 (out, 4)
             }
