@@ -282,6 +282,19 @@ impl Bvh {
     /// such as the point's closest triangle): a hit there shortens the segment the traversal
     /// has to cover. The hit found is the same, up to ties.
     pub fn nearest_on_line_seeded(&self, o: DVec3, dir: DVec3, t_max: f64, seed: Option<u32>) -> Option<LineHit> {
+        self.nearest_on_line_from(o, dir, t_max, seed, None)
+    }
+
+    /// [`Bvh::nearest_on_line_seeded`], with `home`, the box distances of `o`'s own cell that
+    /// a closest-point query from `o` kept (see [`Bvh::closest_and_line`]).
+    fn nearest_on_line_from(
+        &self,
+        o: DVec3,
+        dir: DVec3,
+        t_max: f64,
+        seed: Option<u32>,
+        home: Option<&HomeBoxes>,
+    ) -> Option<LineHit> {
         if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 || dir == DVec3::ZERO {
             return None;
         }
@@ -295,7 +308,7 @@ impl Bvh {
             best = Some(LineHit { t: s, triangle: k });
             reach = s.abs();
         }
-        if let Some(found) = self.nearest_on_line_in_cells(o, dir, inv, reach, best) {
+        if let Some(found) = self.nearest_on_line_in_cells(o, dir, inv, reach, best, home) {
             return found;
         }
         let mut stack: [u32; 64] = [0; 64];
@@ -351,80 +364,16 @@ impl Bvh {
             return Some((c, None));
         }
         let t_max = reach_factor * c.dist2.sqrt();
-        let hit = match self.line_in_home(p, dir, t_max, c.triangle, &home) {
-            Some(hit) => hit,
-            None => self.nearest_on_line_seeded(p, dir, t_max, Some(c.triangle)),
-        };
-        Some((c, hit))
-    }
-
-    /// [`Bvh::nearest_on_line_seeded`] from `o`, the point whose own cell `home` describes:
-    /// the same tests on the same triangles in the same order, less those of that cell whose
-    /// box is out of the segment's reach. `None` when the grid would not answer the query
-    /// (the caller then runs it).
-    fn line_in_home(&self, o: DVec3, dir: DVec3, t_max: f64, seed: u32, home: &HomeBoxes) -> Option<Option<LineHit>> {
-        let (cells, len) = (self.cells.as_ref()?, home.len?);
-        if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 {
-            return Some(None);
-        }
-        let inv = dir.recip();
-        let mut best: Option<LineHit> = None;
-        let mut reach = t_max;
-        if let Some(t) = self.tris.get(seed as usize)
-            && let Some(s) = line_triangle(o, dir, t[0], t[1], t[2])
-            && s.abs() <= reach
-        {
-            best = Some(LineHit { t: s, triangle: seed });
-            reach = s.abs();
-        }
-        // From here as `nearest_on_line_in_cells`.
-        if !reach.is_finite() {
-            return None;
-        }
-        let half = (dir * reach).abs() * (1.0 + 1e-9) + DVec3::splat(1e-12);
-        let range = cells.range(o - half, o + half);
-        if range.len() > MAX_CELLS_PER_QUERY || cells.cell_of(o) != home.cell {
-            return None;
-        }
-        // A box that meets the segment's box is within |half| of o (widened against rounding).
-        let bound = half.length_squared() * (1.0 + 1e-6) + 1e-300;
-        let (seg_lo, seg_hi) = (o - half, o + half);
-        let mut consider = |t: u32| {
-            let b = &self.boxes[t as usize];
-            if !(b[0].cmple(seg_hi) & b[1].cmpge(seg_lo)).all() || !slab_overlaps_box(b[0], b[1], o, inv, reach) {
-                return;
-            }
-            let [a, b, c] = self.tris[t as usize];
-            if let Some(s) = line_triangle(o, dir, a, b, c)
-                && s.abs() <= reach
-                && best.is_none_or(|h| s.abs() < h.t.abs())
-            {
-                best = Some(LineHit { t: s, triangle: t });
-                reach = s.abs();
-            }
-        };
-        cells.for_each_cell(range, |c| {
-            if c == home.cell {
-                for (&t, &d) in cells.triangles(c).iter().zip(&home.near[..len]) {
-                    if d <= bound {
-                        consider(t);
-                    }
-                }
-            } else {
-                for &t in cells.triangles(c) {
-                    consider(t);
-                }
-            }
-        });
-        for &t in cells.oversized() {
-            consider(t);
-        }
-        Some(best)
+        Some((c, self.nearest_on_line_from(p, dir, t_max, Some(c.triangle), Some(&home))))
     }
 
     /// [`Bvh::nearest_on_line_seeded`] over the cells that the segment `|t| ≤ reach` overlaps,
     /// from `best` (the seed's hit); `None` when there is no grid or the segment's box spans too
     /// many cells. Every hit within reach is on a triangle listed in one of those cells.
+    ///
+    /// With `home` (box distances from `o` to its own cell's triangles), that cell's triangles
+    /// whose box is farther from `o` than the segment reaches are skipped: they cannot meet it.
+    /// The others get the same tests in the same order.
     fn nearest_on_line_in_cells(
         &self,
         o: DVec3,
@@ -432,6 +381,7 @@ impl Bvh {
         inv: DVec3,
         mut reach: f64,
         mut best: Option<LineHit>,
+        home: Option<&HomeBoxes>,
     ) -> Option<Option<LineHit>> {
         let cells = self.cells.as_ref()?;
         if !reach.is_finite() {
@@ -459,7 +409,19 @@ impl Bvh {
                 reach = s.abs();
             }
         };
-        cells.for_each_triangle_except(range, None, &mut consider);
+        // A box that meets the segment's box is within |half| of o (widened against rounding).
+        let bound = half.length_squared() * (1.0 + 1e-6) + 1e-300;
+        let near = home.and_then(|h| Some((h.cell, &h.near[..h.len?])));
+        cells.for_each_cell(range, |c| match near {
+            Some((cell, near)) if c == cell => {
+                for (&t, &d) in cells.triangles(c).iter().zip(near) {
+                    if d <= bound {
+                        consider(t);
+                    }
+                }
+            }
+            _ => cells.triangles(c).iter().for_each(|&t| consider(t)),
+        });
         for &t in cells.oversized() {
             consider(t);
         }
@@ -815,7 +777,7 @@ mod tests {
                 assert_eq!(bvh.closest_and_line(o, hint, dir, 2.0), Some((c, want)), "point {i}");
                 let mut home = HomeBoxes::default();
                 bvh.closest_keeping(o, hint, &mut home);
-                if dir != DVec3::ZERO && bvh.line_in_home(o, dir, 2.0 * c.dist2.sqrt(), c.triangle, &home).is_some() {
+                if dir != DVec3::ZERO && home.len.is_some() {
                     in_home += 1;
                 }
                 hits += want.is_some() as usize;
@@ -842,7 +804,7 @@ mod tests {
                 assert!((g - w).abs() < 1e-12, "{g} vs {w}");
                 hits += 1;
             }
-            if let Some(c) = bvh.nearest_on_line_in_cells(o, dir, dir.recip(), reach, None) {
+            if let Some(c) = bvh.nearest_on_line_in_cells(o, dir, dir.recip(), reach, None, None) {
                 assert_eq!(c.map(|h| h.t.abs()).is_some(), want.is_some());
                 in_cells += 1;
             }
