@@ -130,7 +130,7 @@ impl CellGrid {
     }
 
     /// Calls `f` with each cell of `r`, in storage order (x fastest, then y, then z).
-    pub fn for_each_cell(&self, r: CellRange, mut f: impl FnMut(usize)) {
+    pub(crate) fn for_each_cell(&self, r: CellRange, mut f: impl FnMut(usize)) {
         let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
         for z in r.lo[2]..=r.hi[2] {
             for y in r.lo[1]..=r.hi[1] {
