@@ -80,7 +80,7 @@ impl Bvh {
         let mut ids: Vec<u32> = (0..tris.len() as u32).collect();
         let centroids: Vec<DVec3> = tris.iter().map(|t| (t[0] + t[1] + t[2]) / 3.0).collect();
         let input = BuildInput {
-            boxes: tris.iter().map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])]).collect(),
+            boxes: tris.iter().map(triangle_box).collect(),
             keys: std::array::from_fn(|axis| centroids.iter().map(|c| c[axis]).collect()),
             centroids,
         };
@@ -90,8 +90,7 @@ impl Bvh {
         }
         // Store triangles in leaf order so a leaf's triangles are contiguous.
         let tris: Vec<[DVec3; 3]> = ids.iter().map(|&i| tris[i as usize]).collect();
-        let boxes: Vec<[DVec3; 2]> =
-            tris.iter().map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])]).collect();
+        let boxes: Vec<[DVec3; 2]> = tris.iter().map(triangle_box).collect();
         let edges: f64 =
             tris.iter().map(|t| (t[1] - t[0]).length() + (t[2] - t[1]).length() + (t[0] - t[2]).length()).sum();
         let cells = CellGrid::build(&boxes, edges / (3 * tris.len()).max(1) as f64);
@@ -446,10 +445,38 @@ fn slab_overlaps_box(blo: DVec3, bhi: DVec3, o: DVec3, inv: DVec3, reach: f64) -
             continue;
         }
         let (a, b) = ((blo[k] - o[k]) * inv[k], (bhi[k] - o[k]) * inv[k]);
-        lo = lo.max(a.min(b));
-        hi = hi.min(a.max(b));
+        lo = max(lo, min(a, b));
+        hi = min(hi, max(a, b));
     }
     lo <= hi
+}
+
+/// `a.max(b)` and `a.min(b)` for values that are never NaN (coordinates are finite, and the
+/// slab test handles infinite `1/dir` apart), as one `maxsd`/`minsd` each: `f64::max`'s NaN
+/// handling takes seven instructions, and the box tests of the queries are made of these.
+/// Where the two differ (±0), every use squares the result or only compares it.
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+#[inline(always)]
+fn vmax(a: DVec3, b: DVec3) -> DVec3 {
+    DVec3::new(max(a.x, b.x), max(a.y, b.y), max(a.z, b.z))
+}
+
+#[inline(always)]
+fn vmin(a: DVec3, b: DVec3) -> DVec3 {
+    DVec3::new(min(a.x, b.x), min(a.y, b.y), min(a.z, b.z))
+}
+
+fn triangle_box(t: &[DVec3; 3]) -> [DVec3; 2] {
+    [vmin(vmin(t[0], t[1]), t[2]), vmax(vmax(t[0], t[1]), t[2])]
 }
 
 /// Line–triangle intersection (Möller–Trumbore, two-sided): the parameter `t` with
@@ -481,7 +508,7 @@ fn box_dist2(n: &Node, p: DVec3) -> f64 {
 
 #[inline]
 fn box_dist2_of(lo: DVec3, hi: DVec3, p: DVec3) -> f64 {
-    let d = (lo - p).max(DVec3::ZERO).max(p - hi);
+    let d = vmax(vmax(lo - p, DVec3::ZERO), p - hi);
     d.length_squared()
 }
 
@@ -498,10 +525,10 @@ fn build_node(input: &BuildInput, ids: &mut [u32], offset: usize, nodes: &mut Ve
     let (mut clo, mut chi) = (lo, hi);
     for &i in ids.iter() {
         let b = &input.boxes[i as usize];
-        lo = lo.min(b[0]);
-        hi = hi.max(b[1]);
-        clo = clo.min(input.centroids[i as usize]);
-        chi = chi.max(input.centroids[i as usize]);
+        lo = vmin(lo, b[0]);
+        hi = vmax(hi, b[1]);
+        clo = vmin(clo, input.centroids[i as usize]);
+        chi = vmax(chi, input.centroids[i as usize]);
     }
     let me = nodes.len() as u32;
     nodes.push(Node { lo, hi, index: offset as u32, count: ids.len() as u32 });

@@ -115,9 +115,10 @@ impl CellGrid {
     }
 
     fn index(&self, x: f64, axis: usize) -> u32 {
-        // Monotone in x, so a box and a point inside it always share a cell; NaN goes to 0.
-        // (Truncation is the floor once negatives are clamped, and no libm call.)
-        let i = ((x - self.origin[axis]) * self.inv_side).max(0.0);
+        // Monotone in x, so a box and a point inside it always share a cell. The cast
+        // saturates: negatives and NaN go to 0, and above 0 it truncates, which is the floor
+        // (no libm call, and no `f64::max`, whose NaN handling costs seven instructions).
+        let i = (x - self.origin[axis]) * self.inv_side;
         (i as u32).min(self.dims[axis] - 1)
     }
 
