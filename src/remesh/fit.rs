@@ -11,8 +11,10 @@
 //! 2. take each subdivided vertex's target `T`, the closest point of the input surface;
 //! 3. solve `min ‖S·B − T‖²` by conjugate gradients on the normal equations `SᵀS·B = SᵀT`,
 //!    warm-started at the current base. `SᵀS` is positive definite because `S`'s first rows are
-//!    the identity (base vertices are level-0 vertices), and it is applied matrix-free: `S` by
-//!    subdividing, `Sᵀ` by sending each vertex's value back to its parents, half to each;
+//!    the identity (base vertices are level-0 vertices). `SᵀT` is computed matrix-free, by
+//!    sending each vertex's value back to its parents, half to each; `SᵀS` is assembled once
+//!    per fit (`NormalMatrix`: base neighbours only, exact entries), since CG applies it
+//!    32 times a round;
 //! 4. keep the result only where no base triangle turns over: vertices of a face whose normal
 //!    flips (or collapses) go back to their previous position.
 //!
@@ -72,6 +74,7 @@ pub fn fit_base(
 ) -> Result<(Vec<DVec3>, FitReport)> {
     let level = cfg.level.min(levels).max(1);
     let h = Hierarchy::build(base.len(), faces, level)?;
+    let ata = NormalMatrix::build(&h, faces);
     let mut b = base.to_vec();
     let mut report = FitReport { iterations: cfg.iterations, ..Default::default() };
     let mut targets = vec![DVec3::ZERO; h.total_vertices()];
@@ -81,7 +84,7 @@ pub fn fit_base(
             report.rms_first = rms;
         }
         report.rms_last = rms;
-        let solved = least_squares(&h, &targets, &b);
+        let solved = least_squares(&h, &ata, &targets, &b);
         let (kept, held) = keep_orientation(faces, &b, solved);
         b = kept;
         report.reverted += held;
@@ -115,16 +118,107 @@ fn transpose_apply(h: &Hierarchy, y: &mut [DVec3]) {
     }
 }
 
-/// `SᵀS·x`, into `out` (length n0), using `scratch` (length of the hierarchy).
-fn normal_apply(h: &Hierarchy, x: &[DVec3], scratch: &mut Vec<DVec3>, out: &mut [DVec3]) {
-    scratch.clear();
-    scratch.extend_from_slice(x);
-    for &[p, q] in &h.parents {
-        let m = (scratch[p as usize] + scratch[q as usize]) * 0.5;
-        scratch.push(m);
+/// `SᵀS`, assembled: the normal equations' matrix, over the base vertices.
+///
+/// Every subdivided vertex is a fixed combination of the (at most three) vertices of one base
+/// triangle, with weights that are multiples of 2^−level, so `SᵀS = Σ_v w(v)·w(v)ᵀ` has
+/// nonzeros only between base neighbours, and its entries are exact. Applying it costs one
+/// pass over the base mesh's ~7 entries per row, where applying `S` and then `Sᵀ` costs two
+/// passes over every subdivided vertex (16× as many at level 2): conjugate gradients apply it
+/// 32 times per round.
+struct NormalMatrix {
+    /// Row i's entries are `cols[start[i]..start[i + 1]]` (increasing) and the same in `vals`.
+    start: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+}
+
+impl NormalMatrix {
+    /// Assembles `SᵀS` for hierarchy `h` over base triangles `faces`.
+    fn build(h: &Hierarchy, faces: &[[u32; 3]]) -> NormalMatrix {
+        let n0 = h.base_vertices();
+        // Pattern: each base vertex and its neighbours, sorted.
+        let mut pairs: Vec<(u32, u32)> = (0..n0 as u32).map(|v| (v, v)).collect();
+        for f in faces {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                pairs.push((a, b));
+                pairs.push((b, a));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut start = vec![0u32; n0 + 1];
+        for &(i, _) in &pairs {
+            start[i as usize + 1] += 1;
+        }
+        for i in 0..n0 {
+            start[i + 1] += start[i];
+        }
+        let cols: Vec<u32> = pairs.iter().map(|&(_, j)| j).collect();
+        let mut vals = vec![0.0; cols.len()];
+        // Each vertex's weights over the base, from its parents': up to three base vertices.
+        let mut weights: Vec<Support> = (0..n0 as u32).map(Support::single).collect();
+        for &[p, q] in &h.parents {
+            let w = Support::midpoint(&weights[p as usize], &weights[q as usize]);
+            weights.push(w);
+        }
+        for w in &weights {
+            for &(i, wi) in w.terms() {
+                let row = start[i as usize] as usize..start[i as usize + 1] as usize;
+                for &(j, wj) in w.terms() {
+                    let k = row.start + cols[row.clone()].partition_point(|&c| c < j);
+                    vals[k] += wi * wj;
+                }
+            }
+        }
+        NormalMatrix { start, cols, vals }
     }
-    transpose_apply(h, scratch);
-    out.copy_from_slice(&scratch[..x.len()]);
+
+    /// `SᵀS·x`, into `out`.
+    fn apply(&self, x: &[DVec3], out: &mut [DVec3]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = self.start[i] as usize..self.start[i + 1] as usize;
+            *o = self.cols[row.clone()]
+                .iter()
+                .zip(&self.vals[row])
+                .fold(DVec3::ZERO, |s, (&j, &a)| s + x[j as usize] * a);
+        }
+    }
+}
+
+/// A subdivided vertex as a combination of base vertices: (vertex, weight), at most three.
+#[derive(Clone, Copy)]
+struct Support {
+    terms: [(u32, f64); 3],
+    len: usize,
+}
+
+impl Support {
+    fn single(v: u32) -> Support {
+        Support { terms: [(v, 1.0); 3], len: 1 }
+    }
+
+    fn terms(&self) -> &[(u32, f64)] {
+        &self.terms[..self.len]
+    }
+
+    /// The midpoint of `a` and `b`. Both lie in one base triangle (every edge of a level lies
+    /// in a face of the level above), so together they use at most its three vertices.
+    fn midpoint(a: &Support, b: &Support) -> Support {
+        let mut out = Support { terms: [(0, 0.0); 3], len: 0 };
+        for &(v, w) in a.terms().iter().chain(b.terms()) {
+            match out.terms[..out.len].iter_mut().find(|t| t.0 == v) {
+                Some(t) => t.1 += 0.5 * w,
+                None => {
+                    assert!(out.len < 3, "a subdivided vertex outside one base triangle");
+                    out.terms[out.len] = (v, 0.5 * w);
+                    out.len += 1;
+                }
+            }
+        }
+        out
+    }
 }
 
 fn dot3(a: &[DVec3], b: &[DVec3]) -> DVec3 {
@@ -133,15 +227,14 @@ fn dot3(a: &[DVec3], b: &[DVec3]) -> DVec3 {
 
 /// Solves `SᵀS·B = Sᵀ·T` by conjugate gradients from `start`, the three coordinates at once
 /// (each its own CG: the step sizes are per component).
-fn least_squares(h: &Hierarchy, targets: &[DVec3], start: &[DVec3]) -> Vec<DVec3> {
+fn least_squares(h: &Hierarchy, ata: &NormalMatrix, targets: &[DVec3], start: &[DVec3]) -> Vec<DVec3> {
     let n0 = start.len();
     let mut rhs = targets.to_vec();
     transpose_apply(h, &mut rhs);
     rhs.truncate(n0);
-    let mut scratch = Vec::with_capacity(targets.len());
     let mut x = start.to_vec();
     let mut ap = vec![DVec3::ZERO; n0];
-    normal_apply(h, &x, &mut scratch, &mut ap);
+    ata.apply(&x, &mut ap);
     let mut r: Vec<DVec3> = rhs.iter().zip(&ap).map(|(b, a)| *b - *a).collect();
     let mut p = r.clone();
     let mut rr = dot3(&r, &r);
@@ -150,7 +243,7 @@ fn least_squares(h: &Hierarchy, targets: &[DVec3], start: &[DVec3]) -> Vec<DVec3
         if rr.cmple(floor).all() {
             break;
         }
-        normal_apply(h, &p, &mut scratch, &mut ap);
+        ata.apply(&p, &mut ap);
         let pap = dot3(&p, &ap);
         // A converged component has rr ≈ 0 and pAp ≈ 0: give it a zero step, not NaN.
         let alpha = DVec3::select(pap.cmpgt(DVec3::ZERO), rr / pap, DVec3::ZERO);
@@ -223,6 +316,30 @@ mod tests {
         assert!((lhs - rhs).abs() < 1e-9 * lhs.abs(), "{lhs} vs {rhs}");
     }
 
+    /// The assembled `SᵀS` is subdividing and then sending back (`Sᵀ·S·x`), on a closed mesh and
+    /// on one with a boundary, at levels 1 to 3.
+    #[test]
+    fn verify_normal_matrix_is_st_s() {
+        let sphere = icosphere(1);
+        let mut open = icosphere(2);
+        open.faces.truncate(open.faces.len() / 2);
+        for m in [&sphere, &open] {
+            for level in 1..=3 {
+                let h = Hierarchy::build(m.positions.len(), &m.faces, level).unwrap();
+                let x: Vec<DVec3> = (0..m.positions.len())
+                    .map(|i| DVec3::new((i * 7 % 11) as f64 - 5.0, (i % 3) as f64, 1.0 / (1 + i) as f64))
+                    .collect();
+                let mut want = h.subdivide_positions(&x);
+                transpose_apply(&h, &mut want);
+                let mut got = vec![DVec3::ZERO; x.len()];
+                NormalMatrix::build(&h, &m.faces).apply(&x, &mut got);
+                for (g, w) in got.iter().zip(&want) {
+                    assert!((*g - *w).length() <= 1e-12 * (1.0 + w.length()), "level {level}: {g} vs {w}");
+                }
+            }
+        }
+    }
+
     /// Targets that are exactly some base's subdivision are fitted back to that base.
     #[test]
     fn verify_least_squares_recovers_an_exact_base() {
@@ -230,7 +347,7 @@ mod tests {
         let h = Hierarchy::build(m.positions.len(), &m.faces, 2).unwrap();
         let truth: Vec<DVec3> = m.positions.iter().map(|p| *p * 1.3 + DVec3::new(0.1, -0.2, 0.3)).collect();
         let targets = h.subdivide_positions(&truth);
-        let got = least_squares(&h, &targets, &m.positions);
+        let got = least_squares(&h, &NormalMatrix::build(&h, &m.faces), &targets, &m.positions);
         for (g, t) in got.iter().zip(&truth) {
             assert!((*g - *t).length() < 1e-6, "{g} vs {t}");
         }
