@@ -116,46 +116,46 @@ fn subdivide_once(n: usize, faces: &[[u32; 3]]) -> Subdivided {
         start[i + 1] += start[i];
     }
     let mut fill = start.clone();
+    // Corners rather than triangles: corner 3t + i is vertex i of triangle t.
     let mut incident = vec![0u32; faces.len() * 3];
     for (t, f) in faces.iter().enumerate() {
-        for &v in f {
-            incident[fill[v as usize] as usize] = t as u32;
+        for (i, &v) in f.iter().enumerate() {
+            incident[fill[v as usize] as usize] = (3 * t + i) as u32;
             fill[v as usize] += 1;
         }
     }
-    // Walk v0 in order, appending midpoints of edges to higher neighbours. `edges` holds
-    // (v1, midpoint) for each v0 contiguously, found through `edge_start`.
-    let mut edge_start = vec![0u32; n + 1];
-    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(faces.len() * 3 / 2 + 8);
+    // Walk v0 in order, appending midpoints of edges to higher neighbours; `edges` holds
+    // (v1, midpoint) for the current v0. Every edge of a triangle is met here, from its lower
+    // end, so the walk also fills in each triangle's midpoints (edge k joins corners k, k + 1).
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(16);
     let mut parents: Vec<[u32; 2]> = Vec::with_capacity(faces.len() * 3 / 2 + 8);
+    let mut mids = vec![[0u32; 3]; faces.len()];
     for v0 in 0..n {
-        edge_start[v0] = edges.len() as u32;
-        let first = edges.len();
-        for &t in &incident[start[v0] as usize..start[v0 + 1] as usize] {
-            for &v1 in &faces[t as usize] {
-                if (v1 as usize) > v0 && !edges[first..].iter().any(|e| e.0 == v1) {
-                    edges.push((v1, (n + parents.len()) as u32));
-                    parents.push([v0 as u32, v1]);
+        edges.clear();
+        for &c in &incident[start[v0] as usize..start[v0 + 1] as usize] {
+            let (t, i) = (c as usize / 3, c as usize % 3);
+            for (j, &v1) in faces[t].iter().enumerate() {
+                if (v1 as usize) <= v0 {
+                    continue;
                 }
+                let m = match edges.iter().find(|e| e.0 == v1) {
+                    Some(e) => e.1,
+                    None => {
+                        let m = (n + parents.len()) as u32;
+                        edges.push((v1, m));
+                        parents.push([v0 as u32, v1]);
+                        m
+                    }
+                };
+                mids[t][if j == (i + 1) % 3 { i } else { j }] = m;
             }
         }
     }
-    edge_start[n] = edges.len() as u32;
-    let mid = |a: u32, b: u32| -> u32 {
-        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-        let range = edge_start[lo as usize] as usize..edge_start[lo as usize + 1] as usize;
-        edges[range].iter().find(|e| e.0 == hi).expect("every face edge has a midpoint").1
-    };
-    let f = faces.len();
-    let mut next = vec![[0u32; 3]; 4 * f];
-    let mut mids = Vec::with_capacity(f);
-    for (t, &[a, b, c]) in faces.iter().enumerate() {
-        let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
-        mids.push([ab, bc, ca]);
-        next[t] = [ab, bc, ca];
-        next[f + 3 * t] = [a, ab, ca];
-        next[f + 3 * t + 1] = [ab, b, bc];
-        next[f + 3 * t + 2] = [ca, bc, c];
+    // Centre triangles (the midpoints, in order) at t, then the corners at F + 3t + k.
+    let mut next = Vec::with_capacity(4 * faces.len());
+    next.extend_from_slice(&mids);
+    for (&[a, b, c], &[ab, bc, ca]) in faces.iter().zip(&mids) {
+        next.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c]]);
     }
     Subdivided { faces: next, mids, parents }
 }
