@@ -392,6 +392,7 @@ impl Bvh {
             return None;
         }
         let (seg_lo, seg_hi) = (o - half, o + half);
+        let reach_at_start = reach;
         let mut consider = |t: u32| {
             let b = &self.boxes[t as usize];
             // The segment's box first (most of a cell's triangles are outside it), then the
@@ -411,7 +412,9 @@ impl Bvh {
         // A box that meets the segment's box is within |half| of o (widened against rounding).
         let bound = half.length_squared() * (1.0 + 1e-6) + 1e-300;
         let near = home.and_then(|h| Some((h.cell, &h.near[..h.len?])));
-        cells.for_each_cell(range, |c| match near {
+        // A hit at o + t·dir is on a triangle listed in the cell that contains that point, so
+        // a cell of the range that the segment does not pass through is skipped whole.
+        cells.for_each_cell_box(range, |c, lo, hi| match near {
             Some((cell, near)) if c == cell => {
                 for (&t, &d) in cells.triangles(c).iter().zip(near) {
                     if d <= bound {
@@ -419,7 +422,11 @@ impl Bvh {
                     }
                 }
             }
-            _ => cells.triangles(c).iter().for_each(|&t| consider(t)),
+            _ => {
+                if slab_overlaps_box(lo, hi, o, inv, reach_at_start) {
+                    cells.triangles(c).iter().for_each(|&t| consider(t));
+                }
+            }
         });
         for &t in cells.oversized() {
             consider(t);

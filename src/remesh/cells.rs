@@ -39,6 +39,7 @@ pub struct CellGrid {
     origin: DVec3,
     /// 1 / cell side.
     inv_side: f64,
+    side: f64,
     dims: [u32; 3],
     /// Cell `c`'s triangles are `items[start[c]..start[c + 1]]`, in increasing order.
     start: Vec<u32>,
@@ -75,6 +76,7 @@ impl CellGrid {
         let mut grid = CellGrid {
             origin: lo,
             inv_side: 1.0 / side,
+            side,
             dims,
             start: Vec::new(),
             items: Vec::new(),
@@ -138,6 +140,23 @@ impl CellGrid {
                 let row = (z as usize * ny + y as usize) * nx;
                 for x in r.lo[0]..=r.hi[0] {
                     f(row + x as usize);
+                }
+            }
+        }
+    }
+
+    /// [`CellGrid::for_each_cell`], with each cell's box, widened by 1% of a side on every
+    /// face. A point that [`CellGrid::range`] puts in a cell lies in that box, whatever the
+    /// rounding (its error is some ulps of the coordinates, far below 1% of a side).
+    pub(crate) fn for_each_cell_box(&self, r: CellRange, mut f: impl FnMut(usize, DVec3, DVec3)) {
+        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
+        let margin = DVec3::splat(0.01 * self.side);
+        for z in r.lo[2]..=r.hi[2] {
+            for y in r.lo[1]..=r.hi[1] {
+                let row = (z as usize * ny + y as usize) * nx;
+                for x in r.lo[0]..=r.hi[0] {
+                    let lo = self.origin + DVec3::new(x as f64, y as f64, z as f64) * self.side;
+                    f(row + x as usize, lo - margin, lo + self.side + margin);
                 }
             }
         }
