@@ -144,7 +144,8 @@ struct Plan {
 }
 
 impl Collapser {
-    fn new(mesh: &Mesh) -> Collapser {
+    /// The collapser for `mesh`, and its edges `(v, w)`, `v < w` (the heap's first fill).
+    fn new(mesh: &Mesh) -> (Collapser, Vec<(u32, u32)>) {
         let n = mesh.positions.len();
         let mut around = vec![Vec::new(); n];
         let mut quadric = vec![Quadric::default(); n];
@@ -175,9 +176,11 @@ impl Collapser {
             live_faces: mesh.faces.len(),
         };
         let mut nb = Neighbours::new();
+        let mut edges = Vec::with_capacity(mesh.faces.len() * 3 / 2);
         for v in 0..n as u32 {
             c.neighbours_into(v, &mut nb);
             c.boundary[v as usize] = Self::on_boundary(&nb);
+            edges.extend(nb.iter().filter(|e| v < e.0).map(|e| (v, e.0)));
         }
         // Boundary constraint planes.
         for t in 0..c.faces.len() {
@@ -197,7 +200,7 @@ impl Collapser {
                 }
             }
         }
-        c
+        (c, edges)
     }
 
     fn live_around(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
@@ -223,14 +226,19 @@ impl Collapser {
     /// The neighbours of `v` into `out`, with how many live faces use the edge to each (the
     /// hot path: two per collapse tried, one per collapse made).
     fn neighbours_into(&self, v: u32, out: &mut Vec<(u32, u8)>) {
+        // The other two corners of each face, in corner order, found by index arithmetic:
+        // where v sits in a face is a coin toss to the branch predictor. (A clean mesh's faces
+        // have three distinct vertices, and collapses keep it so.)
+        const OTHERS: [[usize; 2]; 3] = [[1, 2], [0, 2], [0, 1]];
         out.clear();
         for t in self.live_around(v) {
-            for &w in &self.faces[t as usize] {
-                if w != v {
-                    match out.iter_mut().find(|e| e.0 == w) {
-                        Some(e) => e.1 += 1,
-                        None => out.push((w, 1)),
-                    }
+            let f = &self.faces[t as usize];
+            let at = (f[1] == v) as usize + 2 * (f[2] == v) as usize;
+            for k in OTHERS[at] {
+                let w = f[k];
+                match out.iter_mut().find(|e| e.0 == w) {
+                    Some(e) => e.1 += 1,
+                    None => out.push((w, 1)),
                 }
             }
         }
@@ -416,20 +424,30 @@ const MAX_REFILLS: usize = 4;
 /// The result keeps the input's components, boundary loops and orientation, and has no
 /// unreferenced vertices (vertices keep their relative order).
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
-    let mut c = Collapser::new(mesh);
+    let (mut c, first) = Collapser::new(mesh);
     let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
     let mut around = Neighbours::new();
+    let mut first = Some(first);
     for _ in 0..MAX_REFILLS {
         let before = c.live_faces;
         heap.clear();
-        for v in 0..c.pos.len() as u32 {
-            if c.version[v as usize] == u32::MAX {
-                continue;
+        // The first fill takes the edges `Collapser::new` listed; a refill lists the surviving
+        // ones. (The heap's pops do not depend on the order of its pushes: entries are ordered
+        // by their whole key.)
+        if let Some(edges) = first.take() {
+            for (v, w) in edges {
+                push_edge(&c, &mut heap, v, w, c.estimate(v, w));
             }
-            c.neighbours_into(v, &mut around);
-            for &(w, _) in &around {
-                if v < w {
-                    push_edge(&c, &mut heap, v, w, c.estimate(v, w));
+        } else {
+            for v in 0..c.pos.len() as u32 {
+                if c.version[v as usize] == u32::MAX {
+                    continue;
+                }
+                c.neighbours_into(v, &mut around);
+                for &(w, _) in &around {
+                    if v < w {
+                        push_edge(&c, &mut heap, v, w, c.estimate(v, w));
+                    }
                 }
             }
         }
