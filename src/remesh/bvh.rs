@@ -81,7 +81,7 @@ impl Bvh {
         let centroids: Vec<DVec3> = tris.iter().map(|t| (t[0] + t[1] + t[2]) / 3.0).collect();
         let input = BuildInput {
             boxes: tris.iter().map(triangle_box).collect(),
-            keys: std::array::from_fn(|axis| centroids.iter().map(|c| c[axis]).collect()),
+            keys: std::array::from_fn(|axis| centroids.iter().map(|c| total_order_key(c[axis])).collect()),
             centroids,
         };
         let mut nodes = Vec::with_capacity(2 * tris.len() / LEAF_SIZE + 1);
@@ -520,28 +520,39 @@ fn box_dist2_of(lo: DVec3, hi: DVec3, p: DVec3) -> f64 {
 }
 
 /// What [`build_node`] reads per input triangle: its box and centroid, and each axis of the
-/// centroids on its own, so that the median split's comparisons read one array of keys.
+/// centroids on its own, so that the median split's comparisons read one array of keys (as
+/// [`total_order_key`]s: one integer comparison each).
 struct BuildInput {
     boxes: Vec<[DVec3; 2]>,
     centroids: Vec<DVec3>,
-    keys: [Vec<f64>; 3],
+    keys: [Vec<i64>; 3],
+}
+
+/// `x` as an integer that orders as [`f64::total_cmp`] orders the floats: the transform it
+/// makes on every comparison, made once per key.
+fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
 fn build_node(input: &BuildInput, ids: &mut [u32], offset: usize, nodes: &mut Vec<Node>) -> u32 {
-    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-    let (mut clo, mut chi) = (lo, hi);
+    let (mut clo, mut chi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for &i in ids.iter() {
-        let b = &input.boxes[i as usize];
-        lo = vmin(lo, b[0]);
-        hi = vmax(hi, b[1]);
         clo = vmin(clo, input.centroids[i as usize]);
         chi = vmax(chi, input.centroids[i as usize]);
     }
     let me = nodes.len() as u32;
+    let (lo, hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     nodes.push(Node { lo, hi, index: offset as u32, count: ids.len() as u32 });
     let ext = chi - clo;
     // Depth is bounded by ~log2(n) thanks to median splits, far below the 64-entry query stack.
     if ids.len() <= LEAF_SIZE || ext.max_element() <= 0.0 {
+        // A leaf's box from its triangles'; an inner node's, below, from its children's.
+        for &i in ids.iter() {
+            let b = &input.boxes[i as usize];
+            let n = &mut nodes[me as usize];
+            (n.lo, n.hi) = (vmin(n.lo, b[0]), vmax(n.hi, b[1]));
+        }
         return me;
     }
     let axis = if ext.x >= ext.y && ext.x >= ext.z {
@@ -553,12 +564,13 @@ fn build_node(input: &BuildInput, ids: &mut [u32], offset: usize, nodes: &mut Ve
     };
     let mid = ids.len() / 2;
     let keys = &input.keys[axis];
-    ids.select_nth_unstable_by(mid, |&a, &b| keys[a as usize].total_cmp(&keys[b as usize]));
+    ids.select_nth_unstable_by_key(mid, |&a| keys[a as usize]);
     let (left, right) = ids.split_at_mut(mid);
     build_node(input, left, offset, nodes);
     let r = build_node(input, right, offset + mid, nodes);
-    nodes[me as usize].index = r;
-    nodes[me as usize].count = 0;
+    let (l, rn) = (nodes[me as usize + 1], nodes[r as usize]);
+    let n = &mut nodes[me as usize];
+    (n.lo, n.hi, n.index, n.count) = (vmin(l.lo, rn.lo), vmax(l.hi, rn.hi), r, 0);
     me
 }
 
@@ -844,6 +856,30 @@ mod tests {
             }
         }
         assert!(hits > 100 && in_cells > 100, "hits {hits}, cell queries {in_cells}");
+    }
+
+    /// The split keys order as `f64::total_cmp` does, signed zeros and NaNs included.
+    #[test]
+    fn verify_total_order_keys() {
+        let xs = [
+            f64::NEG_INFINITY,
+            -1e300,
+            -1.0,
+            -f64::MIN_POSITIVE,
+            -0.0,
+            0.0,
+            5e-324,
+            1.0,
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for a in xs {
+            for b in xs {
+                assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a} vs {b}");
+            }
+        }
     }
 
     #[test]
