@@ -101,10 +101,12 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
         (mesh.faces.iter().zip(&keep)).filter(|(_, k)| **k).map(|(f, _)| f.map(|v| remap[v as usize])).collect();
     let mut positions = mesh.positions.clone();
     // 4. Split into manifold fans.
-    report.split_vertices = split_fans(&mut positions, &mut faces);
-    // 5. Guarantee at most two faces per edge (face order decides which face goes).
+    let (split, crowded) = split_fans(&mut positions, &mut faces);
+    report.split_vertices = split;
+    // 5. Guarantee at most two faces per edge (face order decides which face goes). Splitting
+    // only ever separates faces, so an edge can have a third face only if one did before.
     let before = faces.len();
-    if directed_edges(&faces).chunk_by(|a, b| a.0 == b.0).any(|uses| uses.len() > 2) {
+    if crowded && directed_edges(&faces).chunk_by(|a, b| a.0 == b.0).any(|uses| uses.len() > 2) {
         let mut uses: HashMap<u64, u8> = HashMap::with_capacity(faces.len() * 3 / 2);
         faces.retain(|f| {
             let keys = [0, 1, 2].map(|k| edge_key(f[k], f[(k + 1) % 3]));
@@ -193,14 +195,17 @@ fn find(parent: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
-/// Splits vertices into manifold fans (step 4); returns how many vertex copies were made.
-fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> usize {
+/// Splits vertices into manifold fans (step 4); returns how many vertex copies were made, and
+/// whether any edge had more than two faces before.
+fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> (usize, bool) {
     // Union-find over corners (face * 3 + k): corners of one vertex in faces joined across a
     // manifold, consistently wound edge belong to one fan. A set's root is always its smallest
     // corner, whatever order the unions come in.
     let mut parent: Vec<u32> = (0..faces.len() as u32 * 3).collect();
+    let mut crowded = false;
     for uses in directed_edges(faces).chunk_by(|a, b| a.0 == b.0) {
         if uses.len() != 2 {
+            crowded |= uses.len() > 2;
             continue;
         }
         let (f, k) = (uses[0].1 / 3, uses[0].1 % 3);
@@ -239,7 +244,7 @@ fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> usize
         }
         faces[fi][k] = owner[root as usize];
     }
-    copies
+    (copies, crowded)
 }
 
 #[cfg(test)]
