@@ -119,6 +119,7 @@ impl Bvh {
     /// [`Bvh::closest_hinted`], keeping the box distances of the point's own cell in `home`
     /// where the cell grid answered (for [`Bvh::closest_and_line`]).
     fn closest_keeping(&self, p: DVec3, hint: Option<u32>, home: &mut HomeBoxes) -> Option<Closest> {
+        home.len = None;
         if self.nodes.is_empty() {
             return None;
         }
@@ -242,6 +243,13 @@ struct HomeBoxes {
     near: [f64; HOME_BATCH],
 }
 
+/// Scratch space for [`Bvh::closest_and_line_with`]; what it holds between queries is never
+/// read (each query sets what it uses).
+#[derive(Default)]
+pub struct QueryScratch {
+    home: HomeBoxes,
+}
+
 impl Default for HomeBoxes {
     fn default() -> Self {
         HomeBoxes { cell: 0, len: None, near: [0.0; HOME_BATCH] }
@@ -357,13 +365,26 @@ impl Bvh {
         dir: DVec3,
         reach_factor: f64,
     ) -> Option<(Closest, Option<LineHit>)> {
-        let mut home = HomeBoxes::default();
-        let c = self.closest_keeping(p, hint, &mut home)?;
+        self.closest_and_line_with(&mut QueryScratch::default(), p, hint, dir, reach_factor)
+    }
+
+    /// [`Bvh::closest_and_line`] with the caller's scratch space, for a loop of queries (it
+    /// saves clearing half a kilobyte per query).
+    pub fn closest_and_line_with(
+        &self,
+        scratch: &mut QueryScratch,
+        p: DVec3,
+        hint: Option<u32>,
+        dir: DVec3,
+        reach_factor: f64,
+    ) -> Option<(Closest, Option<LineHit>)> {
+        let home = &mut scratch.home;
+        let c = self.closest_keeping(p, hint, home)?;
         if dir == DVec3::ZERO {
             return Some((c, None));
         }
         let t_max = reach_factor * c.dist2.sqrt();
-        Some((c, self.nearest_on_line_from(p, dir, t_max, Some(c.triangle), Some(&home))))
+        Some((c, self.nearest_on_line_from(p, dir, t_max, Some(c.triangle), Some(home))))
     }
 
     /// [`Bvh::nearest_on_line_seeded`] over the cells that the segment `|t| ≤ reach` overlaps,
@@ -806,7 +827,13 @@ mod tests {
             let bvh = Bvh::build(&m);
             let mut rnd = uniform(11);
             let (mut hint, mut hits, mut in_home) = (None, 0, 0);
+            // One scratch for all the queries, as a loop of them uses it; every 13th query has
+            // no hint (it then takes the BVH, and must not use the last query's cell).
+            let mut scratch = QueryScratch::default();
             for i in 0..600 {
+                if i % 13 == 0 {
+                    hint = None;
+                }
                 // Points near the surface, coherent in runs (as subdivided vertices are).
                 // Every other point farther off, with a steeper line: there the nearest hit is
                 // more often on another triangle than the closest one.
@@ -821,6 +848,10 @@ mod tests {
                     .then(|| bvh.nearest_on_line_seeded(o, dir, 2.0 * c.dist2.sqrt(), Some(c.triangle)))
                     .flatten();
                 assert_eq!(bvh.closest_and_line(o, hint, dir, 2.0), Some((c, want)), "point {i}");
+                assert_eq!(bvh.closest_and_line_with(&mut scratch, o, hint, dir, 2.0), Some((c, want)), "point {i}");
+                // A query without a hint went through the BVH: the line query must not be
+                // given the previous query's cell.
+                assert!(hint.is_some() || scratch.home.len.is_none(), "point {i}: stale home cell");
                 let mut home = HomeBoxes::default();
                 bvh.closest_keeping(o, hint, &mut home);
                 if dir != DVec3::ZERO && home.len.is_some() {

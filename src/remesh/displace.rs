@@ -55,6 +55,7 @@ pub fn displacements(
     // Consecutive points are neighbours (the hierarchy inserts a vertex's edge midpoints in
     // turn), so the previous answer is a close first guess that prunes most of the search.
     let mut hint = None;
+    let mut scratch = super::bvh::QueryScratch::default();
     let out = points
         .iter()
         .enumerate()
@@ -65,7 +66,9 @@ pub fn displacements(
             };
             // The closest point, and the normal line's nearest hit within NORMAL_REACH times
             // its distance, seeded with its triangle (one query: see `Bvh::closest_and_line`).
-            let Some((c, hit)) = surface.closest_and_line(p, hint, n, NORMAL_REACH) else { return DVec3::ZERO };
+            let Some((c, hit)) = surface.closest_and_line_with(&mut scratch, p, hint, n, NORMAL_REACH) else {
+                return DVec3::ZERO;
+            };
             hint = Some(c.triangle);
             if let Some(h) = hit {
                 stats.along_normal += 1;
