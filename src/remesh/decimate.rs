@@ -342,7 +342,10 @@ impl Collapser {
                 }
                 let f = self.faces[t as usize];
                 let corners = f.map(|w| self.pos[w as usize]);
-                let moving = f.iter().position(|&w| w == a || w == b).expect("a face around a or b");
+                // The one corner that is a or b (a face with both is one of `shared`), found
+                // by arithmetic: which corner it is, is a coin toss to the branch predictor.
+                let is_end = |w: u32| (w == a) | (w == b);
+                let moving = is_end(f[1]) as usize + 2 * is_end(f[2]) as usize;
                 let normal = (corners[1] - corners[0]).cross(corners[2] - corners[0]);
                 ring.push(RingFace { corners, moving, normal, length: normal.length() });
             }
