@@ -249,6 +249,7 @@ impl Collapser {
     }
 
     /// The candidate positions of a collapse of `{a, b}`: (from, into, to).
+    #[inline(always)]
     fn candidates(&self, a: u32, b: u32, q: &Quadric, a_bnd: bool, b_bnd: bool) -> ([(u32, u32, DVec3); 4], usize) {
         let (pa, pb) = (self.pos[a as usize], self.pos[b as usize]);
         let mut out = [(a, b, pa); 4];
