@@ -134,29 +134,29 @@ impl CellGrid {
 
     /// Calls `f` with each cell of `r`, in storage order (x fastest, then y, then z).
     pub(crate) fn for_each_cell(&self, r: CellRange, mut f: impl FnMut(usize)) {
-        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
-        for z in r.lo[2]..=r.hi[2] {
-            for y in r.lo[1]..=r.hi[1] {
-                let row = (z as usize * ny + y as usize) * nx;
-                for x in r.lo[0]..=r.hi[0] {
-                    f(row + x as usize);
-                }
-            }
-        }
+        self.for_each_cell_at(r, |c, _| f(c));
     }
 
     /// [`CellGrid::for_each_cell`], with each cell's box, widened by 1% of a side on every
     /// face. A point that [`CellGrid::range`] puts in a cell lies in that box, whatever the
     /// rounding (its error is some ulps of the coordinates, far below 1% of a side).
     pub(crate) fn for_each_cell_box(&self, r: CellRange, mut f: impl FnMut(usize, DVec3, DVec3)) {
-        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
         let margin = DVec3::splat(0.01 * self.side);
+        self.for_each_cell_at(r, |c, [x, y, z]| {
+            let lo = self.origin + DVec3::new(x as f64, y as f64, z as f64) * self.side;
+            f(c, lo - margin, lo + self.side + margin);
+        });
+    }
+
+    /// Calls `f` with each cell of `r` and its coordinates, in storage order.
+    #[inline(always)]
+    fn for_each_cell_at(&self, r: CellRange, mut f: impl FnMut(usize, [u32; 3])) {
+        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
         for z in r.lo[2]..=r.hi[2] {
             for y in r.lo[1]..=r.hi[1] {
                 let row = (z as usize * ny + y as usize) * nx;
                 for x in r.lo[0]..=r.hi[0] {
-                    let lo = self.origin + DVec3::new(x as f64, y as f64, z as f64) * self.side;
-                    f(row + x as usize, lo - margin, lo + self.side + margin);
+                    f(row + x as usize, [x, y, z]);
                 }
             }
         }
