@@ -130,7 +130,6 @@ impl Bvh {
             if let Some(found) = self.closest_in_cells(p, best, home) {
                 return Some(found);
             }
-            home.len = None;
         }
         // Each entry carries its box distance, computed once when it was pushed.
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
@@ -177,7 +176,8 @@ impl Bvh {
     /// The closest point to `p` among the triangles in the cells that the ball of `best`'s
     /// distance overlaps, starting from `best`; `None` when there is no grid or the ball spans
     /// too many cells. Every triangle nearer than `best` has a point in that ball, so in one of
-    /// those cells: the answer is exact.
+    /// those cells: the answer is exact. Where it answers from its batch of the home cell,
+    /// that cell's box distances are left in `keep`; otherwise `keep.len` is untouched.
     fn closest_in_cells(&self, p: DVec3, mut best: Closest, keep: &mut HomeBoxes) -> Option<Closest> {
         let cells = self.cells.as_ref()?;
         let consider = |t: u32, best: &mut Closest| {
@@ -192,8 +192,8 @@ impl Bvh {
         // the order, see [`Closest`].)
         let home = cells.cell_of(p);
         let own = cells.triangles(home);
-        keep.len = None;
-        if own.len() <= HOME_BATCH {
+        let batched = own.len() <= HOME_BATCH;
+        if batched {
             let near = &mut keep.near;
             let (mut first, mut least) = (usize::MAX, f64::INFINITY);
             for (k, &t) in own.iter().enumerate() {
@@ -211,7 +211,6 @@ impl Bvh {
                     self.exact(p, t, &mut best);
                 }
             }
-            (keep.cell, keep.len) = (home, Some(own.len()));
         } else {
             for &t in own {
                 consider(t, &mut best);
@@ -227,6 +226,9 @@ impl Bvh {
             return None;
         }
         cells.for_each_triangle_except(range, Some(home), |t| consider(t, &mut best));
+        if batched {
+            (keep.cell, keep.len) = (home, Some(own.len()));
+        }
         Some(best)
     }
 }
