@@ -110,6 +110,29 @@ fn within(x: f64, y: f64) -> bool {
 /// A vertex's neighbours, each with how many live faces use the edge to it.
 type Neighbours = Vec<(u32, u8)>;
 
+/// Per vertex, the [`Collapser::neighbours_into`] call that last listed it and its place in
+/// that list.
+struct Marks {
+    seen: Vec<(u32, u32)>,
+    call: u32,
+}
+
+impl Marks {
+    fn new(n: usize) -> Marks {
+        Marks { seen: vec![(0, 0); n], call: 0 }
+    }
+
+    /// A number no vertex is marked with.
+    fn next_call(&mut self) -> u32 {
+        self.call = self.call.wrapping_add(1);
+        if self.call == 0 {
+            self.seen.fill((0, 0));
+            self.call = 1;
+        }
+        self.call
+    }
+}
+
 struct Collapser {
     pos: Vec<DVec3>,
     faces: Vec<[u32; 3]>,
@@ -123,6 +146,7 @@ struct Collapser {
     boundary: Vec<bool>,
     /// Neighbour buffers reused by [`Collapser::plan`].
     scratch: std::cell::RefCell<(Neighbours, Neighbours, Vec<RingFace>)>,
+    marks: std::cell::RefCell<Marks>,
     live_faces: usize,
 }
 
@@ -173,6 +197,7 @@ impl Collapser {
             version: vec![0; n],
             boundary: vec![false; n],
             scratch: Default::default(),
+            marks: std::cell::RefCell::new(Marks::new(n)),
             live_faces: mesh.faces.len(),
         };
         let mut nb = Neighbours::new();
@@ -209,39 +234,51 @@ impl Collapser {
 
     /// Up to three live faces on edge `{a, b}` (a third means non-manifold), without allocating.
     fn edge_faces(&self, a: u32, b: u32) -> ([u32; 3], usize) {
-        let mut out = [0u32; 3];
+        // Which faces around `a` hold `b` is a coin toss to the branch predictor, so each face
+        // is written to the next slot and the count moves past it only when it holds `b`;
+        // slot 3 takes the faces after a third.
+        let mut out = [0u32; 4];
         let mut n = 0;
         for t in self.live_around(a) {
-            if self.faces[t as usize].contains(&b) {
-                out[n] = t;
-                n += 1;
-                if n == 3 {
-                    break;
-                }
-            }
+            out[n.min(3)] = t;
+            n += self.faces[t as usize].contains(&b) as usize;
         }
-        (out, n)
+        ([out[0], out[1], out[2]], n.min(3))
     }
 
-    /// The neighbours of `v` into `out`, with how many live faces use the edge to each (the
-    /// hot path: two per collapse tried, one per collapse made).
-    fn neighbours_into(&self, v: u32, out: &mut Vec<(u32, u8)>) {
+    /// The neighbours of `v` into `out`, in order of first appearance, with how many live faces
+    /// use the edge to each (the hot path: two per collapse tried, one per collapse made).
+    /// Returns the call's mark: afterwards exactly the vertices of `out` are marked with it.
+    fn neighbours_into(&self, v: u32, out: &mut Vec<(u32, u8)>) -> u32 {
         // The other two corners of each face, in corner order, found by index arithmetic:
         // where v sits in a face is a coin toss to the branch predictor. (A clean mesh's faces
         // have three distinct vertices, and collapses keep it so.)
         const OTHERS: [[usize; 2]; 3] = [[1, 2], [0, 2], [0, 1]];
+        // Whether a corner's vertex is new or already listed is a coin toss too, so instead of
+        // searching the list, each vertex remembers the call that last listed it and where,
+        // and its slot is picked without a branch.
+        let mut marks = self.marks.borrow_mut();
+        let call = marks.next_call();
+        // Room for two new neighbours per face, cut to those found.
         out.clear();
+        out.resize(2 * self.around[v as usize].len(), (0, 0));
+        let mut len = 0u32;
         for t in self.live_around(v) {
             let f = &self.faces[t as usize];
             let at = (f[1] == v) as usize + 2 * (f[2] == v) as usize;
             for k in OTHERS[at] {
                 let w = f[k];
-                match out.iter_mut().find(|e| e.0 == w) {
-                    Some(e) => e.1 += 1,
-                    None => out.push((w, 1)),
-                }
+                let (seen_in, at) = marks.seen[w as usize];
+                let fresh = seen_in != call;
+                let slot = if fresh { len } else { at };
+                marks.seen[w as usize] = (call, slot);
+                let e = &mut out[slot as usize];
+                *e = (w, e.1 + 1);
+                len += fresh as u32;
             }
         }
+        out.truncate(len as usize);
+        call
     }
 
     fn on_boundary(nb: &[(u32, u8)]) -> bool {
@@ -295,27 +332,34 @@ impl Collapser {
         let mut scratch = self.scratch.borrow_mut();
         let (na, nb, ring) = &mut *scratch;
         self.neighbours_into(a, na);
-        self.neighbours_into(b, nb);
+        let marked_b = self.neighbours_into(b, nb);
         let (a_bnd, b_bnd) = (Self::on_boundary(na), Self::on_boundary(nb));
         if !boundary_edge && a_bnd && b_bnd {
             return None;
         }
+        // The vertex of a shared face that is neither end point: the face's three vertices
+        // are distinct, so it is what their exclusive or leaves of a and b.
         let mut opposite = [0u32; 2];
         for (o, &t) in opposite.iter_mut().zip(shared) {
-            *o = *self.faces[t as usize].iter().find(|&&w| w != a && w != b).expect("a triangle");
+            let f = self.faces[t as usize];
+            *o = f[0] ^ f[1] ^ f[2] ^ a ^ b;
         }
         let opposite = &opposite[..ns];
-        // Link condition: the common neighbours are exactly the opposite vertices.
-        let mut common = 0;
-        for x in na.iter() {
-            if nb.iter().any(|y| y.0 == x.0) {
-                if !opposite.contains(&x.0) {
-                    return None;
-                }
-                common += 1;
+        // Link condition: the common neighbours are exactly the opposite vertices. A neighbour
+        // of a is one of b's when `neighbours_into(b)` marked it last; counted without a branch.
+        // (The opposite vertices are common neighbours, so a stray one also makes the count
+        // differ, except where both shared faces have the same opposite vertex.)
+        let (mut common, mut stray) = (0, false);
+        {
+            let marks = self.marks.borrow();
+            for x in na.iter() {
+                let is_common = marks.seen[x.0 as usize].0 == marked_b;
+                let is_opposite = (x.0 == opposite[0]) | (ns == 2 && x.0 == opposite[ns - 1]);
+                common += is_common as usize;
+                stray |= is_common & !is_opposite;
             }
         }
-        if common != ns {
+        if stray || common != ns {
             return None;
         }
         if let [c, d] = *opposite {
@@ -534,6 +578,68 @@ mod tests {
         assert_eq!(d.positions.len() as i64 - e as i64 + d.faces.len() as i64, 2);
         // Still a sphere: every vertex near radius 1.
         assert!(d.positions.iter().all(|p| (p.length() - 1.0).abs() < 0.05));
+    }
+
+    /// Neighbour lists and edge faces as plain searches give them, in the same order.
+    fn plain_neighbours(c: &Collapser, v: u32) -> Neighbours {
+        let mut out: Neighbours = Vec::new();
+        for t in c.live_around(v) {
+            for &w in c.faces[t as usize].iter().filter(|&&w| w != v) {
+                match out.iter_mut().find(|e| e.0 == w) {
+                    Some(e) => e.1 += 1,
+                    None => out.push((w, 1)),
+                }
+            }
+        }
+        out
+    }
+
+    /// The branch-free neighbour lists, edge faces and link test agree with plain searches
+    /// while a mesh with a boundary is collapsed (dead faces left in the lists included), and
+    /// across the wrap of the mark counter.
+    #[test]
+    fn verify_neighbour_lists_match_plain_searches() {
+        let mut m = icosphere(3);
+        m.faces.retain(|f| f.iter().all(|&v| m.positions[v as usize].z < 0.7));
+        let (mut c, _) = Collapser::new(&m);
+        c.marks.borrow_mut().call = u32::MAX - 40;
+        let (mut nb, mut around) = (Neighbours::new(), Neighbours::new());
+        let (mut collapsed, mut refused) = (0, 0);
+        for step in 0..400u32 {
+            let v = (step * 7919) % c.pos.len() as u32;
+            if c.version[v as usize] == u32::MAX {
+                continue;
+            }
+            let mark = c.neighbours_into(v, &mut nb);
+            assert_eq!(nb, plain_neighbours(&c, v), "vertex {v}, step {step}");
+            let marks = c.marks.borrow();
+            for (w, seen) in marks.seen.iter().enumerate() {
+                assert_eq!(seen.0 == mark, nb.iter().any(|e| e.0 == w as u32), "mark of {w}");
+            }
+            drop(marks);
+            for &(w, n) in &nb {
+                let (faces, k) = c.edge_faces(v, w);
+                let plain: Vec<u32> = c.live_around(v).filter(|&t| c.faces[t as usize].contains(&w)).collect();
+                assert_eq!((&faces[..k], k), (&plain[..plain.len().min(3)], n as usize));
+                // The link condition by plain searches: an edge whose end points share a
+                // neighbour that is not opposite it on a shared face is never collapsed.
+                let of_w = plain_neighbours(&c, w);
+                let opposite: Vec<u32> =
+                    plain.iter().flat_map(|&t| c.faces[t as usize]).filter(|&x| x != v && x != w).collect();
+                let stray = nb.iter().any(|x| of_w.iter().any(|y| y.0 == x.0) && !opposite.contains(&x.0));
+                if stray {
+                    assert!(c.plan(v, w).is_none(), "{v}-{w} breaks the link condition");
+                    refused += 1;
+                }
+            }
+            // Collapse the first edge that is legal, as the heap would.
+            if let Some(p) = nb.clone().iter().find_map(|&(w, _)| c.plan(v, w)) {
+                c.apply(&p, &mut around);
+                assert_eq!(around, plain_neighbours(&c, p.into));
+                collapsed += 1;
+            }
+        }
+        assert!(collapsed > 100 && refused > 0, "{collapsed} collapses, {refused} refused");
     }
 
     #[test]
