@@ -180,9 +180,12 @@ impl Bvh {
     /// that cell's box distances are left in `keep`; otherwise `keep.len` is untouched.
     fn closest_in_cells(&self, p: DVec3, mut best: Closest, keep: &mut HomeBoxes) -> Option<Closest> {
         let cells = self.cells.as_ref()?;
+        // `best` always holds a triangle's exact distance here (the hint's, to begin with), so
+        // a triangle that is `best` already is skipped: its distance again would change
+        // nothing. (The hint is usually in the point's own cell.)
         let consider = |t: u32, best: &mut Closest| {
             let b = &self.boxes[t as usize];
-            if box_dist2_of(b[0], b[1], p) <= best.dist2 {
+            if box_dist2_of(b[0], b[1], p) <= best.dist2 && t != best.triangle {
                 self.exact(p, t, best);
             }
         };
@@ -203,11 +206,11 @@ impl Bvh {
                     (first, least) = (k, near[k]);
                 }
             }
-            if first != usize::MAX && least <= best.dist2 {
+            if first != usize::MAX && least <= best.dist2 && own[first] != best.triangle {
                 self.exact(p, own[first], &mut best);
             }
             for (k, &t) in own.iter().enumerate() {
-                if k != first && near[k] <= best.dist2 {
+                if k != first && near[k] <= best.dist2 && t != best.triangle {
                     self.exact(p, t, &mut best);
                 }
             }
@@ -416,7 +419,13 @@ impl Bvh {
         }
         let (seg_lo, seg_hi) = (o - half, o + half);
         let reach_at_start = reach;
+        // The seed's hit, if it had one, is `best` already: tested again it would change
+        // nothing, so it is skipped.
+        let seed = best.map(|h| h.triangle);
         let mut consider = |t: u32| {
+            if Some(t) == seed {
+                return;
+            }
             let b = &self.boxes[t as usize];
             // The segment's box first (most of a cell's triangles are outside it), then the
             // slab test at the current reach.
