@@ -250,7 +250,7 @@ fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path, points: bo
                 .iter()
                 .zip(frames_at_q)
                 .map(|(m, a)| {
-                    compare(m, &encode_analysis(a.clone(), None).expect("encode").reconstruction, &metrics).d1_psnr
+                    compare(m, &encode_analysis(a.clone(), None).expect("encode").reconstruction(), &metrics).d1_psnr
                 })
                 .sum();
             a_d1.push(d1 / meshes.len() as f64);

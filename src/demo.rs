@@ -62,7 +62,7 @@ pub fn run(dir: &Path) -> Result<String> {
         );
     }
     let full = decode_frame(&enc.bytes, &DecodeOptions::default())?;
-    let lossless = full.coefficients == enc.coefficients && full.mesh == enc.reconstruction;
+    let lossless = full.coefficients == enc.coefficients && full.mesh == enc.reconstruction();
     let _ = writeln!(
         out,
         "\nall passes decode to the encoder's coefficients and reconstruction exactly: {}\nfiles in {}",

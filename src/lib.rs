@@ -33,7 +33,7 @@
 //! let frame = encode_frame(&input, &EncoderConfig::default())?;
 //! // All passes: lossless with respect to the quantized displacements.
 //! let full = decode_frame(&frame.bytes, &DecodeOptions::default())?;
-//! assert_eq!(full.mesh, frame.reconstruction);
+//! assert_eq!(full.mesh, frame.reconstruction());
 //! // Any pass prefix decodes to a complete, coarser mesh.
 //! let coarse = decode_frame(frame.truncated(2), &DecodeOptions::default())?;
 //! assert_eq!(coarse.mesh.faces, full.mesh.faces);

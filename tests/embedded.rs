@@ -19,10 +19,10 @@ fn check_embedded(m: &Mesh, cfg: &EncoderConfig, name: &str) {
         let b = decode_frame(&short.bytes, &DecodeOptions::default()).unwrap();
         assert_eq!(a.passes, k as u32);
         assert_eq!(a.mesh, b.mesh, "{name}: k = {k}");
-        assert_eq!(b.mesh, short.reconstruction, "{name}: encoder reconstruction after {k} passes");
+        assert_eq!(b.mesh, short.reconstruction(), "{name}: encoder reconstruction after {k} passes");
         // A complete mesh at every k: same vertex and face counts.
-        assert_eq!(b.mesh.positions.len(), full.reconstruction.positions.len());
-        assert_eq!(b.mesh.faces, full.reconstruction.faces);
+        assert_eq!(b.mesh.positions.len(), full.reconstruction().positions.len());
+        assert_eq!(b.mesh.faces, full.reconstruction().faces);
     }
 }
 
@@ -37,7 +37,7 @@ fn check_monotone(m: &Mesh, cfg: &EncoderConfig, name: &str) {
     let mut errs = Vec::new();
     for k in 0..enc.pass_ends.len() {
         let dec = decode_frame(enc.truncated(k), &DecodeOptions::default()).unwrap();
-        let e = mse(&dec.mesh, &enc.reconstruction);
+        let e = mse(&dec.mesh, &enc.reconstruction());
         errs.push(e);
         if k >= 2 {
             assert!(e <= prev, "{name}: error rose from {prev} to {e} at pass {k}: {errs:?}");
@@ -209,7 +209,7 @@ fn tangent_delay_moves_passes_not_the_lossless_point() {
     };
     let (p0, p2) = (plain.pass_ends.len() - 1, delayed.pass_ends.len() - 1);
     assert_eq!(p2, p0 + 2, "two more passes");
-    assert_eq!(plain.reconstruction, delayed.reconstruction, "same lossless point");
+    assert_eq!(plain.reconstruction(), delayed.reconstruction(), "same lossless point");
     let delays: Vec<u8> = header(&delayed).plans.iter().map(|p| p.delay).collect();
     assert_eq!(delays, [0, 2, 2]);
     assert!(header(&plain).plans.iter().all(|p| p.delay == 0));

@@ -70,7 +70,7 @@ fn rows_match_an_independent_encode() {
             bits += chunks.len() as u64 * 8;
             base += parts.base.len() as u64 * 8;
             let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
-            assert_eq!(dec.mesh, enc.reconstruction);
+            assert_eq!(dec.mesh, enc.reconstruction());
             d1 += metrics::compare(&input, &dec.mesh, &cfg.metrics).d1_psnr / 3.0;
         }
         let last = rows.last().unwrap();

@@ -92,7 +92,7 @@ fn every_shared_mesh_encodes_and_decodes() {
                 return Err(format!("{} faces in, {} coded of {kept} kept", m.faces.len(), r.input_faces));
             }
             let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).map_err(|e| format!("decode: {e}"))?;
-            if dec.mesh != enc.reconstruction {
+            if dec.mesh != enc.reconstruction() {
                 return Err("decoded mesh differs from the encoder's reconstruction".into());
             }
             let psnr = ztmesh::metrics::compare(&m, &dec.mesh, &metrics).d1_psnr;

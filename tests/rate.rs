@@ -31,7 +31,7 @@ fn byte_target_is_kept_and_reported_exactly() {
         assert_eq!(enc.header.qp[0], note.qp as i32);
         // The frame decodes, to the encoder's reconstruction.
         let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
-        assert_eq!(dec.mesh, enc.reconstruction);
+        assert_eq!(dec.mesh, enc.reconstruction());
         sizes.push((bytes, compare(&m, &dec.mesh, &metric()).d1_psnr));
     }
     // More bytes buy quality until the front end's own error is all that is left (the blob at

@@ -13,7 +13,7 @@ fn round_trip(rel: &str, cfg: &EncoderConfig) {
     let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
     assert_eq!(dec.passes, dec.total_passes, "{rel}: all passes present");
     assert_eq!(dec.coefficients, enc.coefficients, "{rel}: coefficients exact");
-    assert_eq!(dec.mesh, enc.reconstruction, "{rel}: bit-exact reconstruction");
+    assert_eq!(dec.mesh, enc.reconstruction(), "{rel}: bit-exact reconstruction");
     assert_eq!(dec.mesh.faces.len(), enc.base.faces.len() << (2 * cfg.levels as usize));
     // The coefficients are not trivially zero: the test would catch a coder that drops them.
     let nonzero: usize = enc.coefficients.comps.iter().map(|c| c.iter().filter(|&&v| v != 0).count()).sum();

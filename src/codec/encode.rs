@@ -142,8 +142,9 @@ pub struct EncodedFrame {
     pub pass_ends: Vec<usize>,
     /// The exact quantized coefficients, per component and vertex.
     pub coefficients: Coefficients,
-    /// The decoder's output for these bytes, computed by the encoder.
-    pub reconstruction: Mesh,
+    /// The coefficients as the decoder has them after these bytes (all of `coefficients` when
+    /// every pass was coded); [`EncodedFrame::reconstruction`] builds the mesh from them.
+    pub decoded: Coefficients,
     /// Per pass, per component.
     pub stats: Vec<Vec<PassStats>>,
     pub geometry: Geometry,
@@ -152,6 +153,13 @@ pub struct EncodedFrame {
 }
 
 impl EncodedFrame {
+    /// The decoder's output for these bytes, computed by the encoder. It is built on request
+    /// (dequantization, inverse lifting and a mesh of the finest level, about a millisecond
+    /// for a capture frame) because only rate control and checks need it, not a plain encode.
+    pub fn reconstruction(&self) -> Mesh {
+        reconstruct(&self.geometry, &self.header, &self.decoded, None)
+    }
+
     /// The frame cut after `k` passes (all of them if k is larger).
     pub fn truncated(&self, k: usize) -> &[u8] {
         &self.bytes[..self.pass_ends[k.min(self.pass_ends.len() - 1)]]
@@ -309,8 +317,7 @@ pub fn encode_analysis(a: Analysis, max_passes: Option<u32>) -> Result<EncodedFr
         pass_ends.push(bytes.len());
         stats.push(s);
     }
-    let q_hat = zt.reconstruction();
+    let decoded = zt.reconstruction();
     report.zerotree_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let reconstruction = reconstruct(&geometry, &header, &q_hat, None);
-    Ok(EncodedFrame { bytes, header, pass_ends, coefficients, reconstruction, stats, geometry, base, report })
+    Ok(EncodedFrame { bytes, header, pass_ends, coefficients, decoded, stats, geometry, base, report })
 }
