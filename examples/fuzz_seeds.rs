@@ -101,6 +101,7 @@ fn main() {
     put("mesh_parsers", "obj", &[&[0u8][..], &mesh::to_bytes(&small, MeshFormat::Obj)].concat());
     put("mesh_parsers", "ply_ascii", &[&[1u8][..], &ply::write(&small, ply::Encoding::Ascii)].concat());
     put("mesh_parsers", "ply_be", &[&[1u8][..], &ply::write(&small, ply::Encoding::BinaryBigEndian)].concat());
+    put("mesh_parsers", "ply_le", &[&[1u8][..], &ply::write(&small, ply::Encoding::BinaryLittleEndian)].concat());
     put("mesh_parsers", "glb", &[&[2u8][..], &mesh::to_bytes(&small, MeshFormat::Glb)].concat());
     put("entropy", "text", b"zerotree coding of subdivision wavelet coefficients \x00\x00\x00\xff\xff");
     println!("seeds written to fuzz/corpus/");
