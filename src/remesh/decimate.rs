@@ -133,12 +133,72 @@ impl Marks {
     }
 }
 
+/// Every vertex's list of faces in one flat array, each list in a slot with room to grow (a
+/// list that outgrows its slot moves to the end with twice the room): a vector per vertex
+/// scattered the lists over the heap, and a collapse reads a dozen of them.
+struct FaceLists {
+    start: Vec<u32>,
+    len: Vec<u32>,
+    room: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl FaceLists {
+    /// Each vertex's faces, in face order, with room for as many again.
+    fn new(n: usize, faces: &[[u32; 3]]) -> FaceLists {
+        let mut len = vec![0u32; n];
+        for f in faces {
+            for &v in f {
+                len[v as usize] += 1;
+            }
+        }
+        let room: Vec<u32> = len.iter().map(|&l| 2 * l).collect();
+        let mut start = Vec::with_capacity(n);
+        let mut at = 0u32;
+        for &r in &room {
+            start.push(at);
+            at += r;
+        }
+        let mut items = vec![0u32; at as usize];
+        let mut fill = vec![0u32; n];
+        for (t, f) in faces.iter().enumerate() {
+            for &v in f {
+                items[(start[v as usize] + fill[v as usize]) as usize] = t as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        FaceLists { start, len, room, items }
+    }
+
+    fn of(&self, v: u32) -> &[u32] {
+        let s = self.start[v as usize] as usize;
+        &self.items[s..s + self.len[v as usize] as usize]
+    }
+
+    fn clear(&mut self, v: u32) {
+        self.len[v as usize] = 0;
+    }
+
+    /// Replaces `v`'s list.
+    fn set(&mut self, v: u32, list: &[u32]) {
+        let v = v as usize;
+        if list.len() > self.room[v] as usize {
+            self.start[v] = self.items.len() as u32;
+            self.room[v] = 2 * list.len() as u32;
+            self.items.resize(self.items.len() + 2 * list.len(), 0);
+        }
+        let s = self.start[v] as usize;
+        self.items[s..s + list.len()].copy_from_slice(list);
+        self.len[v] = list.len() as u32;
+    }
+}
+
 struct Collapser {
     pos: Vec<DVec3>,
     faces: Vec<[u32; 3]>,
     alive: Vec<bool>,
     /// Faces around each vertex; may hold dead faces, filtered on use.
-    around: Vec<Vec<u32>>,
+    around: FaceLists,
     quadric: Vec<Quadric>,
     /// Bumped when a vertex moves; `u32::MAX` once it is collapsed away.
     version: Vec<u32>,
@@ -147,6 +207,8 @@ struct Collapser {
     /// Neighbour buffers reused by [`Collapser::plan`].
     scratch: std::cell::RefCell<(Neighbours, Neighbours, Vec<RingFace>)>,
     marks: std::cell::RefCell<Marks>,
+    /// Scratch for [`Collapser::apply`]'s merged face list.
+    merged: Vec<u32>,
     live_faces: usize,
 }
 
@@ -171,12 +233,9 @@ impl Collapser {
     /// The collapser for `mesh`, and its edges `(v, w)`, `v < w` (the heap's first fill).
     fn new(mesh: &Mesh) -> (Collapser, Vec<(u32, u32)>) {
         let n = mesh.positions.len();
-        let mut around = vec![Vec::new(); n];
+        let around = FaceLists::new(n, &mesh.faces);
         let mut quadric = vec![Quadric::default(); n];
-        for (t, f) in mesh.faces.iter().enumerate() {
-            for &v in f {
-                around[v as usize].push(t as u32);
-            }
+        for f in &mesh.faces {
             let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
             let cross = (b - a).cross(c - a);
             let area = 0.5 * cross.length();
@@ -198,6 +257,7 @@ impl Collapser {
             boundary: vec![false; n],
             scratch: Default::default(),
             marks: std::cell::RefCell::new(Marks::new(n)),
+            merged: Vec::new(),
             live_faces: mesh.faces.len(),
         };
         let mut nb = Neighbours::new();
@@ -229,7 +289,7 @@ impl Collapser {
     }
 
     fn live_around(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
-        self.around[v as usize].iter().copied().filter(|&t| self.alive[t as usize])
+        self.around.of(v).iter().copied().filter(|&t| self.alive[t as usize])
     }
 
     /// Up to three live faces on edge `{a, b}` (a third means non-manifold), without allocating.
@@ -261,7 +321,7 @@ impl Collapser {
         let call = marks.next_call();
         // Room for two new neighbours per face, cut to those found.
         out.clear();
-        out.resize(2 * self.around[v as usize].len(), (0, 0));
+        out.resize(2 * self.around.of(v).len(), (0, 0));
         let mut len = 0u32;
         for t in self.live_around(v) {
             let f = &self.faces[t as usize];
@@ -433,16 +493,23 @@ impl Collapser {
             self.alive[t as usize] = false;
             self.live_faces -= 1;
         }
-        let moved = std::mem::take(&mut self.around[from as usize]);
-        for &t in moved.iter().filter(|&&t| self.alive[t as usize]) {
-            for w in self.faces[t as usize].iter_mut() {
-                if *w == from {
-                    *w = into;
+        // `into`'s faces afterwards: its own live ones, then `from`'s live ones, renamed.
+        let mut merged = std::mem::take(&mut self.merged);
+        merged.clear();
+        merged.extend(self.around.of(into).iter().copied().filter(|&t| self.alive[t as usize]));
+        for &t in self.around.of(from) {
+            if self.alive[t as usize] {
+                for w in self.faces[t as usize].iter_mut() {
+                    if *w == from {
+                        *w = into;
+                    }
                 }
+                merged.push(t);
             }
-            self.around[into as usize].push(t);
         }
-        self.around[into as usize].retain(|&t| self.alive[t as usize]);
+        self.around.clear(from);
+        self.around.set(into, &merged);
+        self.merged = merged;
         self.pos[into as usize] = p.to;
         let qf = self.quadric[from as usize];
         self.quadric[into as usize].add(&qf);
@@ -640,6 +707,39 @@ mod tests {
             }
         }
         assert!(collapsed > 100 && refused > 0, "{collapsed} collapses, {refused} refused");
+    }
+
+    /// The flat face lists behave as one vector per vertex, through lists that outgrow their
+    /// room and move, and lists cleared and refilled.
+    #[test]
+    fn verify_face_lists_match_vectors() {
+        let faces: Vec<[u32; 3]> = (0..40u32).map(|t| [t % 7, (t * 3 + 1) % 7, (t * 5 + 2) % 7]).collect();
+        let mut flat = FaceLists::new(7, &faces);
+        let mut plain: Vec<Vec<u32>> = vec![Vec::new(); 7];
+        for (t, f) in faces.iter().enumerate() {
+            for &v in f {
+                plain[v as usize].push(t as u32);
+            }
+        }
+        let mut x = 7u32;
+        for step in 0..500 {
+            x = x.wrapping_mul(1103515245).wrapping_add(12345);
+            let (v, w) = ((x >> 8) % 7, (x >> 16) % 7);
+            if step % 5 == 0 {
+                flat.clear(v);
+                plain[v as usize].clear();
+            } else {
+                // v takes w's list after its own, as a collapse does.
+                let mut merged = plain[v as usize].clone();
+                merged.extend_from_slice(&plain[w as usize]);
+                merged.truncate(200);
+                flat.set(v, &merged);
+                plain[v as usize] = merged;
+            }
+            for u in 0..7 {
+                assert_eq!(flat.of(u), &plain[u as usize][..], "vertex {u} after step {step}");
+            }
+        }
     }
 
     #[test]
