@@ -257,12 +257,17 @@ impl Body<'_> {
             if negative != 0 {
                 return done;
             }
-            for j in 1..n - 1 {
-                faces.push([corners[0], corners[j], corners[j + 1]]);
-            }
+            push_fan(faces, &corners[..n]);
             self.pos = end;
         }
         count
+    }
+}
+
+/// A polygon of at least three corners as a fan of triangles around its first corner.
+fn push_fan(faces: &mut Vec<[u32; 3]>, corners: &[u32]) {
+    for j in 1..corners.len() - 1 {
+        faces.push([corners[0], corners[j], corners[j + 1]]);
     }
 }
 
@@ -352,8 +357,10 @@ fn parse_with(bytes: &[u8], fast: bool) -> Result<Mesh, ParseError> {
             if is_vertex {
                 let xyz = [0, 1, 2].map(|a| xyz[a].expect("checked above"));
                 done = body.fixed_vertices(el, xyz, el.count, &mut mesh.positions);
-            } else if let (true, [Property::List { count: Scalar::U8, item: item @ (Scalar::I32 | Scalar::U32), .. }]) =
-                (is_face && face_list == Some(0), &el.props[..])
+            } else if is_face
+                && face_list == Some(0)
+                && let [Property::List { count: Scalar::U8, item: item @ (Scalar::I32 | Scalar::U32), .. }] =
+                    &el.props[..]
             {
                 done = body.simple_faces(*item, el.count, &mut mesh.faces);
             }
@@ -392,9 +399,7 @@ fn parse_with(bytes: &[u8], fast: bool) -> Result<Mesh, ParseError> {
                             if corners.len() < 3 {
                                 return Err(ParseError::new(body.at(), "ply: face with fewer than 3 corners"));
                             }
-                            for j in 1..corners.len() - 1 {
-                                mesh.faces.push([corners[0], corners[j], corners[j + 1]]);
-                            }
+                            push_fan(&mut mesh.faces, &corners);
                         }
                     }
                 }
