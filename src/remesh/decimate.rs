@@ -227,6 +227,9 @@ struct Plan {
     into: u32,
     to: DVec3,
     cost: f64,
+    /// The edge's live faces (`shared[..ns]`), which the collapse removes.
+    shared: [u32; 2],
+    ns: usize,
 }
 
 impl Collapser {
@@ -468,7 +471,7 @@ impl Collapser {
         order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
         order.iter().find(|&&(_, k)| Self::keeps_faces(ring, cands[k].2)).map(|&(cost, k)| {
             let (from, into, to) = cands[k];
-            Plan { from, into, to, cost }
+            Plan { from, into, to, cost, shared: [shared_arr[0], shared_arr[1]], ns }
         })
     }
 
@@ -488,8 +491,7 @@ impl Collapser {
     /// (their edges need new costs), with its boundary flag brought up to date from them.
     fn apply(&mut self, p: &Plan, around: &mut Neighbours) {
         let (from, into) = (p.from, p.into);
-        let (shared, ns) = self.edge_faces(from, into);
-        for &t in &shared[..ns] {
+        for &t in &p.shared[..p.ns] {
             self.alive[t as usize] = false;
             self.live_faces -= 1;
         }
