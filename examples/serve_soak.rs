@@ -1,9 +1,11 @@
 //! Soak and throughput measurement of `ztmesh serve` (the README's daemon table).
 //!
-//! `cargo build --release && cargo run --release --example serve_soak -- SECONDS CLIENTS [SERVE FLAGS]`
+//! `cargo build --release && cargo run --release --example serve_soak -- SECONDS CLIENTS [--feed-fps F] [SERVE FLAGS]`
 //!
 //! Starts the release binary with TCP ingest, feeds the frames of basketball_player and mitch
-//! (cycled) as fast as the daemon's backpressure lets it, keeps CLIENTS slow live clients
+//! (cycled) as fast as the daemon's backpressure lets it, or with `--feed-fps F` at F frames a
+//! second, as a capture rig would (the latency is then the pipeline's own, not time spent
+//! queued behind backpressure), keeps CLIENTS slow live clients
 //! connected (each reads about 64 KiB/s with a bit-rate budget), samples the daemon's resident
 //! memory every 10 s, and prints frames/s, latency quantiles and the memory samples.
 
@@ -33,6 +35,16 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let seconds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(60);
     let clients: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    // `--feed-fps F` is the soak's own; everything else after SECONDS CLIENTS goes to the daemon.
+    let mut serve_flags: Vec<String> = args.iter().skip(3).cloned().collect();
+    let feed_fps: Option<f64> = match serve_flags.iter().position(|a| a == "--feed-fps") {
+        Some(i) => {
+            let f = serve_flags.get(i + 1).and_then(|v| v.parse().ok()).filter(|&f: &f64| f > 0.0);
+            serve_flags.drain(i..(i + 2).min(serve_flags.len()));
+            Some(f.expect("--feed-fps takes a positive number"))
+        }
+        None => None,
+    };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let data = root.join("../shared/data/dynamic");
     let mut frames = Vec::new();
@@ -51,8 +63,8 @@ fn main() {
     let mut child = Command::new(root.join("target/release/ztmesh"))
         .args(["serve", "--tcp", &ingest.to_string(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
         .args(["--segment-frames", "300", "--relay-buffer", "32"])
-        // Anything after SECONDS CLIENTS goes to `ztmesh serve` (encoder flags, say).
-        .args(std::env::args().skip(3))
+        // Anything else after SECONDS CLIENTS goes to `ztmesh serve` (encoder flags, say).
+        .args(&serve_flags)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -81,7 +93,15 @@ fn main() {
     let feeder = std::thread::spawn(move || {
         let mut s = TcpStream::connect(ingest).expect("ingest");
         let mut n = 0u64;
+        let start = Instant::now();
         while !feeder_stop.load(std::sync::atomic::Ordering::Relaxed) {
+            if let Some(fps) = feed_fps {
+                // Frame n is due n/F seconds after the start (no drift from the sends' own time).
+                let due = start + Duration::from_secs_f64(n as f64 / fps);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+            }
             let f = &frames[(n as usize) % frames.len()];
             if s.write_all(&(f.len() as u32).to_be_bytes()).and_then(|_| s.write_all(f)).is_err() {
                 break;
@@ -112,6 +132,7 @@ fn main() {
     let coded = metric(&addr, "frames_coded_total") - coded0;
     let p50 = metric(&addr, "latency_p50_microseconds") / 1e3;
     let p99 = metric(&addr, "latency_p99_microseconds") / 1e3;
+    let max = metric(&addr, "latency_max_microseconds") / 1e3;
     let sum = metric(&addr, "latency_seconds_sum");
     let cnt = metric(&addr, "latency_seconds_count");
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -120,7 +141,7 @@ fn main() {
     let fed = feeder.join().unwrap_or(0);
     println!();
     println!(
-        "sustained: {:.1} frames/s over {elapsed:.0} s ({coded} frames coded, {fed} sent); ingest-to-relay latency mean {:.0} ms, p50 ≤ {p50:.0} ms, p99 ≤ {p99:.0} ms (histogram bucket bounds)",
+        "sustained: {:.1} frames/s over {elapsed:.0} s ({coded} frames coded, {fed} sent); ingest-to-relay latency mean {:.0} ms, p50 ≤ {p50:.0} ms, p99 ≤ {p99:.0} ms (histogram bucket bounds), max {max:.0} ms",
         coded / elapsed,
         1e3 * sum / cnt.max(1.0)
     );
