@@ -42,8 +42,10 @@ fn main() {
     });
     let (t_decimate, base) = best(n, || ztmesh::remesh::decimate(&clean, cfg.base).expect("decimate"));
     let base_grid: Vec<_> = base.positions.iter().map(|&p| grid.to_grid(p)).collect();
-    let (t_fit, _) =
-        best(n, || ztmesh::remesh::fit::fit_base(&base_grid, &base.faces, cfg.levels, &bvh, cfg.fit).expect("fit"));
+    let (t_fit, _) = best(n, || {
+        ztmesh::remesh::fit::fit_base(&base_grid, &base.faces, cfg.levels, &bvh, cfg.fit, cfg.frame_threads)
+            .expect("fit")
+    });
     let normals: Vec<_> = match &r.geometry.frames {
         Some(f) => f.0.iter().map(|b| b[0]).collect(),
         None => vec![glam::DVec3::ZERO; points.len()],

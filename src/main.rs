@@ -244,6 +244,11 @@ struct CodecArgs {
     /// closest point), or the closest point.
     #[arg(long, value_enum, default_value = "normal")]
     displace: DisplaceArg,
+    /// Threads for one frame's surface queries (the output is the same for any number).
+    /// Default: `encode` gives each frame the cores left over when its frames are coded one
+    /// per core (a lone mesh gets them all); elsewhere 1.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    frame_threads: Option<u16>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -293,6 +298,7 @@ impl CodecArgs {
                 DisplaceArg::Normal => ztmesh::remesh::DisplacementMethod::Normal,
                 DisplaceArg::Closest => ztmesh::remesh::DisplacementMethod::Closest,
             },
+            frame_threads: self.frame_threads.map_or(1, usize::from),
         };
         cfg.validate()?;
         Ok(cfg)
@@ -331,13 +337,18 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
     let matches = matches.and_then(|m| m.subcommand_matches("serve").cloned());
     match cli.command {
         Command::Encode { input, output, fps, target_bytes, target_psnr, codec } => {
-            let cfg = codec.config()?;
+            let mut cfg = codec.config()?;
             let target = match (target_bytes, target_psnr) {
                 (Some(n), _) => Some(RateTarget::Bytes(n)),
                 (_, Some(p)) => Some(RateTarget::D1Psnr(p)),
                 _ => None,
             };
             let files = frames::expand_inputs(&input)?;
+            if codec.frame_threads.is_none() {
+                // Frames are coded one per core; cores left over go to each frame's queries.
+                let cores = ztmesh::parallel::default_workers(usize::MAX);
+                cfg.frame_threads = (cores / files.len().max(1)).max(1);
+            }
             let format = output_format(&output)?;
             let seq = sequence::sequence_info(&cfg, files.len() as u32, (fps, 1));
             let tmp = output.with_extension("partial");
@@ -612,6 +623,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "fit_iterations" => codec.fit_iterations = n()? as u8,
                         "tangent_delay" => match n()? {
                             d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => codec.tangent_delay = d as u8,
+                            _ => return Err(bad(&k, v)),
+                        },
+                        "frame_threads" => match n()? {
+                            t @ 1..=256 => codec.frame_threads = Some(t as u16),
                             _ => return Err(bad(&k, v)),
                         },
                         "fit_level" => match n()? {

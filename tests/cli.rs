@@ -126,6 +126,25 @@ fn fit_level_is_honoured_and_checked() {
     assert!(!ok && log.contains("fit-level"), "{log}");
 }
 
+/// `--frame-threads` is accepted and changes nothing in the stream (a lone mesh gets every
+/// core by default); 0 is refused by name.
+#[test]
+fn frame_threads_change_nothing_and_are_checked() {
+    let e = EncodeDir::new("cli_frame_threads", &["--levels", "3", "--base-ratio", "0.5"]);
+    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
+    for (out, extra) in
+        [("d.ztm", &[][..]), ("t1.ztm", &["--frame-threads", "1"][..]), ("t3.ztm", &["--frame-threads", "3"][..])]
+    {
+        let (ok, log) = enc(out, extra);
+        assert!(ok, "{log}");
+    }
+    let read = |s: &str| std::fs::read(p(s)).unwrap();
+    assert_eq!(read("d.ztm"), read("t1.ztm"));
+    assert_eq!(read("d.ztm"), read("t3.ztm"));
+    let (ok, log) = enc("bad.ztm", &["--frame-threads", "0"]);
+    assert!(!ok && log.contains("frame-threads"), "{log}");
+}
+
 /// `--tangent-delay` reaches the encoder: 2 is the default, 0 changes a local-frame stream, a
 /// global frame has nothing to delay, and an out-of-range delay is refused by name.
 #[test]

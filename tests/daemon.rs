@@ -293,4 +293,9 @@ fn config_file_is_read_and_flags_override_it() {
     let o =
         Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("tangent"), "{o:?}");
+    // And frame threads of 0.
+    std::fs::write(&cfg, "frame-threads = 0\nout = \"x\"\n").unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("frame_threads"), "{o:?}");
 }

@@ -195,3 +195,18 @@ fn fitting_and_normal_projection_on_a_capture_frame() {
     assert!(off.fit.is_none());
     let _ = GridTransform::fit(&m, 12).unwrap();
 }
+
+/// A frame coded with its queries split over threads is the one-thread frame, byte for byte,
+/// with the fit and the normal projection on (their queries are the ones split).
+#[test]
+fn frame_threads_do_not_change_the_stream() {
+    let m = ztmesh::mesh::synth::remeshed_blob(5, 2);
+    let one = encode_frame(&m, &EncoderConfig::default()).expect("encode");
+    assert!(one.geometry.positions.len() >= 2 * ztmesh::remesh::displace::MIN_POINTS_PER_WORKER);
+    for frame_threads in [2, 4] {
+        let many = encode_frame(&m, &EncoderConfig { frame_threads, ..Default::default() }).expect("encode");
+        assert!(many.bytes == one.bytes, "{frame_threads} threads: the stream differs");
+        assert_eq!(many.report.displace, one.report.displace);
+        assert_eq!(many.report.fit, one.report.fit);
+    }
+}

@@ -7,7 +7,7 @@ use crate::error::{Result, config_error};
 use crate::mesh::{CleanReport, Mesh, clean};
 use crate::quant::{Coefficients, check_qp, quantize};
 use crate::remesh::bvh::Bvh;
-use crate::remesh::displace::{DisplaceStats, displacements};
+use crate::remesh::displace::{DisplaceStats, displacements_with};
 use crate::remesh::{BaseTarget, DisplacementMethod, FitConfig, FitReport, GridTransform, decimate, fit};
 use crate::wavelet::{DisplacementFrame, lifting};
 use crate::zerotree::{PassStats, Profile, ZerotreeEncoder};
@@ -41,6 +41,11 @@ pub struct EncoderConfig {
     pub fit: FitConfig,
     /// How subdivided vertices find the input surface (encoder only). Default: along the normal.
     pub displacement: DisplacementMethod,
+    /// Threads that one frame's surface queries (fitting and displacements) may use
+    /// ([`crate::remesh::displace::displacements_with`]); 0 is taken as 1. The output is the
+    /// same for any number. Default: 1, as the speed goals are measured and as frames coded in
+    /// parallel want it; the CLI's `encode` gives a lone mesh every core.
+    pub frame_threads: usize,
 }
 
 impl Default for EncoderConfig {
@@ -57,6 +62,7 @@ impl Default for EncoderConfig {
             profile: Profile::default(),
             fit: FitConfig::default(),
             displacement: DisplacementMethod::default(),
+            frame_threads: 1,
         }
     }
 }
@@ -195,7 +201,8 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
     let mut base_grid: Vec<glam::DVec3> = base_float.positions.iter().map(|&p| grid.to_grid(p)).collect();
     let mut fit_report = None;
     if cfg.fit.iterations > 0 && cfg.levels > 0 {
-        let (fitted, r) = fit::fit_base(&base_grid, &base_float.faces, cfg.levels, &surface, cfg.fit)?;
+        let (fitted, r) =
+            fit::fit_base(&base_grid, &base_float.faces, cfg.levels, &surface, cfg.fit, cfg.frame_threads)?;
         base_grid = fitted;
         fit_report = Some(r);
     }
@@ -221,7 +228,7 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
         }
     };
     let (displacements, displace_stats) =
-        displacements(&surface, &geometry.positions, normals.as_deref(), cfg.displacement);
+        displacements_with(&surface, &geometry.positions, normals.as_deref(), cfg.displacement, cfg.frame_threads);
     let report = EncodeReport {
         clean: clean_report,
         input_vertices: input.positions.len(),

@@ -43,6 +43,53 @@ pub struct DisplaceStats {
     pub closest: usize,
 }
 
+/// Below this many points per worker, [`displacements_with`] does not split the work: a
+/// thread's start costs about what a few hundred queries do.
+pub const MIN_POINTS_PER_WORKER: usize = 4096;
+
+/// [`displacements`] on up to `workers` threads, each taking one contiguous run of the points.
+/// The result is the same, bit for bit, for any `workers`: a point's only link to the one
+/// before is the hint, that point's closest triangle, and a closest-point answer does not
+/// depend on its own hint ([`Bvh::closest_hinted`]). So each run starts from the closest
+/// triangle of the point before it, found by one extra query, and every query then runs as it
+/// would in one thread.
+pub fn displacements_with(
+    surface: &Bvh,
+    points: &[DVec3],
+    normals: Option<&[DVec3]>,
+    method: DisplacementMethod,
+    workers: usize,
+) -> (Vec<DVec3>, DisplaceStats) {
+    let workers = workers.clamp(1, (points.len() / MIN_POINTS_PER_WORKER).max(1));
+    if workers == 1 {
+        return displacements(surface, points, normals, method);
+    }
+    let run = points.len().div_ceil(workers);
+    let parts: Vec<(Vec<DVec3>, DisplaceStats)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                let range = (w * run).min(points.len())..((w + 1) * run).min(points.len());
+                let normals = normals.map(|ns| &ns[range.start.min(ns.len())..range.end.min(ns.len())]);
+                let hint = match range.start {
+                    0 => None,
+                    k => surface.closest(points[k - 1]).map(|c| c.triangle),
+                };
+                let points = &points[range];
+                scope.spawn(move || displacements_from(surface, points, normals, method, hint))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("a displacement worker panicked")).collect()
+    });
+    let mut out = Vec::with_capacity(points.len());
+    let mut stats = DisplaceStats::default();
+    for (d, s) in parts {
+        out.extend(d);
+        stats.along_normal += s.along_normal;
+        stats.closest += s.closest;
+    }
+    (out, stats)
+}
+
 /// The displacement of each of `points` to `surface`. `normals` (one per point, any length, zero
 /// for "none") are needed by [`DisplacementMethod::Normal`]; without them it acts as `Closest`.
 pub fn displacements(
@@ -51,10 +98,20 @@ pub fn displacements(
     normals: Option<&[DVec3]>,
     method: DisplacementMethod,
 ) -> (Vec<DVec3>, DisplaceStats) {
+    displacements_from(surface, points, normals, method, None)
+}
+
+/// [`displacements`], the first point's query hinted with triangle `hint`.
+fn displacements_from(
+    surface: &Bvh,
+    points: &[DVec3],
+    normals: Option<&[DVec3]>,
+    method: DisplacementMethod,
+    mut hint: Option<u32>,
+) -> (Vec<DVec3>, DisplaceStats) {
     let mut stats = DisplaceStats::default();
     // Consecutive points are neighbours (the hierarchy inserts a vertex's edge midpoints in
     // turn), so the previous answer is a close first guess that prunes most of the search.
-    let mut hint = None;
     let mut scratch = super::bvh::QueryScratch::default();
     let out = points
         .iter()
@@ -79,4 +136,34 @@ pub fn displacements(
         })
         .collect();
     (out, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::synth::{blob, remeshed_blob};
+
+    /// Splitting the points over threads changes nothing: every run's vectors and counts are
+    /// the one-thread result's, bit for bit, whatever the number of runs.
+    #[test]
+    fn verify_threads_give_the_one_thread_result() {
+        let surface = Bvh::build(&blob(5, 0.0));
+        let points = remeshed_blob(6, 3).positions;
+        assert!(points.len() >= 5 * MIN_POINTS_PER_WORKER, "the test must split into 5 runs");
+        // Radial normals, with every 97th missing (those take the closest point).
+        let normals: Vec<DVec3> =
+            points.iter().enumerate().map(|(i, p)| if i % 97 == 0 { DVec3::ZERO } else { *p }).collect();
+        for method in [DisplacementMethod::Normal, DisplacementMethod::Closest] {
+            let one = displacements(&surface, &points, Some(&normals), method);
+            assert!(one.1.closest > 0, "the test must take the fallback");
+            if method == DisplacementMethod::Normal {
+                assert!(one.1.along_normal > points.len() / 2, "{:?}", one.1);
+            }
+            for workers in [2, 3, 5] {
+                let many = displacements_with(&surface, &points, Some(&normals), method, workers);
+                assert_eq!(many.1, one.1, "{method:?}, {workers} workers");
+                assert!(many.0 == one.0, "{method:?}, {workers} workers: the vectors differ");
+            }
+        }
+    }
 }

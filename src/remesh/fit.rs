@@ -23,7 +23,7 @@
 
 use super::Hierarchy;
 use super::bvh::Bvh;
-use super::displace::{DisplacementMethod, displacements};
+use super::displace::{DisplacementMethod, displacements_with};
 use crate::error::Result;
 use glam::DVec3;
 
@@ -65,12 +65,14 @@ const CG_ITERATIONS: usize = 32;
 
 /// Fits base positions `base` (grid units) with triangles `faces` to `surface` (see the module
 /// docs). Returns the fitted positions and a report; `levels` is the stream's subdivision depth.
+/// The target searches run on up to `workers` threads, with the same result for any number.
 pub fn fit_base(
     base: &[DVec3],
     faces: &[[u32; 3]],
     levels: u8,
     surface: &Bvh,
     cfg: FitConfig,
+    workers: usize,
 ) -> Result<(Vec<DVec3>, FitReport)> {
     let level = cfg.level.min(levels).max(1);
     let h = Hierarchy::build(base.len(), faces, level)?;
@@ -79,7 +81,7 @@ pub fn fit_base(
     let mut report = FitReport { iterations: cfg.iterations, ..Default::default() };
     let mut targets = vec![DVec3::ZERO; h.total_vertices()];
     for round in 0..cfg.iterations {
-        let rms = surface_targets(&h, &b, surface, &mut targets);
+        let rms = surface_targets(&h, &b, surface, &mut targets, workers);
         if round == 0 {
             report.rms_first = rms;
         }
@@ -96,9 +98,9 @@ pub fn fit_base(
 /// RMS distance. (Targets found along the normals instead, as the displacements may be, fitted
 /// no better: −25.5% against −25.4% BD-rate on basketball_player at 0.06, L = 2, for 1.3× the
 /// time, so fitting always uses closest points.)
-fn surface_targets(h: &Hierarchy, base: &[DVec3], surface: &Bvh, targets: &mut [DVec3]) -> f64 {
+fn surface_targets(h: &Hierarchy, base: &[DVec3], surface: &Bvh, targets: &mut [DVec3], workers: usize) -> f64 {
     let p = h.subdivide_positions(base);
-    let (d, _) = displacements(surface, &p, None, DisplacementMethod::Closest);
+    let (d, _) = displacements_with(surface, &p, None, DisplacementMethod::Closest, workers);
     let mut sum = 0.0;
     for ((t, x), d) in targets.iter_mut().zip(&p).zip(&d) {
         *t = *x + *d;
@@ -360,7 +362,7 @@ mod tests {
         let fine = icosphere(4);
         let coarse = icosphere(1);
         let bvh = Bvh::build(&fine);
-        let (fitted, r) = fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default()).unwrap();
+        let (fitted, r) = fit_base(&coarse.positions, &coarse.faces, 3, &bvh, FitConfig::default(), 1).unwrap();
         assert!(r.rms_last < 0.5 * r.rms_first, "{r:?}");
         // The flat subdivided triangles of an inscribed base sit inside the sphere; the fit
         // pushes the base vertices outwards so the surface straddles it.
