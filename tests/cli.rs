@@ -105,6 +105,25 @@ impl EncodeDir {
         args.extend(self.base.iter().chain(extra).map(|s| s.to_string()));
         ztmesh(&args.iter().map(String::as_str).collect::<Vec<_>>())
     }
+
+    /// Encodes each `(out, extra)`, each of which must succeed.
+    fn encode_all(&self, runs: &[(&str, &[&str])]) {
+        for (out, extra) in runs {
+            let (ok, log) = self.encode(out, extra);
+            assert!(ok, "{out}: {log}");
+        }
+    }
+
+    /// The bytes of output `s`.
+    fn read(&self, s: &str) -> Vec<u8> {
+        std::fs::read(self.path(s)).unwrap()
+    }
+
+    /// `extra` must be refused with a message that names `flag`.
+    fn refuses(&self, extra: &[&str], flag: &str) {
+        let (ok, log) = self.encode("bad.ztm", extra);
+        assert!(!ok && log.contains(flag), "{log}");
+    }
 }
 
 /// `--fit-level` reaches the fit: at L = 3, fitting on level 3 instead of the default 2 moves
@@ -112,18 +131,10 @@ impl EncodeDir {
 #[test]
 fn fit_level_is_honoured_and_checked() {
     let e = EncodeDir::new("cli_fit_level", &["--levels", "3", "--base-faces", "120"]);
-    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
-    for (out, extra) in
-        [("l2.ztm", &[][..]), ("l2b.ztm", &["--fit-level", "2"][..]), ("l3.ztm", &["--fit-level", "3"][..])]
-    {
-        let (ok, log) = enc(out, extra);
-        assert!(ok, "{log}");
-    }
-    let read = |s: &str| std::fs::read(p(s)).unwrap();
-    assert_eq!(read("l2.ztm"), read("l2b.ztm"), "2 is the default");
-    assert_ne!(read("l2.ztm"), read("l3.ztm"), "level 3 fits a different base");
-    let (ok, log) = enc("bad.ztm", &["--fit-level", "0"]);
-    assert!(!ok && log.contains("fit-level"), "{log}");
+    e.encode_all(&[("l2.ztm", &[]), ("l2b.ztm", &["--fit-level", "2"]), ("l3.ztm", &["--fit-level", "3"])]);
+    assert_eq!(e.read("l2.ztm"), e.read("l2b.ztm"), "2 is the default");
+    assert_ne!(e.read("l2.ztm"), e.read("l3.ztm"), "level 3 fits a different base");
+    e.refuses(&["--fit-level", "0"], "fit-level");
 }
 
 /// `--frame-threads` is accepted and changes nothing in the stream (a lone mesh gets every
@@ -131,18 +142,10 @@ fn fit_level_is_honoured_and_checked() {
 #[test]
 fn frame_threads_change_nothing_and_are_checked() {
     let e = EncodeDir::new("cli_frame_threads", &["--levels", "3", "--base-ratio", "0.5"]);
-    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
-    for (out, extra) in
-        [("d.ztm", &[][..]), ("t1.ztm", &["--frame-threads", "1"][..]), ("t3.ztm", &["--frame-threads", "3"][..])]
-    {
-        let (ok, log) = enc(out, extra);
-        assert!(ok, "{log}");
-    }
-    let read = |s: &str| std::fs::read(p(s)).unwrap();
-    assert_eq!(read("d.ztm"), read("t1.ztm"));
-    assert_eq!(read("d.ztm"), read("t3.ztm"));
-    let (ok, log) = enc("bad.ztm", &["--frame-threads", "0"]);
-    assert!(!ok && log.contains("frame-threads"), "{log}");
+    e.encode_all(&[("d.ztm", &[]), ("t1.ztm", &["--frame-threads", "1"]), ("t3.ztm", &["--frame-threads", "3"])]);
+    assert_eq!(e.read("d.ztm"), e.read("t1.ztm"));
+    assert_eq!(e.read("d.ztm"), e.read("t3.ztm"));
+    e.refuses(&["--frame-threads", "0"], "frame-threads");
 }
 
 /// `--tangent-delay` reaches the encoder: 2 is the default, 0 changes a local-frame stream, a
@@ -152,21 +155,15 @@ fn tangent_delay_is_honoured_and_checked() {
     // Closest-point displacements: along the normal, the generated surface has no tangential
     // components to delay.
     let e = EncodeDir::new("cli_tangent_delay", &["--levels", "2", "--displace", "closest"]);
-    let (p, enc) = (|s: &str| e.path(s), |out: &str, extra: &[&str]| e.encode(out, extra));
-    for (out, extra) in [
-        ("d.ztm", &[][..]),
-        ("d2.ztm", &["--tangent-delay", "2"][..]),
-        ("d0.ztm", &["--tangent-delay", "0"][..]),
-        ("g.ztm", &["--frame", "global"][..]),
-        ("g2.ztm", &["--frame", "global", "--tangent-delay", "5"][..]),
-    ] {
-        let (ok, log) = enc(out, extra);
-        assert!(ok, "{log}");
-    }
-    let read = |s: &str| std::fs::read(p(s)).unwrap();
-    assert_eq!(read("d.ztm"), read("d2.ztm"), "2 is the default");
-    assert_ne!(read("d.ztm"), read("d0.ztm"), "0 aligns the tangential passes with the normal's");
-    assert_eq!(read("g.ztm"), read("g2.ztm"), "a global frame has no tangential components");
-    let (ok, log) = enc("bad.ztm", &["--tangent-delay", "8"]);
-    assert!(!ok && log.contains("tangent-delay"), "{log}");
+    e.encode_all(&[
+        ("d.ztm", &[]),
+        ("d2.ztm", &["--tangent-delay", "2"]),
+        ("d0.ztm", &["--tangent-delay", "0"]),
+        ("g.ztm", &["--frame", "global"]),
+        ("g2.ztm", &["--frame", "global", "--tangent-delay", "5"]),
+    ]);
+    assert_eq!(e.read("d.ztm"), e.read("d2.ztm"), "2 is the default");
+    assert_ne!(e.read("d.ztm"), e.read("d0.ztm"), "0 aligns the tangential passes with the normal's");
+    assert_eq!(e.read("g.ztm"), e.read("g2.ztm"), "a global frame has no tangential components");
+    e.refuses(&["--tangent-delay", "8"], "tangent-delay");
 }

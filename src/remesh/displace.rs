@@ -69,7 +69,7 @@ pub fn displacements_with(
         let handles: Vec<_> = (0..workers)
             .map(|w| {
                 let range = (w * run).min(points.len())..((w + 1) * run).min(points.len());
-                let normals = normals.map(|ns| &ns[range.start.min(ns.len())..range.end.min(ns.len())]);
+                let normals = normals.map(|ns| &ns[range.clone()]);
                 let hint = match range.start {
                     0 => None,
                     k => surface.closest(points[k - 1]).map(|c| c.triangle),
