@@ -27,11 +27,23 @@ pub enum Error {
     Config(String),
     /// A mesh cannot be coded (empty after cleaning, non-finite coordinates, ...).
     Mesh(String),
+    /// Any other error, raised while working on a named file (one frame of a sequence, say):
+    /// the file the message would otherwise not name.
+    InFile { path: PathBuf, source: Box<Error> },
 }
 
 impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
+    }
+
+    /// This error, naming `path` if it does not already name a file: what a command that works
+    /// on many files reports, so that "no faces left after cleaning" says which frame had none.
+    pub fn in_file(self, path: impl Into<PathBuf>) -> Self {
+        match self {
+            Error::Io { .. } | Error::Format { .. } | Error::InFile { .. } => self,
+            other => Error::InFile { path: path.into(), source: Box::new(other) },
+        }
     }
 }
 
@@ -60,6 +72,7 @@ impl fmt::Display for Error {
             Error::Unsupported(m) => write!(f, "unsupported: {m}"),
             Error::Config(m) => write!(f, "invalid configuration: {m}"),
             Error::Mesh(m) => write!(f, "mesh: {m}"),
+            Error::InFile { path, source } => write!(f, "{}: {source}", path.display()),
         }
     }
 }
@@ -68,6 +81,7 @@ impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Error::Io { source, .. } => Some(source),
+            Error::InFile { source, .. } => Some(source.as_ref()),
             _ => None,
         }
     }

@@ -513,7 +513,8 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                     &dec.header.qp,
                 )
             } else {
-                let a = ztmesh::codec::analyze(&mesh::load(&input)?, &codec.config()?)?;
+                let cfg = codec.config()?;
+                let a = ztmesh::codec::analyze(&mesh::load(&input)?, &cfg).map_err(|e| e.in_file(&input))?;
                 info::coefficient_arrays(&a.geometry.hierarchy, &a.coefficients, &a.base.positions, &a.header.qp)
             };
             write(&output, &ztmesh::io::npz::write(&arrays))?;

@@ -50,6 +50,13 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(ok && log.contains("warning"), "a damaged stream still decodes what it can: {log}");
     let (ok, log) = ztmesh(&["encode", &p("in/missing.ply"), "-o", &p("x.ztm")]);
     assert!(!ok && log.contains("missing.ply"), "{log}");
+    // A frame that parses but has nothing to code fails the encode, naming that frame.
+    std::fs::create_dir_all(d.join("mixed")).unwrap();
+    mesh::save(&synth::remeshed_blob(3, 0), &d.join("mixed/frame_0000.ply")).unwrap();
+    std::fs::write(d.join("mixed/frame_0001.obj"), "").unwrap();
+    let (ok, log) = ztmesh(&["encode", &p("mixed"), "-o", &p("m.ztm"), "--levels", "2"]);
+    assert!(!ok && log.contains("frame_0001.obj: mesh: no faces left"), "{log}");
+    assert!(!d.join("m.ztm").exists(), "a failed encode leaves no output");
 }
 
 /// `ztmesh info s.ztm | head` must not panic: a reader that closes its end early (here before

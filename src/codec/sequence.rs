@@ -58,6 +58,7 @@ pub fn encode_files_to(
                     super::rate::encode_to_target(&m, cfg, t, i as u32, &Default::default()).map(|(e, n)| (e, Some(n)))
                 }
             }
+            .map_err(|e| e.in_file(&files[i]))
         },
         |i, r| {
             pending.insert(i, r);
