@@ -146,7 +146,8 @@ pub struct ComponentState {
     /// others' ν) and the sum of their signs (μ); counted as nodes become significant, so a
     /// visit reads one pair of bytes instead of a list of nodes.
     around: Vec<Around>,
-    /// `ctx`: per tree node, how many of its children are significant (κ), counted likewise.
+    /// `ctx`: per tree node with children ([`EdgeTree::inner_nodes`]), how many of its children
+    /// are significant (κ), counted likewise.
     sig_children: Vec<u8>,
     sublist: Vec<u32>,
     lo: Vec<u32>,
@@ -155,8 +156,9 @@ pub struct ComponentState {
     model: AdaptiveModel<4>,
     /// The models of `ctx`.
     ctx: Box<CtxModels>,
-    /// The parent state (π, §9.3.5) each node's children see, set when the node is coded (a
-    /// parent's is always from this pass: the scan visits a node only after its parent).
+    /// The parent state (π, §9.3.5) each node's children see, per node with children, set when
+    /// the node is coded (a parent's is always from this pass: the scan visits a node only
+    /// after its parent).
     child_context: Vec<u8>,
     /// The pass in which each node became significant (`ctx`).
     since: Vec<u8>,
@@ -183,13 +185,15 @@ impl ComponentState {
             significant: vec![false; nodes],
             negative: vec![false; nodes],
             around: vec![Around::default(); ctx_only(tree_nodes + 1)],
-            sig_children: vec![0; ctx_only(tree_nodes)],
+            // Only parents have these two (a quarter of the nodes: the leaves of level L come
+            // last), so a frame's state has less to zero: 14% of igea_134k's decode was memset.
+            sig_children: vec![0; ctx_only(tree.inner_nodes())],
             sublist: Vec::new(),
             lo: Vec::new(),
             profile,
             model: AdaptiveModel::new(),
             ctx: CtxModels::new(),
-            child_context: vec![0; ctx_only(nodes)],
+            child_context: vec![0; ctx_only(tree.inner_nodes())],
             since: vec![0; ctx_only(nodes)],
             unrefined: false,
             cur: Vec::new(),

@@ -189,6 +189,14 @@ impl EdgeTree {
         self.level_start.len() - 1
     }
 
+    /// Number of nodes with children: levels 1..L − 1, which come first (0 when L ≤ 1).
+    pub fn inner_nodes(&self) -> usize {
+        match self.levels() {
+            0 => 0,
+            l => self.level_start[l - 1],
+        }
+    }
+
     /// Number of roots (= unique base edges).
     pub fn roots(&self) -> usize {
         self.level_start.get(1).copied().unwrap_or(0)
