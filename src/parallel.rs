@@ -3,10 +3,13 @@
 //! Jobs are numbered `0..jobs`; workers take the next number from a shared counter, so long and
 //! short jobs balance themselves. Results come back to the calling thread in completion order
 //! through a bounded channel, which keeps finished results from piling up when the caller (a
-//! muxer, a progress bar) is slower than the workers.
+//! muxer, a progress bar) is slower than the workers. [`run_jobs_in_order`] hands them over in
+//! job order instead, holding early finishers back in a bounded window.
 
+use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex};
 
 /// One worker per core, and never more workers than jobs.
 pub fn default_workers(jobs: usize) -> usize {
@@ -51,6 +54,63 @@ pub fn run_jobs<T: Send>(
     });
 }
 
+/// How many jobs past the oldest unfinished one [`run_jobs_in_order`] lets its workers start.
+pub fn reorder_window(workers: usize) -> usize {
+    2 * workers.max(1)
+}
+
+/// [`run_jobs`], with results handed to `done` in job order (0, 1, 2, …).
+///
+/// A result that finishes early waits for the ones before it, and no worker starts a job more
+/// than [`reorder_window`] jobs past the oldest one not yet handed over: so one slow job (a
+/// large frame among small ones) holds at most that many finished results in memory, instead
+/// of every job after it. (An encoded capture frame with its geometry is about 10 MB.)
+pub fn run_jobs_in_order<T: Send>(
+    jobs: usize,
+    workers: usize,
+    job: impl Fn(usize) -> T + Sync,
+    mut done: impl FnMut(usize, T) -> ControlFlow<()>,
+) {
+    let workers = workers.clamp(1, jobs.max(1));
+    let window = reorder_window(workers);
+    // The number of results handed over so far, and whether the run stopped; workers wait on
+    // `moved` for the first to pass their job's index minus the window.
+    let handed = Mutex::new((0usize, false));
+    let moved = Condvar::new();
+    let mut pending = BTreeMap::new();
+    let mut want = 0;
+    run_jobs(
+        jobs,
+        workers,
+        |i| {
+            let mut h = handed.lock().unwrap_or_else(|e| e.into_inner());
+            while i >= h.0 + window && !h.1 {
+                h = moved.wait(h).unwrap_or_else(|e| e.into_inner());
+            }
+            let stopped = h.1;
+            drop(h);
+            // A stopped run's job is not run; its (absent) result is never handed over.
+            (!stopped).then(|| job(i))
+        },
+        |i, r| {
+            let Some(r) = r else { return ControlFlow::Break(()) };
+            pending.insert(i, r);
+            let mut flow = ControlFlow::Continue(());
+            while let Some(r) = pending.remove(&want) {
+                want += 1;
+                if done(want - 1, r).is_break() {
+                    flow = ControlFlow::Break(());
+                    break;
+                }
+            }
+            let mut h = handed.lock().unwrap_or_else(|e| e.into_inner());
+            (h.0, h.1) = (want, flow.is_break());
+            moved.notify_all();
+            flow
+        },
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,5 +150,56 @@ mod tests {
         assert_eq!(got, 5);
         // Two workers, a channel of two: only a handful can have started after the break.
         assert!(started.load(Ordering::Relaxed) < 20, "{}", started.load(Ordering::Relaxed));
+    }
+
+    /// Results come in job order, and a slow first job keeps the others from running more than
+    /// the window ahead of it: started − handed over never exceeds the window.
+    #[test]
+    fn in_order_with_a_bounded_window() {
+        let started = AtomicUsize::new(0);
+        let mut order = Vec::new();
+        let mut ahead = 0;
+        let workers = 3;
+        run_jobs_in_order(
+            60,
+            workers,
+            |i| {
+                started.fetch_add(1, Ordering::SeqCst);
+                if i % 20 == 0 {
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                }
+                i * 3
+            },
+            |i, r| {
+                assert_eq!(r, i * 3);
+                order.push(i);
+                ahead = ahead.max(started.load(Ordering::SeqCst) - (order.len() - 1));
+                ControlFlow::Continue(())
+            },
+        );
+        assert_eq!(order, (0..60).collect::<Vec<_>>());
+        assert!(ahead <= reorder_window(workers), "{ahead} jobs started ahead of the oldest unfinished");
+        // The window is used: while job 0 sleeps, the others run up to it.
+        assert!(ahead > workers, "{ahead}");
+    }
+
+    #[test]
+    fn in_order_break_stops_new_jobs() {
+        let started = AtomicUsize::new(0);
+        let mut got = Vec::new();
+        run_jobs_in_order(
+            1000,
+            2,
+            |i| {
+                started.fetch_add(1, Ordering::SeqCst);
+                i
+            },
+            |i, _| {
+                got.push(i);
+                if got.len() == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+            },
+        );
+        assert_eq!(got, vec![0, 1, 2, 3, 4]);
+        assert!(started.load(Ordering::SeqCst) <= 5 + reorder_window(2) + 2, "{}", started.load(Ordering::SeqCst));
     }
 }

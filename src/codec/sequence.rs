@@ -44,10 +44,10 @@ pub fn encode_files_to(
     mux: &mut dyn Muxer,
     mut progress: impl FnMut(usize, &PathBuf, &EncodedFrame, Option<&RateNote>),
 ) -> Result<()> {
-    let mut pending = std::collections::BTreeMap::new();
-    let mut want = 0;
     let mut result = Ok(());
-    crate::parallel::run_jobs(
+    // In file order, with a bounded window: a slow frame holds back at most a few encoded
+    // frames (each with its geometry), not every frame after it.
+    crate::parallel::run_jobs_in_order(
         files.len(),
         crate::parallel::default_workers(files.len()),
         |i| {
@@ -61,20 +61,18 @@ pub fn encode_files_to(
             .map_err(|e| e.in_file(&files[i]))
         },
         |i, r| {
-            pending.insert(i, r);
-            while let Some(r) = pending.remove(&want) {
-                let step = r.and_then(|(enc, note)| {
-                    mux.write_frame_noted(want as u32, &FrameParts::split(&enc.bytes)?, note.as_ref())?;
-                    progress(want, &files[want], &enc, note.as_ref());
-                    Ok(())
-                });
-                if let Err(e) = step {
+            let step = r.and_then(|(enc, note)| {
+                mux.write_frame_noted(i as u32, &FrameParts::split(&enc.bytes)?, note.as_ref())?;
+                progress(i, &files[i], &enc, note.as_ref());
+                Ok(())
+            });
+            match step {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
                     result = Err(e);
-                    return ControlFlow::Break(());
+                    ControlFlow::Break(())
                 }
-                want += 1;
             }
-            ControlFlow::Continue(())
         },
     );
     result?;
