@@ -227,16 +227,9 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     let (watch, out) = dirs("tcp");
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
-    let mut s = (0..50)
-        .find_map(|_| {
-            std::thread::sleep(Duration::from_millis(50));
-            TcpStream::connect(port).ok()
-        })
-        .expect("ingest socket");
+    let mut s = ingest_socket(port);
     for i in 0..3u32 {
-        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(3, i), ztmesh::mesh::MeshFormat::Ply);
-        s.write_all(&(bytes.len() as u32).to_be_bytes()).unwrap();
-        s.write_all(&bytes).unwrap();
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, i));
     }
     // A garbage frame and then a lying length that closes the connection.
     s.write_all(&5u32.to_be_bytes()).unwrap();
@@ -251,6 +244,78 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     assert_eq!(segment_frames(&out).len(), 3);
     let log = d.stderr.lock().unwrap().clone();
     assert!(log.contains("above the limit"), "{log}");
+}
+
+/// Connects to the daemon's TCP ingest on `port`, retrying while it starts.
+fn ingest_socket(port: std::net::SocketAddr) -> TcpStream {
+    (0..50)
+        .find_map(|_| {
+            std::thread::sleep(Duration::from_millis(50));
+            TcpStream::connect(port).ok()
+        })
+        .expect("ingest socket")
+}
+
+/// Sends `m` as one length-prefixed PLY frame.
+fn send_frame(s: &mut TcpStream, m: &ztmesh::Mesh) {
+    let bytes = ztmesh::mesh::to_bytes(m, ztmesh::mesh::MeshFormat::Ply);
+    s.write_all(&(bytes.len() as u32).to_be_bytes()).unwrap();
+    s.write_all(&bytes).unwrap();
+}
+
+/// A large frame followed by many small ones: while the large one is coded the small ones
+/// overtake it, and the mux must hold them back to keep frame order. It holds at most the
+/// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of
+/// these 60), and every frame still comes out, in order.
+#[test]
+fn a_slow_frame_holds_back_a_bounded_number_of_frames() {
+    let (watch, out) = dirs("window");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
+    let mut s = ingest_socket(port);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(6, 0));
+    for i in 0..60u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
+    }
+    drop(s);
+    let addr = d.addr.clone();
+    wait_for("61 frames coded", Duration::from_secs(120), || metric(&addr, "frames_coded_total") == 61);
+    let (held, window) = (metric(&addr, "queue_depth_mux_max"), metric(&addr, "reorder_window"));
+    sigterm(&mut d);
+    assert!(window > 0 && held <= window, "the mux held {held} frames, window {window}");
+    let frames = segment_frames(&out);
+    assert_eq!(frames.iter().map(|f| f.0).collect::<Vec<_>>(), (0..61).collect::<Vec<_>>());
+}
+
+/// A segment that cannot be written stops the daemon with an error that names it, instead of
+/// leaving it running with nowhere to put frames (it used to wait forever); the segments
+/// closed before are complete.
+#[test]
+fn a_segment_write_failure_stops_the_daemon() {
+    let (watch, out) = dirs("diskfull");
+    // Where segment 1 would be written, a directory: creating the file fails, even as root.
+    std::fs::create_dir_all(out.join(".segment_000001.ztm.partial")).unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
+    let mut s = ingest_socket(port);
+    for i in 0..8u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
+    }
+    let t = Instant::now();
+    let status = loop {
+        if let Some(status) = d.child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "the daemon kept running after a failed segment write");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    drop(s);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(!status.success(), "{status}: {log}");
+    assert!(log.contains(".segment_000001.ztm.partial"), "{log}");
+    let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000000.ztm")).unwrap()).unwrap();
+    assert!(issues.is_empty(), "{issues:?}");
+    assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![0, 1, 2, 3]);
 }
 
 #[test]

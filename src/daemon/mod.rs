@@ -91,6 +91,12 @@ pub struct ServeReport {
     pub segments: Vec<PathBuf>,
 }
 
+/// How many frames may be between ingest and the mux at once: enough to keep every CPU stage
+/// and queue busy (`2 × (in_flight + queue)`), and the most the mux may hold for reordering.
+pub fn reorder_window(cfg: &ServeConfig) -> usize {
+    2 * (cfg.in_flight.max(1) + cfg.queue.max(1))
+}
+
 /// Where a frame came from, carried with it through the stages.
 #[derive(Clone, Debug)]
 struct Meta {
@@ -177,7 +183,10 @@ pub async fn run(
     let (server_stop_tx, server_stop_rx) = watch::channel(false);
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
 
+    // Ingest stops on shutdown, or when the mux cannot write (a full disk): then nothing taken
+    // in could be kept.
     let (stop_tx, stop_rx) = watch::channel(false);
+    let stop_tx = Arc::new(stop_tx);
     let (raw_tx, mut raw_rx) = mpsc::channel::<RawFrame>(cfg.queue.max(1));
     let mut sources = Vec::new();
     if let Some(dir) = &cfg.watch {
@@ -207,18 +216,32 @@ pub async fn run(
         }));
     }
     drop(raw_tx);
+    let on_signal = stop_tx.clone();
     tokio::spawn(async move {
         shutdown.await;
         tracing::info!("shutdown requested: draining the frames in flight");
-        let _ = stop_tx.send(true);
+        let _ = on_signal.send(true);
     });
 
-    // Number the frames as they arrive.
+    // Number the frames as they arrive. A frame enters the pipeline only while fewer than
+    // `window` frames are between here and the mux, so a slow frame (a large one among small
+    // ones) holds back at most that many coded frames for the reordering, not every frame
+    // that arrives while it is coded.
     let (parse_tx, parse_rx) = mpsc::channel::<Item<RawFrame>>(cfg.queue.max(1));
+    let window = reorder_window(&cfg);
+    let admit = Arc::new(Semaphore::new(window));
+    stats.reorder_window.store(window as u64, std::sync::atomic::Ordering::Relaxed);
     let st = stats.clone();
+    let gate = admit.clone();
     let numbering = tokio::spawn(async move {
         let mut seq = 0u64;
         while let Some(raw) = raw_rx.recv().await {
+            // Given back by the mux when it takes this frame out of the reordering (closed
+            // when the mux stops).
+            match gate.acquire().await {
+                Ok(p) => p.forget(),
+                Err(_) => return,
+            }
             st.frames_in.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             st.queue_ingest.store(
                 parse_tx.max_capacity() as u64 - parse_tx.capacity() as u64,
@@ -234,7 +257,7 @@ pub async fn run(
     });
     let (rm_tx, rm_rx) = mpsc::channel(cfg.queue.max(1));
     let (wv_tx, wv_rx) = mpsc::channel(cfg.queue.max(1));
-    let (zt_tx, mut zt_rx) = mpsc::channel::<Item<crate::EncodedFrame>>(cfg.queue.max(1));
+    let (zt_tx, mut zt_rx) = mpsc::channel::<Item<(FrameParts, usize)>>(cfg.queue.max(1));
     let enc_cfg = Arc::new(cfg.encoder.clone());
     let (c1, c2) = (enc_cfg.clone(), enc_cfg.clone());
     let width = cfg.in_flight.max(1);
@@ -244,31 +267,30 @@ pub async fn run(
     });
     let wavelet =
         spawn_stage(rm_rx, wv_tx, width, 1, stats.clone(), move |r| wavelet_stage(r, &c2).map_err(|e| e.to_string()));
+    // The mux needs a frame's chunks only: an encoded frame with its geometry is ~10 MB for a
+    // capture frame, its chunks ~20 KB.
     let zt = spawn_stage(wv_rx, zt_tx, width, 2, stats.clone(), move |a| {
-        encode_analysis(a, enc_cfg.max_passes).map_err(|e| e.to_string())
+        let enc = encode_analysis(a, enc_cfg.max_passes).map_err(|e| e.to_string())?;
+        let parts = FrameParts::split(&enc.bytes).map_err(|e| format!("internal: cannot split a coded frame: {e}"))?;
+        Ok((parts, enc.bytes.len()))
     });
 
     // Mux: back into frame order, then segments and the relay.
     let mut segments = SegmentWriter::new(&cfg.out_dir, seq_info, cfg.segments)?;
-    let mut pending: BTreeMap<u64, Item<crate::EncodedFrame>> = BTreeMap::new();
+    let mut pending: BTreeMap<u64, Item<(FrameParts, usize)>> = BTreeMap::new();
     let mut next = 0u64;
     let mut index = 0u32;
     let mut first_error: Option<Error> = None;
     while let Some((meta, out)) = zt_rx.recv().await {
         pending.insert(meta.seq, (meta, out));
         stats.queue_mux.store(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
+        stats.queue_mux_max.fetch_max(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
         while let Some((meta, out)) = pending.remove(&next) {
             next += 1;
+            admit.add_permits(1);
             match out {
-                Ok(enc) => {
+                Ok((parts, bytes)) => {
                     let t = Instant::now();
-                    let parts = match FrameParts::split(&enc.bytes) {
-                        Ok(p) => p,
-                        Err(e) => {
-                            tracing::error!(name = %meta.name, error = %e, "internal: cannot split a coded frame");
-                            continue;
-                        }
-                    };
                     if let Err(e) = tokio::task::block_in_place(|| segments.write(index, &parts)) {
                         tracing::error!(error = %e, "segment write failed; stopping");
                         first_error.get_or_insert(e);
@@ -278,7 +300,7 @@ pub async fn run(
                     stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
                     stats.frames_coded.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     stats.latency(meta.arrived.elapsed());
-                    tracing::info!(seq = meta.seq, index, name = %meta.name, bytes = enc.bytes.len(), passes = parts.passes.len(), "frame coded");
+                    tracing::info!(seq = meta.seq, index, name = %meta.name, bytes, passes = parts.passes.len(), "frame coded");
                     let _ = live_tx.send(Arc::new(LiveFrame { index, parts, arrived: meta.arrived }));
                     index += 1;
                 }
@@ -292,6 +314,12 @@ pub async fn run(
             break;
         }
     }
+    // Whatever is still in flight has nowhere to go after a write error; on a normal end the
+    // queues are empty already. Ingest stops, and the stages' sends to the mux now fail, so
+    // every task ends (before this, a full disk left the daemon waiting forever).
+    let _ = stop_tx.send(true);
+    admit.close();
+    drop(zt_rx);
     if let Err(e) = tokio::task::block_in_place(|| segments.close()) {
         first_error.get_or_insert(e);
     }

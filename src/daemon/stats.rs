@@ -23,6 +23,10 @@ pub struct Stats {
     /// Frames waiting between stages (ingest → coding, coding → mux).
     pub queue_ingest: AtomicU64,
     pub queue_mux: AtomicU64,
+    /// The most coded frames the mux has held for reordering at once, and the bound on it
+    /// ([`super::reorder_window`]).
+    pub queue_mux_max: AtomicU64,
+    pub reorder_window: AtomicU64,
     /// Ingest-to-relay latency: total microseconds, count, and the largest.
     pub latency_us: AtomicU64,
     pub latency_n: AtomicU64,
@@ -109,6 +113,18 @@ impl Stats {
             "queue_depth_mux",
             "Coded frames waiting for the mux (reordering).",
             self.queue_mux.load(Relaxed),
+        );
+        gauge(
+            &mut s,
+            "queue_depth_mux_max",
+            "The most coded frames held for reordering at once.",
+            self.queue_mux_max.load(Relaxed),
+        );
+        gauge(
+            &mut s,
+            "reorder_window",
+            "Frames allowed between ingest and the mux (bounds the reordering).",
+            self.reorder_window.load(Relaxed),
         );
         let _ = writeln!(
             s,
