@@ -9,7 +9,7 @@
 //! [`MAX_FRAME_BYTES`] ends the connection.
 
 use crate::mesh::MeshFormat;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 use tokio::io::{AsyncRead, AsyncReadExt};
@@ -48,57 +48,126 @@ fn frame_number(path: &Path) -> Option<u64> {
     digits.chars().rev().collect::<String>().parse().ok()
 }
 
-/// Watches `dir` until `stop` fires, sending complete frame files in numeric order.
+/// What the directory watcher knows between scans: the files it has taken, and for the others
+/// their size and modification time and since when they have been unchanged.
+///
+/// Entries are kept only for files that the latest scan listed, so this stays as large as the
+/// directory is, however long the daemon runs (a capture rig that removes consumed frames
+/// leaves it near empty). A file that is removed and later written again under the same name
+/// is therefore a new frame.
+#[derive(Debug, Default)]
+pub struct DirState {
+    taken: HashMap<PathBuf, u64>,
+    seen: HashMap<PathBuf, (u64, SystemTime, Instant, u64)>,
+    scan: u64,
+}
+
+impl DirState {
+    /// Whether `path` was taken already (its size and time need not be looked up).
+    pub fn is_taken(&self, path: &Path) -> bool {
+        self.taken.contains_key(path)
+    }
+
+    /// One scan's listing: every frame-named file with its size and modification time (`None`
+    /// for a file already taken), at `now`. Returns the files that have been unchanged for
+    /// `settle` and are not taken yet, in numeric order, and marks them taken.
+    pub fn scan(
+        &mut self,
+        listing: impl IntoIterator<Item = (PathBuf, Option<(u64, SystemTime)>)>,
+        now: Instant,
+        settle: Duration,
+    ) -> Vec<PathBuf> {
+        self.scan += 1;
+        let scan = self.scan;
+        let mut ready: Vec<(u64, PathBuf)> = Vec::new();
+        for (path, state) in listing {
+            let Some(n) = frame_number(&path) else { continue };
+            if let Some(at) = self.taken.get_mut(&path) {
+                *at = scan;
+                continue;
+            }
+            let Some((len, mtime)) = state else { continue };
+            match self.seen.get_mut(&path) {
+                Some(e) if (e.0, e.1) == (len, mtime) => {
+                    e.3 = scan;
+                    if now.duration_since(e.2) >= settle {
+                        ready.push((n, path));
+                    }
+                }
+                _ => {
+                    self.seen.insert(path, (len, mtime, now, scan));
+                }
+            }
+        }
+        self.taken.retain(|_, at| *at == scan);
+        self.seen.retain(|_, e| e.3 == scan);
+        ready.sort();
+        ready
+            .into_iter()
+            .map(|(_, p)| {
+                self.seen.remove(&p);
+                self.taken.insert(p.clone(), scan);
+                p
+            })
+            .collect()
+    }
+
+    /// Files remembered (taken or waiting to settle).
+    pub fn len(&self) -> usize {
+        self.taken.len() + self.seen.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Watches `dir` until `stop` fires, sending complete frame files in numeric order (among the
+/// files that settle in the same scan: a file still being written when a later-numbered one
+/// settles is taken after it).
 pub async fn watch_dir(
     dir: PathBuf,
     settle: Duration,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
-    let mut taken: HashSet<PathBuf> = HashSet::new();
-    let mut seen: HashMap<PathBuf, (u64, SystemTime, Instant)> = HashMap::new();
+    let mut state = DirState::default();
     loop {
         if *stop.borrow() {
             return;
         }
-        let mut ready: Vec<(u64, PathBuf)> = Vec::new();
+        // A directory that cannot be listed (not yet created, briefly unmounted) is tried again
+        // at the next scan, and what was known about it is kept.
         if let Ok(mut rd) = tokio::fs::read_dir(&dir).await {
+            let mut listing = Vec::new();
             while let Ok(Some(e)) = rd.next_entry().await {
                 let path = e.path();
-                let Some(n) = frame_number(&path) else { continue };
-                if taken.contains(&path) {
+                if frame_number(&path).is_none() {
                     continue;
                 }
-                let Ok(meta) = e.metadata().await else { continue };
-                let state = (meta.len(), meta.modified().unwrap_or(SystemTime::UNIX_EPOCH));
-                let now = Instant::now();
-                match seen.get(&path) {
-                    Some(&(len, mtime, since)) if (len, mtime) == state => {
-                        if now.duration_since(since) >= settle {
-                            ready.push((n, path));
-                        }
-                    }
-                    _ => {
-                        seen.insert(path, (state.0, state.1, now));
-                    }
-                }
+                // Taken files are only listed (a rig that keeps its frames would otherwise cost
+                // a stat per file per scan); the others need their size and time.
+                let state = if state.is_taken(&path) {
+                    None
+                } else {
+                    let Ok(meta) = e.metadata().await else { continue };
+                    Some((meta.len(), meta.modified().unwrap_or(SystemTime::UNIX_EPOCH)))
+                };
+                listing.push((path, state));
             }
-        }
-        ready.sort();
-        for (_, path) in ready {
-            taken.insert(path.clone());
-            seen.remove(&path);
-            let name = path.display().to_string();
-            let bytes = match tokio::fs::read(&path).await {
-                Ok(b) => b,
-                Err(e) => {
-                    tracing::warn!(file = %name, error = %e, "cannot read frame file; skipped");
-                    continue;
+            for path in state.scan(listing, Instant::now(), settle) {
+                let name = path.display().to_string();
+                let bytes = match tokio::fs::read(&path).await {
+                    Ok(b) => b,
+                    Err(e) => {
+                        tracing::warn!(file = %name, error = %e, "cannot read frame file; skipped");
+                        continue;
+                    }
+                };
+                let format = MeshFormat::from_path(&path).unwrap_or(MeshFormat::Obj);
+                if tx.send(RawFrame { name, format, bytes, arrived: Instant::now() }).await.is_err() {
+                    return;
                 }
-            };
-            let format = MeshFormat::from_path(&path).unwrap_or(MeshFormat::Obj);
-            if tx.send(RawFrame { name, format, bytes, arrived: Instant::now() }).await.is_err() {
-                return;
             }
         }
         tokio::select! {
@@ -138,5 +207,57 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
         if tx.send(frame).await.is_err() {
             return;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(name: &str, len: u64, t: u64) -> (PathBuf, Option<(u64, SystemTime)>) {
+        (PathBuf::from(name), Some((len, SystemTime::UNIX_EPOCH + Duration::from_secs(t))))
+    }
+
+    /// A file is taken once unchanged for the settle time, once, in numeric order with the
+    /// others of its scan; non-frame names are ignored.
+    #[test]
+    fn takes_settled_files_once_in_numeric_order() {
+        let (mut d, t0, settle) = (DirState::default(), Instant::now(), Duration::from_millis(200));
+        let at = |ms| t0 + Duration::from_millis(ms);
+        let listing = || vec![file("f_10.ply", 5, 1), file("f_9.ply", 5, 1), file("notes.txt", 1, 1)];
+        assert!(d.scan(listing(), at(0), settle).is_empty());
+        assert!(d.scan(listing(), at(100), settle).is_empty());
+        let got = d.scan(listing(), at(250), settle);
+        assert_eq!(got, vec![PathBuf::from("f_9.ply"), PathBuf::from("f_10.ply")]);
+        assert!(d.scan(listing(), at(500), settle).is_empty(), "taken once");
+        // A file still growing is not taken until it stops.
+        let mut growing = listing();
+        growing.push(file("f_11.ply", 1, 2));
+        assert!(d.scan(growing.clone(), at(600), settle).is_empty());
+        growing[3] = file("f_11.ply", 2, 3);
+        assert!(d.scan(growing.clone(), at(900), settle).is_empty());
+        assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    /// What the watcher remembers is what the directory holds: a rig that removes consumed
+    /// frames keeps it small over any number of frames (it once grew by one entry per frame
+    /// forever), and a name written again after removal is a new frame.
+    #[test]
+    fn forgets_removed_files() {
+        let (mut d, t0, settle) = (DirState::default(), Instant::now(), Duration::from_millis(10));
+        for i in 0..1000u64 {
+            let name = format!("frame_{i:05}.ply");
+            let at = t0 + Duration::from_millis(100 * i);
+            assert!(d.scan(vec![file(&name, 10, i)], at, settle).is_empty());
+            let got = d.scan(vec![file(&name, 10, i)], at + Duration::from_millis(20), settle);
+            assert_eq!(got, vec![PathBuf::from(&name)]);
+            assert!(d.len() <= 1, "{} entries after {} frames", d.len(), i + 1);
+        }
+        let t = t0 + Duration::from_secs(1000);
+        assert!(d.scan(vec![], t, settle).is_empty());
+        assert!(d.is_empty());
+        assert!(d.scan(vec![file("frame_00000.ply", 10, 5)], t, settle).is_empty());
+        let again = d.scan(vec![file("frame_00000.ply", 10, 5)], t + Duration::from_millis(20), settle);
+        assert_eq!(again, vec![PathBuf::from("frame_00000.ply")], "written again: a new frame");
     }
 }
