@@ -263,6 +263,60 @@ fn send_frame(s: &mut TcpStream, m: &ztmesh::Mesh) {
     s.write_all(&bytes).unwrap();
 }
 
+/// A raw HTTP/1.1 GET with extra header lines: (status code, lower-cased headers, body). The
+/// relay's segment responses are not chunked.
+fn http_raw(addr: &str, path: &str, extra: &str) -> (u16, String, Vec<u8>) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{extra}Connection: close\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
+    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
+    let status = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (status, head, raw[split..].to_vec())
+}
+
+/// Closed segments are listed and served as they are on disk, whole or by Range (a prefix, a
+/// middle, a suffix), with the lengths and Content-Range they claim; an unsatisfiable range is
+/// 416, and a name that is not a segment (or tries to leave the directory) is 404.
+#[test]
+fn segments_are_served_whole_and_by_range() {
+    let (watch, out) = dirs("segments");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
+    let mut s = ingest_socket(port);
+    for i in 0..8u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, i));
+    }
+    let addr = d.addr.clone();
+    wait_for("two segments", Duration::from_secs(60), || metric(&addr, "segments_written_total") == 2);
+    let (status, _, list) = http_raw(&addr, "/segments", "");
+    assert_eq!(status, 200);
+    assert_eq!(String::from_utf8(list).unwrap(), "segment_000000.ztm\nsegment_000001.ztm");
+    let file = std::fs::read(out.join("segment_000001.ztm")).unwrap();
+    let len = file.len();
+    let (status, head, body) = http_raw(&addr, "/segments/segment_000001.ztm", "");
+    assert_eq!((status, body.len()), (200, len));
+    assert!(body == file && head.contains("accept-ranges: bytes") && head.contains(&format!("content-length: {len}")));
+    let (q, h) = (len / 4, len / 2);
+    for (range, lo, hi) in
+        [("0-99".to_string(), 0, 99), (format!("{q}-{h}"), q, h), ("-64".to_string(), len - 64, len - 1)]
+    {
+        let (status, head, body) =
+            http_raw(&addr, "/segments/segment_000001.ztm", &format!("Range: bytes={range}\r\n"));
+        assert_eq!(status, 206, "{range}");
+        assert_eq!(body, file[lo..=hi], "{range}");
+        assert!(head.contains(&format!("content-range: bytes {lo}-{hi}/{len}")), "{range}: {head}");
+    }
+    let (status, head, _) = http_raw(&addr, "/segments/segment_000001.ztm", &format!("Range: bytes={len}-\r\n"));
+    assert!(status == 416 && head.contains(&format!("content-range: bytes */{len}")), "{status} {head}");
+    for bad in ["/segments/segment_000009.ztm", "/segments/..%2Fserve.toml", "/segments/notes.txt"] {
+        assert_eq!(http_raw(&addr, bad, "").0, 404, "{bad}");
+    }
+    drop(s);
+    sigterm(&mut d);
+}
+
 /// A large frame followed by many small ones: while the large one is coded the small ones
 /// overtake it, and the mux must hold them back to keep frame order. It holds at most the
 /// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of

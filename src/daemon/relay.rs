@@ -182,23 +182,59 @@ pub fn parse_range(h: &str, len: u64) -> Option<(u64, u64)> {
     (start <= end && start < len).then_some((start, end))
 }
 
+/// Streams `r` in 64 KiB chunks, so that serving a segment holds one chunk per request, not
+/// the whole file.
+fn file_body(r: impl tokio::io::AsyncRead + Send + Unpin + 'static) -> Body {
+    use tokio::io::AsyncReadExt;
+    let mut r = r;
+    Body::from_stream(async_stream::stream! {
+        let mut buf = vec![0u8; 64 << 10];
+        loop {
+            match r.read(&mut buf).await {
+                Ok(0) => break,
+                Ok(n) => yield Ok::<Bytes, std::io::Error>(Bytes::copy_from_slice(&buf[..n])),
+                Err(e) => {
+                    yield Err(e);
+                    break;
+                }
+            }
+        }
+    })
+}
+
 async fn segment(State(app): State<AppState>, Path(name): Path<String>, headers: HeaderMap) -> Response {
+    use tokio::io::{AsyncReadExt, AsyncSeekExt};
+    let missing = || (StatusCode::NOT_FOUND, "no such segment").into_response();
     if !(name.starts_with("segment_") && name.ends_with(".ztm")) || name.contains('/') || name.contains("..") {
-        return (StatusCode::NOT_FOUND, "no such segment").into_response();
+        return missing();
     }
-    let Ok(bytes) = tokio::fs::read(app.relay.segments.join(&name)).await else {
-        return (StatusCode::NOT_FOUND, "no such segment").into_response();
+    let Ok(mut file) = tokio::fs::File::open(app.relay.segments.join(&name)).await else { return missing() };
+    let len = match file.metadata().await {
+        Ok(m) if m.is_file() => m.len(),
+        _ => return missing(),
     };
-    let len = bytes.len() as u64;
+    // Closed segments are never written again (they were renamed into place), so the length
+    // read here is the length served.
+    let ranges = (header::ACCEPT_RANGES, "bytes".to_string());
     match headers.get(header::RANGE).and_then(|v| v.to_str().ok()) {
-        None => ([(header::ACCEPT_RANGES, "bytes".to_string())], bytes).into_response(),
+        None => ([(header::CONTENT_LENGTH, len.to_string()), ranges], file_body(file)).into_response(),
         Some(r) => match parse_range(r, len) {
-            Some((s, e)) => (
-                StatusCode::PARTIAL_CONTENT,
-                [(header::CONTENT_RANGE, format!("bytes {s}-{e}/{len}")), (header::ACCEPT_RANGES, "bytes".to_string())],
-                bytes[s as usize..=e as usize].to_vec(),
-            )
-                .into_response(),
+            Some((s, e)) => {
+                if file.seek(std::io::SeekFrom::Start(s)).await.is_err() {
+                    return (StatusCode::INTERNAL_SERVER_ERROR, "cannot read the segment").into_response();
+                }
+                let n = e - s + 1;
+                (
+                    StatusCode::PARTIAL_CONTENT,
+                    [
+                        (header::CONTENT_RANGE, format!("bytes {s}-{e}/{len}")),
+                        (header::CONTENT_LENGTH, n.to_string()),
+                        ranges,
+                    ],
+                    file_body(file.take(n)),
+                )
+                    .into_response()
+            }
             None => {
                 (StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))]).into_response()
             }
