@@ -198,8 +198,12 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             tracing::warn!(source = %source, len, "frame length above the limit; closing the connection");
             return;
         }
-        let mut bytes = vec![0u8; len as usize];
-        if r.read_exact(&mut bytes).await.is_err() {
+        // Read as the bytes arrive rather than into a buffer of the announced length: a peer
+        // that announces 256 MiB and sends nothing would otherwise get that much allocated, per
+        // connection.
+        let mut bytes = Vec::with_capacity((len as usize).min(1 << 20));
+        let got = (&mut r).take(len as u64).read_to_end(&mut bytes).await;
+        if got.is_err() || bytes.len() != len as usize {
             tracing::warn!(source = %source, "connection ended inside a frame");
             return;
         }
@@ -237,6 +241,35 @@ mod tests {
         growing[3] = file("f_11.ply", 2, 3);
         assert!(d.scan(growing.clone(), at(900), settle).is_empty());
         assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    /// Frames arrive whole and in order; a frame cut short by the peer, or a length above the
+    /// limit, ends the connection without a partial frame.
+    #[tokio::test]
+    async fn framed_reads_whole_frames_only() {
+        for (tail, what) in [(&[0u8, 0, 1, 0, 1, 2, 3][..], "cut short"), (&[0xff, 0xff, 0xff, 0xff][..], "too long")] {
+            let mut wire = Vec::new();
+            for body in [&b"ply one"[..], b"# obj two"] {
+                wire.extend_from_slice(&(body.len() as u32).to_be_bytes());
+                wire.extend_from_slice(body);
+            }
+            wire.extend_from_slice(tail);
+            let (tx, mut rx) = mpsc::channel(8);
+            let (_stop_tx, stop) = tokio::sync::watch::channel(false);
+            read_framed(&wire[..], "test".into(), tx, stop).await;
+            let mut got = Vec::new();
+            while let Ok(f) = rx.try_recv() {
+                got.push((f.name, f.format, f.bytes));
+            }
+            assert_eq!(
+                got,
+                vec![
+                    ("test#0".to_string(), MeshFormat::Ply, b"ply one".to_vec()),
+                    ("test#1".to_string(), MeshFormat::Obj, b"# obj two".to_vec())
+                ],
+                "{what}"
+            );
+        }
     }
 
     /// What the watcher remembers is what the directory holds: a rig that removes consumed
