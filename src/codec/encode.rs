@@ -42,7 +42,8 @@ pub struct EncoderConfig {
     /// How subdivided vertices find the input surface (encoder only). Default: along the normal.
     pub displacement: DisplacementMethod,
     /// Threads that one frame's surface queries (fitting and displacements) may use
-    /// ([`crate::remesh::displace::displacements_with`]); 0 is taken as 1. The output is the
+    /// ([`crate::remesh::displace::displacements_with`]); 0 is taken as 1. With more than one,
+    /// the input's BVH is also built beside the decimation. The output is the
     /// same for any number. Default: 1, as the speed goals are measured and as frames coded in
     /// parallel want it; the CLI's `encode` gives a lone mesh every core.
     pub frame_threads: usize,
@@ -196,8 +197,17 @@ pub fn remesh_stage(mesh: &Mesh, cfg: &EncoderConfig) -> Result<Remeshed> {
         return Err(crate::Error::Mesh("no faces left after cleaning".into()));
     }
     let grid = GridTransform::fit(&input, cfg.bitdepth)?;
-    let base_float = decimate(&input, cfg.base)?;
-    let surface = Bvh::build(&grid.mesh_to_grid(&input));
+    // Decimation and the input's BVH both read only the cleaned input: with a second frame
+    // thread the BVH is built beside the decimation (same result, ~5% of a frame's wall time).
+    let (base_float, surface) = if cfg.frame_threads > 1 {
+        let (base, bvh) = std::thread::scope(|s| {
+            let bvh = s.spawn(|| Bvh::build(&grid.mesh_to_grid(&input)));
+            (decimate(&input, cfg.base), bvh.join().expect("BVH build"))
+        });
+        (base?, bvh)
+    } else {
+        (decimate(&input, cfg.base)?, Bvh::build(&grid.mesh_to_grid(&input)))
+    };
     let mut base_grid: Vec<glam::DVec3> = base_float.positions.iter().map(|&p| grid.to_grid(p)).collect();
     let mut fit_report = None;
     if cfg.fit.iterations > 0 && cfg.levels > 0 {
