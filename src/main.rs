@@ -168,6 +168,9 @@ enum Command {
         /// Frames the relay keeps for slow clients.
         #[arg(long, default_value_t = 32)]
         relay_buffer: usize,
+        /// Live clients served at once; one more is answered 503.
+        #[arg(long, default_value_t = 256)]
+        max_clients: usize,
         #[arg(long, default_value_t = 30)]
         fps: u32,
         /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
@@ -569,6 +572,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             queue,
             settle_ms,
             relay_buffer,
+            max_clients,
             fps,
             config,
             codec,
@@ -577,6 +581,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             let (mut segment_frames, mut segment_seconds, mut in_flight, mut queue) =
                 (segment_frames, segment_seconds, in_flight, queue);
             let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
+            let mut max_clients = max_clients;
             if let Some(path) = &config {
                 let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
                 let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
@@ -605,6 +610,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "queue" => queue = n()? as usize,
                         "settle_ms" => settle_ms = n()? as u64,
                         "relay_buffer" => relay_buffer = n()? as usize,
+                        "max_clients" => max_clients = n()? as usize,
                         "fps" => fps = n()? as u32,
                         "levels" => codec.levels = n()? as u8,
                         "bitdepth" => codec.bitdepth = n()? as u8,
@@ -676,6 +682,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             cfg.queue = queue;
             cfg.settle = std::time::Duration::from_millis(settle_ms);
             cfg.relay_buffer = relay_buffer;
+            cfg.max_clients = max_clients;
             cfg.fps = fps;
             cfg.encoder = codec.config()?;
             let rt = tokio::runtime::Builder::new_multi_thread()

@@ -317,6 +317,43 @@ fn segments_are_served_whole_and_by_range() {
     sigterm(&mut d);
 }
 
+/// `--max-clients 2`: a third live client is answered 503 and counted; once a client leaves
+/// (noticed at the next frame it would have been sent), a new one is served again.
+#[test]
+fn live_clients_beyond_the_limit_are_refused() {
+    let (watch, out) = dirs("clients");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100", "--max-clients", "2"]);
+    let addr = d.addr.clone();
+    let live = |addr: &str| {
+        let mut c = TcpStream::connect(addr).unwrap();
+        write!(c, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+        let mut head = [0u8; 12];
+        c.read_exact(&mut head).unwrap();
+        (c, String::from_utf8_lossy(&head).to_string())
+    };
+    let (first, h1) = live(&addr);
+    let (_second, h2) = live(&addr);
+    assert!(h1.ends_with("200") && h2.ends_with("200"), "{h1} {h2}");
+    let (_, h3) = live(&addr);
+    assert!(h3.ends_with("503"), "{h3}");
+    assert_eq!(metric(&addr, "relay_clients_refused_total"), 1);
+    drop(first);
+    let mut s = ingest_socket(port);
+    for i in 0..40u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
+        if metric(&addr, "relay_clients") < 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    wait_for("the first client's departure noticed", Duration::from_secs(30), || metric(&addr, "relay_clients") == 1);
+    let (_, h4) = live(&addr);
+    assert!(h4.ends_with("200"), "{h4}");
+    drop(s);
+    sigterm(&mut d);
+}
+
 /// A large frame followed by many small ones: while the large one is coded the small ones
 /// overtake it, and the mux must hold them back to keep frame order. It holds at most the
 /// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of

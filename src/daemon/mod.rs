@@ -59,6 +59,8 @@ pub struct ServeConfig {
     pub settle: Duration,
     /// Frames the relay keeps for slow clients. Default: 32.
     pub relay_buffer: usize,
+    /// Live clients served at once; one more is answered 503. Default: 256.
+    pub max_clients: usize,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,
 }
@@ -77,6 +79,7 @@ impl ServeConfig {
             queue: 4,
             settle: Duration::from_millis(200),
             relay_buffer: 32,
+            max_clients: 256,
             fps: 30,
         }
     }
@@ -179,6 +182,7 @@ pub async fn run(
         stats: stats.clone(),
         seq: seq_info.clone(),
         segments: cfg.out_dir.clone(),
+        slots: Arc::new(Semaphore::new(cfg.max_clients)),
     };
     let (server_stop_tx, server_stop_rx) = watch::channel(false);
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));

@@ -16,6 +16,8 @@
 //! client. A client that falls more than that many frames behind skips the frames it missed,
 //! whole: it never gets a partial frame, the pipeline never stalls, and memory stays bounded by
 //! the buffer whatever the number of clients. Skipped frames count in `frames_dropped_total`.
+//! At most [`super::ServeConfig::max_clients`] live clients are served at once; one more gets
+//! 503 and counts in `relay_clients_refused_total`.
 //! A live stream starts with the signature and the sequence header, then whole frames from the
 //! next frame on: a valid `.ztm` stream at any join time.
 
@@ -44,6 +46,9 @@ pub struct RelayState {
     pub stats: Arc<Stats>,
     pub seq: SequenceInfo,
     pub segments: PathBuf,
+    /// One permit per live client that may be served (`--max-clients`): each client holds
+    /// its memory of the stream, so their number is bounded too.
+    pub slots: Arc<tokio::sync::Semaphore>,
 }
 
 #[derive(Clone)]
@@ -113,8 +118,13 @@ async fn live(State(app): State<AppState>, uri: Uri) -> Response {
         Ok(b) => b,
         Err(e) => return (StatusCode::BAD_REQUEST, e).into_response(),
     };
-    let mut rx = app.relay.live.subscribe();
     let stats = app.relay.stats.clone();
+    let Ok(slot) = app.relay.slots.clone().try_acquire_owned() else {
+        stats.clients_refused.fetch_add(1, Relaxed);
+        tracing::warn!("live client refused: --max-clients reached");
+        return (StatusCode::SERVICE_UNAVAILABLE, "too many live clients").into_response();
+    };
+    let mut rx = app.relay.live.subscribe();
     let mut stop = app.stop.clone();
     let mut head = SIGNATURE.to_vec();
     chunk::write(&mut head, ChunkType::SequenceHeader, 0, 0, &sequence_payload(&app.relay.seq));
@@ -122,6 +132,7 @@ async fn live(State(app): State<AppState>, uri: Uri) -> Response {
     tracing::info!(?budget, "live client joined");
     let body = async_stream::stream! {
         let _guard = ClientGuard(stats.clone());
+        let _slot = slot;
         yield Ok::<Bytes, std::io::Error>(Bytes::from(head));
         loop {
             let next = tokio::select! {

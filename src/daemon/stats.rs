@@ -16,6 +16,8 @@ pub struct Stats {
     pub frames_dropped: AtomicU64,
     pub segments_written: AtomicU64,
     pub clients: AtomicU64,
+    /// Live clients answered 503 because `--max-clients` were connected.
+    pub clients_refused: AtomicU64,
     pub bytes_out: AtomicU64,
     /// Per stage: total microseconds and count.
     pub stage_us: [AtomicU64; 4],
@@ -107,6 +109,12 @@ impl Stats {
         );
         counter(&mut s, "relay_bytes_total", "Bytes sent to relay clients.", self.bytes_out.load(Relaxed));
         gauge(&mut s, "relay_clients", "Connected live clients.", self.clients.load(Relaxed));
+        counter(
+            &mut s,
+            "relay_clients_refused_total",
+            "Live clients refused because --max-clients were connected.",
+            self.clients_refused.load(Relaxed),
+        );
         gauge(&mut s, "queue_depth_ingest", "Frames waiting for coding.", self.queue_ingest.load(Relaxed));
         gauge(
             &mut s,
