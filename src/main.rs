@@ -400,22 +400,57 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 eprintln!("warning: {issue}");
             }
             let opts = DecodeOptions { max_passes: passes, level };
-            for f in &frames {
-                for issue in &f.issues {
-                    eprintln!("warning: {issue}");
-                }
-                let Some(dec) = sequence::decode_demuxed(f, &opts)? else { continue };
-                let path = frames::format_pattern(&output, f.index)?;
-                mesh::save(&dec.mesh, &path)?;
-                eprintln!(
-                    "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
-                    path.display(),
-                    f.index,
-                    dec.passes,
-                    dec.total_passes,
-                    dec.mesh.positions.len(),
-                    dec.mesh.faces.len()
-                );
+            // Frames are independent: decoded and written on one thread per core, reported in
+            // order. A frame that does not decode is reported and the others are still written;
+            // the command then fails, naming how many. Writing a file that fails stops the run.
+            let (mut result, mut failed) = (Ok(()), 0usize);
+            ztmesh::parallel::run_jobs_in_order(
+                frames.len(),
+                ztmesh::parallel::default_workers(frames.len()),
+                |i| -> Result<std::result::Result<Option<String>, String>> {
+                    let f = &frames[i];
+                    let dec = match sequence::decode_demuxed(f, &opts) {
+                        Ok(Some(dec)) => dec,
+                        Ok(None) => return Ok(Ok(None)),
+                        Err(e) => return Ok(Err(format!("frame {}: {e}", f.index))),
+                    };
+                    let path = frames::format_pattern(&output, f.index)?;
+                    mesh::save(&dec.mesh, &path)?;
+                    Ok(Ok(Some(format!(
+                        "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
+                        path.display(),
+                        f.index,
+                        dec.passes,
+                        dec.total_passes,
+                        dec.mesh.positions.len(),
+                        dec.mesh.faces.len()
+                    ))))
+                },
+                |i, r| {
+                    for issue in &frames[i].issues {
+                        eprintln!("warning: {issue}");
+                    }
+                    match r {
+                        Ok(Ok(line)) => line.iter().for_each(|l| eprintln!("{l}")),
+                        Ok(Err(why)) => {
+                            eprintln!("error: {why}");
+                            failed += 1;
+                        }
+                        Err(e) => {
+                            result = Err(e);
+                            return std::ops::ControlFlow::Break(());
+                        }
+                    }
+                    std::ops::ControlFlow::Continue(())
+                },
+            );
+            result?;
+            if failed > 0 {
+                return Err(Error::Decode(format!(
+                    "{}: {failed} of {} frames did not decode (the others were written)",
+                    input.display(),
+                    frames.len()
+                )));
             }
         }
         Command::Info { input, frame, json } => {

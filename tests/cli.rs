@@ -59,6 +59,43 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(!d.join("m.ztm").exists(), "a failed encode leaves no output");
 }
 
+/// A frame whose chunks are intact but whose base mesh does not decode (a crafted or buggy
+/// stream): `decode` reports it by index, still writes the other frames, and fails naming how
+/// many did not decode. (Before, the first such frame stopped the whole decode.)
+#[test]
+fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
+    use ztmesh::container::{self, Muxer};
+    let d = common::fresh_dir("cli_badframe");
+    std::fs::create_dir_all(d.join("in")).unwrap();
+    for i in 0..3u32 {
+        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
+    }
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2"]);
+    assert!(ok, "{log}");
+    let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
+    let mut out = Vec::new();
+    let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
+    for f in &frames {
+        let mut parts = f.parts.clone().unwrap();
+        if f.index == 1 {
+            // The base unit's body garbled; the muxer gives the chunk a fresh CRC.
+            for b in parts.base.iter_mut().skip(8) {
+                *b = !*b;
+            }
+        }
+        mux.write_frame(f.index, &parts).unwrap();
+    }
+    mux.finish().unwrap();
+    drop(mux);
+    std::fs::write(p("bad.ztm"), &out).unwrap();
+    let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("o_%d.ply")]);
+    assert!(!ok, "{log}");
+    assert!(log.contains("frame 1:") && log.contains("1 of 3 frames did not decode"), "{log}");
+    assert!(d.join("o_0.ply").exists() && d.join("o_2.ply").exists() && !d.join("o_1.ply").exists(), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// `ztmesh info s.ztm | head` must not panic: a reader that closes its end early (here before
 /// the first line) ends the command quietly with status 0. Until this was fixed, `println!`
 /// panicked with "failed printing to stdout: Broken pipe" and exit status 101.
