@@ -124,14 +124,15 @@ pub fn decode_demuxed(f: &DemuxedFrame, opts: &DecodeOptions) -> Result<Option<c
     }
 }
 
-/// Checks every CRC of a container and decodes every frame.
+/// Checks every CRC of a container and decodes every frame (on one thread per core: frames
+/// are independent).
 pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
     let (sequence, frames, stream_issues) = container::read_all(bytes)?;
     let mut out = Vec::with_capacity(frames.len());
-    for f in frames {
+    let check = |f: &DemuxedFrame| {
         let mut issues = f.issues.clone();
         let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
-        let (passes, total_passes, decodes) = match decode_demuxed(&f, &DecodeOptions::default()) {
+        let (passes, total_passes, decodes) = match decode_demuxed(f, &DecodeOptions::default()) {
             Ok(Some(d)) => (d.passes, Some(d.total_passes), true),
             Ok(None) => (0, None, false),
             Err(e) => {
@@ -139,16 +140,17 @@ pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
                 (0, None, false)
             }
         };
-        out.push(FrameCheck {
-            index: f.index,
-            passes,
-            total_passes,
-            declared_passes: f.declared_passes,
-            bytes,
-            decodes,
-            issues,
-        });
-    }
+        FrameCheck { index: f.index, passes, total_passes, declared_passes: f.declared_passes, bytes, decodes, issues }
+    };
+    crate::parallel::run_jobs_in_order(
+        frames.len(),
+        crate::parallel::default_workers(frames.len()),
+        |i| check(&frames[i]),
+        |_, c| {
+            out.push(c);
+            ControlFlow::Continue(())
+        },
+    );
     Ok(Verification { sequence, frames: out, stream_issues })
 }
 
