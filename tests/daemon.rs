@@ -409,6 +409,40 @@ fn a_segment_write_failure_stops_the_daemon() {
     assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![0, 1, 2, 3]);
 }
 
+/// The daemon's own sizes are checked before it starts: each names itself and its range
+/// (a relay buffer of 10^12 frames used to be an allocation failure at start).
+#[test]
+fn out_of_range_sizes_are_refused_by_name() {
+    let (watch, out) = dirs("sizes");
+    for (flag, v) in [
+        ("--relay-buffer", "0"),
+        ("--relay-buffer", "1000000000000"),
+        ("--max-clients", "0"),
+        ("--in-flight", "100000"),
+        ("--queue", "0"),
+        ("--fps", "0"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+            .args([
+                "serve",
+                "--watch",
+                watch.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--listen",
+                "127.0.0.1:0",
+            ])
+            .args([flag, v])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(flag.trim_start_matches('-')) && err.contains("outside"),
+            "{flag} {v}: {err}"
+        );
+    }
+}
+
 #[test]
 fn config_file_is_read_and_flags_override_it() {
     let (watch, out) = dirs("cfg");

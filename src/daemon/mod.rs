@@ -85,6 +85,28 @@ impl ServeConfig {
     }
 }
 
+impl ServeConfig {
+    /// Checks the daemon's own settings (the encoder's are checked by
+    /// [`EncoderConfig::validate`]): each becomes a channel, a semaphore or a buffer, so an
+    /// absurd value would be an allocation or a panic at start, not a clear error.
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &str, v: usize, max: usize| {
+            if (1..=max).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::Config(format!("serve: {name} {v} is outside [1, {max}]")))
+            }
+        };
+        check("in-flight", self.in_flight, 256)?;
+        check("queue", self.queue, 4096)?;
+        check("relay-buffer", self.relay_buffer, 1 << 16)?;
+        check("max-clients", self.max_clients, 1 << 20)?;
+        check("segment-frames", self.segments.frames as usize, 1 << 24)?;
+        check("fps", self.fps as usize, 1000)?;
+        Ok(())
+    }
+}
+
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct ServeReport {
@@ -167,6 +189,7 @@ pub async fn run(
     cfg: ServeConfig,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<ServeReport> {
+    cfg.validate()?;
     cfg.encoder.validate()?;
     let stats = Arc::new(Stats::default());
     let seq_info = sequence_info(&cfg.encoder, 0, (cfg.fps, 1));
