@@ -45,15 +45,9 @@ fn start(watch: &Path, out: &Path, extra: &[&str]) -> Daemon {
 
 /// A plain HTTP/1.1 GET; returns the de-chunked body (reads until the server closes).
 fn http_get(addr: &str, path: &str) -> Vec<u8> {
-    let mut s = TcpStream::connect(addr).unwrap();
-    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").unwrap();
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
-    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
-    let body = &raw[split..];
+    let (_, head, body) = http_raw(addr, path, "");
     if !head.contains("transfer-encoding: chunked") {
-        return body.to_vec();
+        return body;
     }
     let mut out = Vec::new();
     let mut pos = 0;
@@ -67,6 +61,19 @@ fn http_get(addr: &str, path: &str) -> Vec<u8> {
         pos += n + 2;
     }
     out
+}
+
+/// A raw HTTP/1.1 GET with extra header lines: (status code, lower-cased headers, body as
+/// sent, chunked or not).
+fn http_raw(addr: &str, path: &str, extra: &str) -> (u16, String, Vec<u8>) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{extra}Connection: close\r\n\r\n").unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
+    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
+    let status = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (status, head, raw[split..].to_vec())
 }
 
 fn metric(addr: &str, name: &str) -> u64 {
@@ -225,9 +232,7 @@ fn sigterm_mid_stream_loses_no_frame_taken() {
 #[test]
 fn tcp_ingest_takes_length_prefixed_frames() {
     let (watch, out) = dirs("tcp");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
-    let mut s = ingest_socket(port);
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
     for i in 0..3u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, i));
     }
@@ -244,6 +249,16 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     assert_eq!(segment_frames(&out).len(), 3);
     let log = d.stderr.lock().unwrap().clone();
     assert!(log.contains("above the limit"), "{log}");
+}
+
+/// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
+/// connection to that ingest.
+fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let mut args = vec!["--tcp".to_string(), port.to_string(), "--base-faces".into(), "100".into()];
+    args.extend(extra.iter().map(|a| a.to_string()));
+    let d = start(watch, out, &args.iter().map(String::as_str).collect::<Vec<_>>());
+    (d, ingest_socket(port))
 }
 
 /// Connects to the daemon's TCP ingest on `port`, retrying while it starts.
@@ -263,28 +278,13 @@ fn send_frame(s: &mut TcpStream, m: &ztmesh::Mesh) {
     s.write_all(&bytes).unwrap();
 }
 
-/// A raw HTTP/1.1 GET with extra header lines: (status code, lower-cased headers, body). The
-/// relay's segment responses are not chunked.
-fn http_raw(addr: &str, path: &str, extra: &str) -> (u16, String, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{extra}Connection: close\r\n\r\n").unwrap();
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
-    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
-    let status = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
-    (status, head, raw[split..].to_vec())
-}
-
 /// Closed segments are listed and served as they are on disk, whole or by Range (a prefix, a
 /// middle, a suffix), with the lengths and Content-Range they claim; an unsatisfiable range is
 /// 416, and a name that is not a segment (or tries to leave the directory) is 404.
 #[test]
 fn segments_are_served_whole_and_by_range() {
     let (watch, out) = dirs("segments");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
-    let mut s = ingest_socket(port);
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
     for i in 0..8u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, i));
     }
@@ -322,8 +322,7 @@ fn segments_are_served_whole_and_by_range() {
 #[test]
 fn live_clients_beyond_the_limit_are_refused() {
     let (watch, out) = dirs("clients");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100", "--max-clients", "2"]);
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--max-clients", "2"]);
     let addr = d.addr.clone();
     let live = |addr: &str| {
         let mut c = TcpStream::connect(addr).unwrap();
@@ -339,7 +338,6 @@ fn live_clients_beyond_the_limit_are_refused() {
     assert!(h3.ends_with("503"), "{h3}");
     assert_eq!(metric(&addr, "relay_clients_refused_total"), 1);
     drop(first);
-    let mut s = ingest_socket(port);
     for i in 0..40u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
         if metric(&addr, "relay_clients") < 2 {
@@ -361,9 +359,7 @@ fn live_clients_beyond_the_limit_are_refused() {
 #[test]
 fn a_slow_frame_holds_back_a_bounded_number_of_frames() {
     let (watch, out) = dirs("window");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
-    let mut s = ingest_socket(port);
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(6, 0));
     for i in 0..60u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
@@ -386,9 +382,7 @@ fn a_segment_write_failure_stops_the_daemon() {
     let (watch, out) = dirs("diskfull");
     // Where segment 1 would be written, a directory: creating the file fails, even as root.
     std::fs::create_dir_all(out.join(".segment_000001.ztm.partial")).unwrap();
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let mut d = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100"]);
-    let mut s = ingest_socket(port);
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
     for i in 0..8u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
     }
