@@ -317,6 +317,14 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
+/// What `decode` did with one frame: wrote it (the report line), found nothing to decode (its
+/// header or base was lost; its issues say why), or could not decode it.
+enum FrameOutcome {
+    Written(String),
+    Lost,
+    Failed(String),
+}
+
 fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     let bytes = read(input)?;
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
@@ -407,16 +415,16 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             ztmesh::parallel::run_jobs_in_order(
                 frames.len(),
                 ztmesh::parallel::default_workers(frames.len()),
-                |i| -> Result<std::result::Result<Option<String>, String>> {
+                |i| -> Result<FrameOutcome> {
                     let f = &frames[i];
                     let dec = match sequence::decode_demuxed(f, &opts) {
                         Ok(Some(dec)) => dec,
-                        Ok(None) => return Ok(Ok(None)),
-                        Err(e) => return Ok(Err(format!("frame {}: {e}", f.index))),
+                        Ok(None) => return Ok(FrameOutcome::Lost),
+                        Err(e) => return Ok(FrameOutcome::Failed(format!("frame {}: {e}", f.index))),
                     };
                     let path = frames::format_pattern(&output, f.index)?;
                     mesh::save(&dec.mesh, &path)?;
-                    Ok(Ok(Some(format!(
+                    Ok(FrameOutcome::Written(format!(
                         "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
                         path.display(),
                         f.index,
@@ -424,15 +432,16 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         dec.total_passes,
                         dec.mesh.positions.len(),
                         dec.mesh.faces.len()
-                    ))))
+                    )))
                 },
                 |i, r| {
                     for issue in &frames[i].issues {
                         eprintln!("warning: {issue}");
                     }
                     match r {
-                        Ok(Ok(line)) => line.iter().for_each(|l| eprintln!("{l}")),
-                        Ok(Err(why)) => {
+                        Ok(FrameOutcome::Written(line)) => eprintln!("{line}"),
+                        Ok(FrameOutcome::Lost) => {}
+                        Ok(FrameOutcome::Failed(why)) => {
                             eprintln!("error: {why}");
                             failed += 1;
                         }
