@@ -195,9 +195,8 @@ pub fn parse_range(h: &str, len: u64) -> Option<(u64, u64)> {
 
 /// Streams `r` in 64 KiB chunks, so that serving a segment holds one chunk per request, not
 /// the whole file.
-fn file_body(r: impl tokio::io::AsyncRead + Send + Unpin + 'static) -> Body {
+fn file_body(mut r: impl tokio::io::AsyncRead + Send + Unpin + 'static) -> Body {
     use tokio::io::AsyncReadExt;
-    let mut r = r;
     Body::from_stream(async_stream::stream! {
         let mut buf = vec![0u8; 64 << 10];
         loop {
