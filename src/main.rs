@@ -16,6 +16,9 @@ use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
 use ztmesh::{DecodeOptions, EncoderConfig, Error, Result, decode_frame, mesh};
 
+/// The longest `--segment-seconds` accepted (about 115 days).
+const MAX_SEGMENT_SECONDS: f64 = 1e7;
+
 #[derive(Parser)]
 #[command(name = "ztmesh", version, about = "Zerotree codec for dynamic meshes (subdivision-wavelet displacements)")]
 struct Cli {
@@ -171,6 +174,9 @@ enum Command {
         /// Live clients served at once; one more is answered 503.
         #[arg(long, default_value_t = 256)]
         max_clients: usize,
+        /// TCP ingest connections read at once; one more is closed at once.
+        #[arg(long, default_value_t = 16)]
+        max_ingest_connections: usize,
         #[arg(long, default_value_t = 30)]
         fps: u32,
         /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
@@ -617,6 +623,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             settle_ms,
             relay_buffer,
             max_clients,
+            max_ingest_connections,
             fps,
             config,
             codec,
@@ -625,7 +632,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             let (mut segment_frames, mut segment_seconds, mut in_flight, mut queue) =
                 (segment_frames, segment_seconds, in_flight, queue);
             let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
-            let mut max_clients = max_clients;
+            let (mut max_clients, mut max_ingest_connections) = (max_clients, max_ingest_connections);
             if let Some(path) = &config {
                 let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
                 let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
@@ -655,6 +662,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "settle_ms" => settle_ms = n()? as u64,
                         "relay_buffer" => relay_buffer = n()? as usize,
                         "max_clients" => max_clients = n()? as usize,
+                        "max_ingest_connections" => max_ingest_connections = n()? as usize,
                         "fps" => fps = n()? as u32,
                         "levels" => codec.levels = n()? as u8,
                         "bitdepth" => codec.bitdepth = n()? as u8,
@@ -720,13 +728,23 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             cfg.watch = watch;
             cfg.tcp_ingest = tcp;
             cfg.stdin = stdin;
-            cfg.segments.frames = segment_frames.max(1);
-            cfg.segments.max_age = segment_seconds.filter(|s| *s > 0.0).map(std::time::Duration::from_secs_f64);
+            cfg.segments.frames = segment_frames;
+            // Checked here, where it is still seconds: a Duration from 1e30 or infinity panics.
+            cfg.segments.max_age = match segment_seconds {
+                None => None,
+                Some(t) if t > 0.0 && t <= MAX_SEGMENT_SECONDS => Some(std::time::Duration::from_secs_f64(t)),
+                Some(t) => {
+                    return Err(Error::Config(format!(
+                        "serve: segment-seconds {t} is outside (0, {MAX_SEGMENT_SECONDS}]"
+                    )));
+                }
+            };
             cfg.in_flight = in_flight.unwrap_or(cfg.in_flight);
             cfg.queue = queue;
             cfg.settle = std::time::Duration::from_millis(settle_ms);
             cfg.relay_buffer = relay_buffer;
             cfg.max_clients = max_clients;
+            cfg.max_ingest_connections = max_ingest_connections;
             cfg.fps = fps;
             cfg.encoder = codec.config()?;
             let rt = tokio::runtime::Builder::new_multi_thread()

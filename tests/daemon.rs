@@ -18,14 +18,28 @@ struct Daemon {
 }
 
 fn start(watch: &Path, out: &Path, extra: &[&str]) -> Daemon {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
-        .args(["serve", "--watch", watch.to_str().unwrap(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
-        .args(["--levels", "2", "--settle-ms", "150", "--segment-frames", "4"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start ztmesh serve");
+    launch(Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(serve_args(watch, out, extra)))
+}
+
+/// [`start`] under a shell's `ulimit -n nofile`: the daemon with few file descriptors.
+fn start_with_fd_limit(watch: &Path, out: &Path, extra: &[&str], nofile: u32) -> Daemon {
+    let script = format!("ulimit -n {nofile} && exec \"$0\" \"$@\"");
+    launch(Command::new("sh").args(["-c", &script, env!("CARGO_BIN_EXE_ztmesh")]).args(serve_args(watch, out, extra)))
+}
+
+fn serve_args(watch: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = ["serve", "--watch", watch.to_str().unwrap(), "--out", out.to_str().unwrap()]
+        .into_iter()
+        .chain(["--listen", "127.0.0.1:0", "--levels", "2", "--settle-ms", "150", "--segment-frames", "4"])
+        .map(String::from)
+        .collect();
+    args.extend(extra.iter().map(|a| a.to_string()));
+    args
+}
+
+/// Spawns the daemon and reads its first line for the relay's address.
+fn launch(cmd: &mut Command) -> Daemon {
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("start ztmesh serve");
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
     let addr = line.trim().rsplit("http://").next().unwrap().to_string();
@@ -352,6 +366,61 @@ fn live_clients_beyond_the_limit_are_refused() {
     sigterm(&mut d);
 }
 
+/// `--max-ingest-connections 1`: a second ingest connection is closed at once and counted,
+/// while the first one's frames are coded; once the first closes, a new one is read again.
+#[test]
+fn ingest_connections_beyond_the_limit_are_closed() {
+    let (watch, out) = dirs("ingest-limit");
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--max-ingest-connections", "1"]);
+    let addr = d.addr.clone();
+    wait_for("the first ingest connection", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 1);
+    let port = s.peer_addr().unwrap();
+    let mut second = TcpStream::connect(port).unwrap();
+    second.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut buf = [0u8; 1];
+    match second.read(&mut buf) {
+        Ok(0) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
+        r => panic!("the daemon closes the second connection: {r:?}"),
+    }
+    assert_eq!(metric(&addr, "ingest_connections_refused_total"), 1);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    wait_for("the first connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    drop(s);
+    wait_for("the first connection's end", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 0);
+    let mut third = TcpStream::connect(port).unwrap();
+    send_frame(&mut third, &ztmesh::mesh::synth::remeshed_blob(2, 1));
+    wait_for("the third connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
+    drop(third);
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 2);
+    assert!(d.stderr.lock().unwrap().contains("ingest connection refused"));
+}
+
+/// Out of file descriptors, TCP ingest's accepts fail; once connections close it accepts
+/// again. (Before, the first failed accept ended TCP ingest for the rest of the run: this
+/// test's last frame never came.)
+#[test]
+fn ingest_goes_on_after_running_out_of_file_descriptors() {
+    let (watch, out) = dirs("ingest-fds");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let port_s = port.to_string();
+    let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-ingest-connections", "1000"];
+    let mut d = start_with_fd_limit(&watch, &out, &extra, 48);
+    // More connections than the daemon has descriptors for; the kernel queues the rest.
+    let conns: Vec<TcpStream> = (0..80).map(|_| ingest_socket(port)).collect();
+    let log = d.stderr.clone();
+    wait_for("a failed accept", Duration::from_secs(30), || log.lock().unwrap().contains("ingest accept failed"));
+    drop(conns);
+    let mut s = ingest_socket(port);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    let addr = d.addr.clone();
+    wait_for("the frame after the failures", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    drop(s);
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 1);
+}
+
 /// A large frame followed by many small ones: while the large one is coded the small ones
 /// overtake it, and the mux must hold them back to keep frame order. It holds at most the
 /// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of
@@ -415,6 +484,10 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--in-flight", "100000"),
         ("--queue", "0"),
         ("--fps", "0"),
+        ("--segment-frames", "0"),
+        ("--segment-seconds", "1e30"),
+        ("--segment-seconds", "0"),
+        ("--max-ingest-connections", "0"),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
             .args([

@@ -6,14 +6,21 @@
 //! under other names (`frame_0007.ply.tmp`, the usual write-then-rename) are ignored until
 //! renamed. **Socket and stdin**: each frame is a 4-byte big-endian length and then a mesh file;
 //! the format is detected from its first bytes (`ply`, `glTF`, else OBJ). A length above
-//! [`MAX_FRAME_BYTES`] ends the connection.
+//! [`MAX_FRAME_BYTES`] ends the connection. At most `max_connections` TCP connections are read
+//! at once ([`accept_framed`]); one more is closed at once, logged and counted.
 
+use super::stats::Stats;
 use crate::mesh::MeshFormat;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
 use std::time::{Duration, Instant, SystemTime};
 use tokio::io::{AsyncRead, AsyncReadExt};
-use tokio::sync::mpsc;
+use tokio::sync::{Semaphore, mpsc};
+
+/// How long TCP ingest waits after a failed accept before it tries again.
+const ACCEPT_RETRY: Duration = Duration::from_millis(100);
 
 /// Largest frame accepted over a socket or stdin.
 pub const MAX_FRAME_BYTES: u32 = 256 << 20;
@@ -173,6 +180,55 @@ pub async fn watch_dir(
         tokio::select! {
             _ = tokio::time::sleep(settle.min(Duration::from_millis(100)).max(Duration::from_millis(10))) => {}
             _ = stop.changed() => {}
+        }
+    }
+}
+
+/// TCP ingest: accepts connections until `stop` fires and reads each one's frames
+/// ([`read_framed`]), at most `max_connections` at a time, so ingest holds at most that many
+/// frames in arrival. A connection beyond the limit is closed at once, logged and counted.
+pub async fn accept_framed(
+    listener: tokio::net::TcpListener,
+    max_connections: usize,
+    stats: Arc<Stats>,
+    tx: mpsc::Sender<RawFrame>,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) {
+    let slots = Arc::new(Semaphore::new(max_connections));
+    let mut failing = false;
+    loop {
+        let accepted = tokio::select! {
+            r = listener.accept() => r,
+            _ = stop.changed() => return,
+        };
+        match accepted {
+            Ok((sock, peer)) => {
+                failing = false;
+                let Ok(slot) = slots.clone().try_acquire_owned() else {
+                    stats.ingest_refused.fetch_add(1, Relaxed);
+                    tracing::warn!(%peer, limit = max_connections, "ingest connection refused: the limit is open");
+                    continue;
+                };
+                stats.ingest_connections.fetch_add(1, Relaxed);
+                let (tx, stop, stats) = (tx.clone(), stop.clone(), stats.clone());
+                tokio::spawn(async move {
+                    read_framed(sock, format!("tcp:{peer}"), tx, stop).await;
+                    stats.ingest_connections.fetch_sub(1, Relaxed);
+                    drop(slot);
+                });
+            }
+            // A failed accept is a passing condition (a peer that reset before it was taken, no
+            // file descriptors left for now): ingest waits a little and goes on, logging the
+            // first failure of a run of them. It used to end TCP ingest for the rest of the run.
+            Err(e) => {
+                if !std::mem::replace(&mut failing, true) {
+                    tracing::warn!(error = %e, "ingest accept failed; retrying every 100 ms");
+                }
+                tokio::select! {
+                    _ = tokio::time::sleep(ACCEPT_RETRY) => {}
+                    _ = stop.changed() => return,
+                }
+            }
         }
     }
 }

@@ -61,6 +61,10 @@ pub struct ServeConfig {
     pub relay_buffer: usize,
     /// Live clients served at once; one more is answered 503. Default: 256.
     pub max_clients: usize,
+    /// TCP ingest connections open at once; one more is closed at once. Each may hold a frame
+    /// of up to [`ingest::MAX_FRAME_BYTES`] while it arrives, so this bounds ingest's memory.
+    /// Default: 16.
+    pub max_ingest_connections: usize,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,
 }
@@ -80,6 +84,7 @@ impl ServeConfig {
             settle: Duration::from_millis(200),
             relay_buffer: 32,
             max_clients: 256,
+            max_ingest_connections: 16,
             fps: 30,
         }
     }
@@ -101,6 +106,7 @@ impl ServeConfig {
         check("queue", self.queue, 4096)?;
         check("relay-buffer", self.relay_buffer, 1 << 16)?;
         check("max-clients", self.max_clients, 1 << 20)?;
+        check("max-ingest-connections", self.max_ingest_connections, 4096)?;
         check("segment-frames", self.segments.frames as usize, 1 << 24)?;
         check("fps", self.fps as usize, 1000)?;
         Ok(())
@@ -229,18 +235,14 @@ pub async fn run(
     }
     if let Some(a) = cfg.tcp_ingest {
         let l = tokio::net::TcpListener::bind(a).await.map_err(|e| Error::io(format!("ingest {a}"), e))?;
-        let (tx, mut stop) = (raw_tx.clone(), stop_rx.clone());
         tracing::info!(addr = %l.local_addr().map_err(|e| Error::io("ingest", e))?, "TCP ingest");
-        sources.push(tokio::spawn(async move {
-            loop {
-                tokio::select! {
-                    Ok((sock, peer)) = l.accept() => {
-                        tokio::spawn(ingest::read_framed(sock, format!("tcp:{peer}"), tx.clone(), stop.clone()));
-                    }
-                    _ = stop.changed() => return,
-                }
-            }
-        }));
+        sources.push(tokio::spawn(ingest::accept_framed(
+            l,
+            cfg.max_ingest_connections,
+            stats.clone(),
+            raw_tx.clone(),
+            stop_rx.clone(),
+        )));
     }
     drop(raw_tx);
     let on_signal = stop_tx.clone();

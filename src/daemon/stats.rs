@@ -18,6 +18,10 @@ pub struct Stats {
     pub clients: AtomicU64,
     /// Live clients answered 503 because `--max-clients` were connected.
     pub clients_refused: AtomicU64,
+    /// TCP ingest connections open, and those closed at once because
+    /// `--max-ingest-connections` were open.
+    pub ingest_connections: AtomicU64,
+    pub ingest_refused: AtomicU64,
     pub bytes_out: AtomicU64,
     /// Per stage: total microseconds and count.
     pub stage_us: [AtomicU64; 4],
@@ -114,6 +118,13 @@ impl Stats {
             "relay_clients_refused_total",
             "Live clients refused because --max-clients were connected.",
             self.clients_refused.load(Relaxed),
+        );
+        gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
+        counter(
+            &mut s,
+            "ingest_connections_refused_total",
+            "TCP ingest connections closed because --max-ingest-connections were open.",
+            self.ingest_refused.load(Relaxed),
         );
         gauge(&mut s, "queue_depth_ingest", "Frames waiting for coding.", self.queue_ingest.load(Relaxed));
         gauge(
