@@ -421,6 +421,39 @@ fn ingest_goes_on_after_running_out_of_file_descriptors() {
     assert_eq!(segment_frames(&out).len(), 1);
 }
 
+/// Idle HTTP connections cannot take the descriptors the coder needs: the relay holds at most
+/// `--max-clients` + 64 connections open, so under `ulimit -n 128` with 200 idle ones a frame
+/// still comes in over TCP ingest and is coded (before the limit, the relay took every
+/// descriptor and the ingest connection was never accepted). An idle connection is closed
+/// after 10 s without a request.
+#[test]
+fn idle_http_connections_leave_the_coder_its_descriptors() {
+    let (watch, out) = dirs("http-idle");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let port_s = port.to_string();
+    let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-clients", "1"];
+    let mut d = start_with_fd_limit(&watch, &out, &extra, 128);
+    let mut idle: Vec<TcpStream> = (0..200).map(|_| TcpStream::connect(&d.addr).unwrap()).collect();
+    let mut s = ingest_socket(port);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    let log = d.stderr.clone();
+    // Well before the idle connections' 10 s are up (a frame this small codes in milliseconds).
+    wait_for("the frame coded", Duration::from_secs(8), || log.lock().unwrap().contains("frame coded"));
+    let first = idle.remove(0);
+    drop(idle);
+    let t = Instant::now();
+    first.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    match (&first).read(&mut [0u8; 1]) {
+        Ok(0) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
+        r => panic!("the relay closes an idle connection: {r:?} after {:?}", t.elapsed()),
+    }
+    assert!(metric(&d.addr, "http_idle_closed_total") >= 1);
+    drop(s);
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 1);
+}
+
 /// A large frame followed by many small ones: while the large one is coded the small ones
 /// overtake it, and the mux must hold them back to keep frame order. It holds at most the
 /// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of

@@ -214,6 +214,7 @@ pub async fn run(
         slots: Arc::new(Semaphore::new(cfg.max_clients)),
     };
     let (server_stop_tx, server_stop_rx) = watch::channel(false);
+    let listener = relay::LimitedListener::new(listener, relay::http_connections(cfg.max_clients), stats.clone());
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
 
     // Ingest stops on shutdown, or when the mux cannot write (a full disk): then nothing taken

@@ -20,6 +20,13 @@
 //! 503 and counts in `relay_clients_refused_total`.
 //! A live stream starts with the signature and the sequence header, then whole frames from the
 //! next frame on: a valid `.ztm` stream at any join time.
+//!
+//! **Connections** ([`LimitedListener`]): at most [`http_connections`] are open at once (the
+//! live clients and [`SPARE_CONNECTIONS`] more for `/metrics` and `/segments`); beyond that
+//! new ones wait in the kernel's backlog until one closes. A connection that sends nothing for
+//! [`FIRST_REQUEST_TIMEOUT`] after it is accepted is closed. So idle or abandoned connections
+//! can neither take every file descriptor (the segment writer needs one per segment) nor hold
+//! their slots for ever.
 
 use super::LiveFrame;
 use super::stats::Stats;
@@ -35,9 +42,134 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use bytes::Bytes;
 use std::path::PathBuf;
+use std::pin::Pin;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
-use tokio::sync::{broadcast, watch};
+use std::task::{Context, Poll};
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast, watch};
+
+/// HTTP connections allowed beyond the live clients, for `/metrics` and `/segments`.
+pub const SPARE_CONNECTIONS: usize = 64;
+
+/// How long an accepted connection may stay silent before its first bytes.
+pub const FIRST_REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How long the relay waits after a failed accept before it tries again.
+const ACCEPT_RETRY: Duration = Duration::from_millis(100);
+
+/// The relay's HTTP connections at most: `max_clients` live clients and the spare ones.
+pub fn http_connections(max_clients: usize) -> usize {
+    max_clients + SPARE_CONNECTIONS
+}
+
+/// A TCP listener that holds at most `slots` connections open: `accept` waits for a free slot
+/// before it takes the next connection from the kernel, and the slot goes back when the
+/// connection is dropped.
+pub struct LimitedListener {
+    inner: tokio::net::TcpListener,
+    slots: Arc<Semaphore>,
+    stats: Arc<Stats>,
+    failing: bool,
+}
+
+impl LimitedListener {
+    pub fn new(inner: tokio::net::TcpListener, slots: usize, stats: Arc<Stats>) -> LimitedListener {
+        LimitedListener { inner, slots: Arc::new(Semaphore::new(slots)), stats, failing: false }
+    }
+}
+
+impl axum::serve::Listener for LimitedListener {
+    type Io = SlotStream;
+    type Addr = std::net::SocketAddr;
+
+    async fn accept(&mut self) -> (SlotStream, std::net::SocketAddr) {
+        let slot = self.slots.clone().acquire_owned().await.expect("the slots are never closed");
+        loop {
+            match self.inner.accept().await {
+                Ok((io, addr)) => {
+                    self.failing = false;
+                    self.stats.http_connections.fetch_add(1, Relaxed);
+                    let first_bytes_by = Box::pin(tokio::time::sleep(FIRST_REQUEST_TIMEOUT));
+                    let stats = self.stats.clone();
+                    return (SlotStream { io, _slot: slot, stats, first_bytes_by: Some(first_bytes_by) }, addr);
+                }
+                // As TCP ingest does: a failed accept (no descriptors left for now, a peer
+                // that reset) is logged once per run of them and retried.
+                Err(e) => {
+                    if !std::mem::replace(&mut self.failing, true) {
+                        tracing::warn!(error = %e, "relay accept failed; retrying every 100 ms");
+                    }
+                    tokio::time::sleep(ACCEPT_RETRY).await;
+                }
+            }
+        }
+    }
+
+    fn local_addr(&self) -> std::io::Result<std::net::SocketAddr> {
+        self.inner.local_addr()
+    }
+}
+
+/// An accepted connection holding its slot of the [`LimitedListener`].
+pub struct SlotStream {
+    io: tokio::net::TcpStream,
+    _slot: OwnedSemaphorePermit,
+    stats: Arc<Stats>,
+    /// Until the first bytes arrive: when the connection is closed if they have not.
+    first_bytes_by: Option<Pin<Box<tokio::time::Sleep>>>,
+}
+
+impl Drop for SlotStream {
+    fn drop(&mut self) {
+        self.stats.http_connections.fetch_sub(1, Relaxed);
+    }
+}
+
+impl AsyncRead for SlotStream {
+    fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
+        let before = buf.filled().len();
+        let r = Pin::new(&mut self.io).poll_read(cx, buf);
+        if let Some(deadline) = self.first_bytes_by.as_mut() {
+            match r {
+                Poll::Ready(Ok(())) if buf.filled().len() > before => self.first_bytes_by = None,
+                Poll::Pending if deadline.as_mut().poll(cx).is_ready() => {
+                    self.stats.http_timeouts.fetch_add(1, Relaxed);
+                    return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
+                }
+                _ => {}
+            }
+        }
+        r
+    }
+}
+
+impl AsyncWrite for SlotStream {
+    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.io).poll_write(cx, buf)
+    }
+
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.io).poll_flush(cx)
+    }
+
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.io).poll_shutdown(cx)
+    }
+
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[std::io::IoSlice<'_>],
+    ) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.io).poll_write_vectored(cx, bufs)
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.io.is_write_vectored()
+    }
+}
 
 /// What the HTTP handlers share.
 #[derive(Clone)]
@@ -48,7 +180,7 @@ pub struct RelayState {
     pub segments: PathBuf,
     /// One permit per live client that may be served (`--max-clients`): each client holds
     /// its memory of the stream, so their number is bounded too.
-    pub slots: Arc<tokio::sync::Semaphore>,
+    pub slots: Arc<Semaphore>,
 }
 
 #[derive(Clone)]
@@ -58,7 +190,7 @@ struct AppState {
 }
 
 /// Serves until `stop` turns true; live streams end then too.
-pub async fn serve(listener: tokio::net::TcpListener, relay: RelayState, stop: watch::Receiver<bool>) {
+pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Receiver<bool>) {
     let app = Router::new()
         .route("/live", get(live))
         .route("/metrics", get(metrics))

@@ -22,6 +22,9 @@ pub struct Stats {
     /// `--max-ingest-connections` were open.
     pub ingest_connections: AtomicU64,
     pub ingest_refused: AtomicU64,
+    /// Relay HTTP connections open, and those closed for sending nothing in time.
+    pub http_connections: AtomicU64,
+    pub http_timeouts: AtomicU64,
     pub bytes_out: AtomicU64,
     /// Per stage: total microseconds and count.
     pub stage_us: [AtomicU64; 4],
@@ -118,6 +121,13 @@ impl Stats {
             "relay_clients_refused_total",
             "Live clients refused because --max-clients were connected.",
             self.clients_refused.load(Relaxed),
+        );
+        gauge(&mut s, "http_connections", "Open relay HTTP connections.", self.http_connections.load(Relaxed));
+        counter(
+            &mut s,
+            "http_idle_closed_total",
+            "Relay HTTP connections closed for sending no request in time.",
+            self.http_timeouts.load(Relaxed),
         );
         gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
         counter(
