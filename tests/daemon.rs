@@ -265,6 +265,45 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     assert!(log.contains("above the limit"), "{log}");
 }
 
+/// `--stdin` alone: length-prefixed frames are coded, a garbage one is reported by its name,
+/// and at the end of stdin the daemon drains and exits 0 with every frame in its segment.
+#[test]
+fn stdin_ingest_codes_its_frames_and_ends_with_it() {
+    let (_, out) = dirs("stdin");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--stdin", "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
+        .args(["--levels", "2", "--base-faces", "100"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut feed = Vec::new();
+    for i in 0..3u32 {
+        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+        feed.extend_from_slice(&(bytes.len() as u32).to_be_bytes());
+        feed.extend_from_slice(&bytes);
+    }
+    feed.extend_from_slice(&6u32.to_be_bytes());
+    feed.extend_from_slice(b"junk!!");
+    let writer = std::thread::spawn(move || stdin.write_all(&feed));
+    let t = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "the daemon did not end with its stdin");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    writer.join().unwrap().unwrap();
+    let mut log = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut log).unwrap();
+    assert!(status.success(), "{status}\n{log}");
+    assert!(log.contains("stdin#3") && log.contains("malformed frame skipped"), "{log}");
+    assert_eq!(segment_frames(&out).iter().map(|f| f.0).collect::<Vec<_>>(), [0, 1, 2]);
+}
+
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {
