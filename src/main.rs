@@ -914,15 +914,27 @@ fn print_frame(v: &serde_json::Value) {
 }
 
 /// Resolves on SIGINT or SIGTERM.
+/// Resolves at the first SIGINT or SIGTERM, which starts the drain. A second one while the
+/// daemon drains ends the process at once, with status 1: the operator's way out of a long
+/// drain. The open segment is then left as its `.partial` file, as after a crash.
 async fn shutdown_signal() {
     #[cfg(unix)]
     {
-        let mut term =
-            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+        use tokio::signal::unix::{SignalKind, signal};
+        let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
+        let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
+            _ = int.recv() => {}
             _ = term.recv() => {}
         }
+        tokio::spawn(async move {
+            tokio::select! {
+                _ = int.recv() => {}
+                _ = term.recv() => {}
+            }
+            eprintln!("ztmesh serve: second signal: exiting without draining");
+            std::process::exit(1);
+        });
     }
     #[cfg(not(unix))]
     let _ = tokio::signal::ctrl_c().await;

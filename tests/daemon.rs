@@ -243,6 +243,33 @@ fn sigterm_mid_stream_loses_no_frame_taken() {
     assert_eq!(frames.len(), taken, "every frame taken before SIGTERM is in a closed segment:\n{log}");
 }
 
+/// A second SIGTERM while the daemon drains a large frame ends it at once, with status 1 (a
+/// single SIGTERM waits for the frame: the tests above).
+#[test]
+fn a_second_sigterm_ends_the_drain_at_once() {
+    let (watch, out) = dirs("term-twice");
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
+    send_frame(&mut s, &ztmesh::mesh::synth::blob(7, 0.0));
+    let log = d.stderr.clone();
+    wait_for("the large frame taken", Duration::from_secs(60), || log.lock().unwrap().contains("frame in"));
+    let pid = d.child.id().to_string();
+    let t = Instant::now();
+    for _ in 0..2 {
+        assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let status = loop {
+        if let Some(status) = d.child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "the daemon did not exit");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let log = log.lock().unwrap().clone();
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains("second signal") && !log.contains("frame coded"), "{log}");
+}
+
 #[test]
 fn tcp_ingest_takes_length_prefixed_frames() {
     let (watch, out) = dirs("tcp");
