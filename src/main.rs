@@ -751,7 +751,12 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 .enable_all()
                 .build()
                 .map_err(|e| Error::io("tokio runtime", e))?;
-            let report = rt.block_on(ztmesh::daemon::run(cfg, shutdown_signal()))?;
+            let report = rt.block_on(ztmesh::daemon::run(cfg, shutdown_signal()));
+            // The daemon has drained and closed its segments. A read of stdin still pending
+            // cannot be cancelled (tokio reads it on a blocking thread), and dropping the
+            // runtime would wait for it, so an idle stdin kept the process alive after SIGTERM.
+            rt.shutdown_background();
+            let report = report?;
             eprintln!(
                 "ztmesh serve: {} frames in, {} coded, {} failed, {} segments",
                 report.frames_in,

@@ -331,6 +331,44 @@ fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     assert_eq!(segment_frames(&out).iter().map(|f| f.0).collect::<Vec<_>>(), [0, 1, 2]);
 }
 
+/// SIGTERM ends the daemon whatever its sources are doing: stdin open with nothing on it (tokio
+/// cannot cancel that read, and the runtime used to wait for it), a TCP frame half sent by a
+/// stalled peer (ingest used to wait for the rest), and a client that reads none of the
+/// segment it asked for (the relay's graceful shutdown used to wait for it).
+#[test]
+fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
+    let (_, out) = dirs("term-idle-stdin");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--stdin", "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let _open_stdin = child.stdin.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let mut d = Daemon { child, addr: String::new(), stderr: Default::default() };
+    sigterm(&mut d);
+
+    let (watch, out) = dirs("term-stalls");
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
+    s.write_all(&100_000u32.to_be_bytes()).unwrap();
+    s.write_all(b"ply\nformat ascii 1.0\n").unwrap();
+    let addr = d.addr.clone();
+    wait_for("the ingest connection", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 1);
+    // A large file under a segment's name, asked for and never read.
+    std::fs::write(out.join("segment_000099.ztm"), vec![7u8; 32 << 20]).unwrap();
+    let mut client = TcpStream::connect(&addr).unwrap();
+    write!(client, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(log.contains("dropping a frame still arriving"), "{log}");
+    assert!(log.contains("still open after the grace period"), "{log}");
+    drop((s, client));
+}
+
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {

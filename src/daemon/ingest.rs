@@ -258,7 +258,17 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
         // that announces 256 MiB and sends nothing would otherwise get that much allocated, per
         // connection.
         let mut bytes = Vec::with_capacity((len as usize).min(1 << 20));
-        let got = (&mut r).take(len as u64).read_to_end(&mut bytes).await;
+        // Shutdown does not wait for a frame still arriving: a stalled sender would hold the
+        // daemon for ever. Such a frame was never taken, so no frame taken is lost.
+        let mut body = (&mut r).take(len as u64);
+        let got = tokio::select! {
+            got = body.read_to_end(&mut bytes) => Some(got),
+            _ = stop.changed() => None,
+        };
+        let Some(got) = got else {
+            tracing::warn!(source = %source, got = bytes.len(), len, "shutdown: dropping a frame still arriving");
+            return;
+        };
         if got.is_err() || bytes.len() != len as usize {
             tracing::warn!(source = %source, "connection ended inside a frame");
             return;

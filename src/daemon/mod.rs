@@ -113,6 +113,9 @@ impl ServeConfig {
     }
 }
 
+/// How long the relay's open responses get to finish at shutdown.
+pub const RELAY_SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
+
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct ServeReport {
@@ -363,7 +366,14 @@ pub async fn run(
     let _ = zt.await;
     drop(live_tx);
     let _ = server_stop_tx.send(true);
-    let _ = server.await;
+    // Live streams end now and idle connections close, but a response stuck writing to a
+    // client that reads nothing would hold the graceful shutdown for ever: it gets
+    // RELAY_SHUTDOWN_GRACE, then the server is dropped with its connections.
+    let server_abort = server.abort_handle();
+    if tokio::time::timeout(RELAY_SHUTDOWN_GRACE, server).await.is_err() {
+        tracing::warn!("relay: connections still open after the grace period; closing them");
+        server_abort.abort();
+    }
     if let Some(e) = first_error {
         return Err(e);
     }
