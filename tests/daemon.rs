@@ -369,6 +369,54 @@ fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
     drop((s, client));
 }
 
+/// A watched file that cannot be a frame is named, counted as failed and skipped without being
+/// read whole: one over the 256 MiB frame limit (a sparse 1 GiB file; the watcher used to read
+/// any file into memory whatever its size, and counted none of these) and a directory under a
+/// frame's name. The frames around them are coded.
+#[test]
+fn oversized_and_unreadable_frame_files_are_counted_and_skipped() {
+    let (watch, out) = dirs("bad-files");
+    let write = |i: u32| {
+        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+        std::fs::write(watch.join(format!("frame_{i:04}.ply")), bytes).unwrap();
+    };
+    write(0);
+    std::fs::File::create(watch.join("frame_0001.ply")).unwrap().set_len(1 << 30).unwrap();
+    std::fs::create_dir(watch.join("frame_0002.ply")).unwrap();
+    write(3);
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let addr = d.addr.clone();
+    wait_for("two frames coded, two failed", Duration::from_secs(60), || {
+        metric(&addr, "frames_coded_total") == 2 && metric(&addr, "frames_failed_total") == 2
+    });
+    assert_eq!(metric(&addr, "frames_in_total"), 4);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(log.contains("frame_0001.ply") && log.contains("over the 268435456-byte frame limit"), "{log}");
+    assert!(log.contains("frame_0002.ply") && log.contains("cannot read it"), "{log}");
+    assert_eq!(segment_frames(&out).len(), 2);
+}
+
+/// SIGTERM with a backlog of settled files in the watched directory drains only the frames
+/// already taken; the rest stay untaken (the watcher used to go on sending its whole scan, so
+/// the daemon coded all 60 before it exited).
+#[test]
+fn sigterm_leaves_a_watched_backlog_untaken() {
+    let (watch, out) = dirs("term-backlog");
+    let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(5, 0), ztmesh::mesh::MeshFormat::Ply);
+    for i in 0..60 {
+        std::fs::write(watch.join(format!("frame_{i:04}.ply")), &bytes).unwrap();
+    }
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let addr = d.addr.clone();
+    wait_for("a frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") >= 1);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    let taken = log.lines().filter(|l| l.contains("frame in")).count();
+    assert!(taken < 60, "{taken} of 60 taken after SIGTERM");
+    assert_eq!(segment_frames(&out).len(), taken);
+}
+
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {

@@ -132,9 +132,14 @@ impl DirState {
 /// Watches `dir` until `stop` fires, sending complete frame files in numeric order (among the
 /// files that settle in the same scan: a file still being written when a later-numbered one
 /// settles is taken after it).
+///
+/// A file that cannot be read, or is larger than [`MAX_FRAME_BYTES`], is logged with the reason
+/// and counted as a frame taken and failed. Shutdown stops the scan at the next file: the files
+/// not yet sent are not taken.
 pub async fn watch_dir(
     dir: PathBuf,
     settle: Duration,
+    stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
@@ -164,16 +169,20 @@ pub async fn watch_dir(
             }
             for path in state.scan(listing, Instant::now(), settle) {
                 let name = path.display().to_string();
-                let bytes = match tokio::fs::read(&path).await {
+                let bytes = match read_frame_file(&path).await {
                     Ok(b) => b,
-                    Err(e) => {
-                        tracing::warn!(file = %name, error = %e, "cannot read frame file; skipped");
+                    Err(reason) => {
+                        stats.frames_in.fetch_add(1, Relaxed);
+                        stats.frames_failed.fetch_add(1, Relaxed);
+                        tracing::warn!(file = %name, reason = %reason, "frame file skipped");
                         continue;
                     }
                 };
                 let format = MeshFormat::from_path(&path).unwrap_or(MeshFormat::Obj);
-                if tx.send(RawFrame { name, format, bytes, arrived: Instant::now() }).await.is_err() {
-                    return;
+                let frame = RawFrame { name, format, bytes, arrived: Instant::now() };
+                tokio::select! {
+                    sent = tx.send(frame) => if sent.is_err() { return },
+                    _ = stop.changed() => return,
                 }
             }
         }
@@ -182,6 +191,25 @@ pub async fn watch_dir(
             _ = stop.changed() => {}
         }
     }
+}
+
+/// A settled frame file's bytes, or why it cannot be a frame: unreadable (a directory under a
+/// frame's name, no permission), or over [`MAX_FRAME_BYTES`], which is checked before reading
+/// and again while reading (in case it grew).
+async fn read_frame_file(path: &Path) -> std::result::Result<Vec<u8>, String> {
+    let limit = MAX_FRAME_BYTES as u64;
+    let too_large = |n: u64| format!("{n} bytes is over the {limit}-byte frame limit");
+    let file = tokio::fs::File::open(path).await.map_err(|e| format!("cannot open it: {e}"))?;
+    let len = file.metadata().await.map_err(|e| format!("cannot stat it: {e}"))?.len();
+    if len > limit {
+        return Err(too_large(len));
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).await.map_err(|e| format!("cannot read it: {e}"))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
 }
 
 /// TCP ingest: accepts connections until `stop` fires and reads each one's frames

@@ -227,7 +227,13 @@ pub async fn run(
     let (raw_tx, mut raw_rx) = mpsc::channel::<RawFrame>(cfg.queue.max(1));
     let mut sources = Vec::new();
     if let Some(dir) = &cfg.watch {
-        sources.push(tokio::spawn(ingest::watch_dir(dir.clone(), cfg.settle, raw_tx.clone(), stop_rx.clone())));
+        sources.push(tokio::spawn(ingest::watch_dir(
+            dir.clone(),
+            cfg.settle,
+            stats.clone(),
+            raw_tx.clone(),
+            stop_rx.clone(),
+        )));
     }
     if cfg.stdin {
         sources.push(tokio::spawn(ingest::read_framed(
