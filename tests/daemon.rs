@@ -417,6 +417,27 @@ fn sigterm_leaves_a_watched_backlog_untaken() {
     assert_eq!(segment_frames(&out).len(), taken);
 }
 
+/// A daemon started on a directory with an earlier run's segments numbers its own after them:
+/// it used to start again at 0 and rename its first segment over the old one, and to truncate
+/// the `.partial` a crash had left.
+#[test]
+fn a_restart_keeps_the_earlier_runs_segments() {
+    let (watch, out) = dirs("restart");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("segment_000000.ztm"), b"earlier run").unwrap();
+    std::fs::write(out.join(".segment_000003.ztm.partial"), b"left by a crash").unwrap();
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    let addr = d.addr.clone();
+    wait_for("the frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    drop(s);
+    sigterm(&mut d);
+    assert_eq!(std::fs::read(out.join("segment_000000.ztm")).unwrap(), b"earlier run");
+    assert_eq!(std::fs::read(out.join(".segment_000003.ztm.partial")).unwrap(), b"left by a crash");
+    let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000004.ztm")).unwrap()).unwrap();
+    assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
+}
+
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {

@@ -5,6 +5,10 @@
 //! renamed to `segment_000003.ztm`, and the directory is fsynced. A crash therefore leaves either
 //! a complete segment under its final name or a `.partial` file: never a segment that lies about
 //! its contents. (A `.partial` left by a crash is itself a readable stream prefix.)
+//!
+//! Numbering continues after the highest segment already in the directory, finished or
+//! `.partial`, so a restarted daemon neither replaces the segments of an earlier run nor
+//! truncates what a crash left.
 
 use crate::bitstream::FrameParts;
 use crate::container::ztm::ZtmMuxer;
@@ -46,7 +50,11 @@ pub struct SegmentWriter {
 impl SegmentWriter {
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next: 0, open: None, closed: Vec::new() })
+        let next = first_free_number(dir)?;
+        if next > 0 {
+            tracing::info!(dir = %dir.display(), next, "segments of an earlier run found; numbering after them");
+        }
+        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next, open: None, closed: Vec::new() })
     }
 
     /// Appends a frame, opening a segment if none is open and closing it when full or old.
@@ -56,7 +64,7 @@ impl SegmentWriter {
         }
         if self.open.is_none() {
             let name = format!("segment_{:06}.ztm", self.next);
-            self.next += 1;
+            self.next = self.next.checked_add(1).ok_or_else(|| Error::Config("segments: numbering overflow".into()))?;
             let tmp = self.dir.join(format!(".{name}.partial"));
             let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
             let mux = ZtmMuxer::new(BufWriter::new(file), &self.seq, true)?;
@@ -84,5 +92,46 @@ impl SegmentWriter {
         }
         self.closed.push(o.path.clone());
         Ok(Some(o.path))
+    }
+}
+
+/// The segment number of a finished (`segment_N.ztm`) or unfinished (`.segment_N.ztm.partial`)
+/// segment's file name.
+fn segment_number(name: &str) -> Option<u32> {
+    let digits = name.strip_prefix('.').and_then(|n| n.strip_suffix(".partial")).unwrap_or(name);
+    let digits = digits.strip_prefix("segment_")?.strip_suffix(".ztm")?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok()
+}
+
+/// One past the highest segment number in `dir` (0 for none).
+fn first_free_number(dir: &Path) -> Result<u32> {
+    let mut next = 0u32;
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        if let Some(n) = e.file_name().to_str().and_then(segment_number) {
+            next = next.max(
+                n.checked_add(1)
+                    .ok_or_else(|| Error::Config(format!("{}: segment numbers exhausted", dir.display())))?,
+            );
+        }
+    }
+    Ok(next)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segment_numbers_are_read_from_both_names_only() {
+        assert_eq!(segment_number("segment_000012.ztm"), Some(12));
+        assert_eq!(segment_number(".segment_000003.ztm.partial"), Some(3));
+        assert_eq!(segment_number("segment_1234567.ztm"), Some(1234567));
+        for other in ["segment_.ztm", "segment_12.ztm.partial", ".segment_12.ztm", "segment_+1.ztm", "notes.ztm"] {
+            assert_eq!(segment_number(other), None, "{other}");
+        }
     }
 }
