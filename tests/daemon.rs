@@ -438,6 +438,25 @@ fn a_restart_keeps_the_earlier_runs_segments() {
     assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
 }
 
+/// `--segment-seconds 1` closes a segment a second after it opened even when no other frame
+/// comes (the age used to be checked only when the next frame arrived, so a capture that
+/// paused left its last frames in a `.partial` until it went on).
+#[test]
+fn an_old_segment_closes_on_time_without_more_frames() {
+    let (watch, out) = dirs("segment-age");
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--segment-seconds", "1"]);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    let addr = d.addr.clone();
+    wait_for("the segment closed by age", Duration::from_secs(20), || metric(&addr, "segments_written_total") == 1);
+    let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000000.ztm")).unwrap()).unwrap();
+    assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 1));
+    drop(s);
+    wait_for("the next frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 2);
+}
+
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {

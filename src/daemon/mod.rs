@@ -320,7 +320,24 @@ pub async fn run(
     let mut next = 0u64;
     let mut index = 0u32;
     let mut first_error: Option<Error> = None;
-    while let Some((meta, out)) = zt_rx.recv().await {
+    loop {
+        // A segment with an age limit closes on time even while no frame comes.
+        let deadline = segments.deadline();
+        let next_item = tokio::select! {
+            item = zt_rx.recv() => item,
+            _ = tokio::time::sleep_until(deadline.unwrap_or_else(Instant::now).into()), if deadline.is_some() => {
+                match tokio::task::block_in_place(|| segments.close_if_old()) {
+                    Ok(_) => stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed),
+                    Err(e) => {
+                        tracing::error!(error = %e, "segment close failed; stopping");
+                        first_error.get_or_insert(e);
+                        break;
+                    }
+                }
+                continue;
+            }
+        };
+        let Some((meta, out)) = next_item else { break };
         pending.insert(meta.seq, (meta, out));
         stats.queue_mux.store(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
         stats.queue_mux_max.fetch_max(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);

@@ -59,9 +59,7 @@ impl SegmentWriter {
 
     /// Appends a frame, opening a segment if none is open and closing it when full or old.
     pub fn write(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
-        if self.open.as_ref().is_some_and(|o| self.policy.max_age.is_some_and(|a| o.opened.elapsed() >= a)) {
-            self.close()?;
-        }
+        self.close_if_old()?;
         if self.open.is_none() {
             let name = format!("segment_{:06}.ztm", self.next);
             self.next = self.next.checked_add(1).ok_or_else(|| Error::Config("segments: numbering overflow".into()))?;
@@ -77,6 +75,20 @@ impl SegmentWriter {
             self.close()?;
         }
         Ok(())
+    }
+
+    /// When the open segment reaches its age limit, if it has one: the mux closes it then even
+    /// when no frame arrives (a capture that pauses must not leave its last frames unfinished).
+    pub fn deadline(&self) -> Option<Instant> {
+        Some(self.open.as_ref()?.opened + self.policy.max_age?)
+    }
+
+    /// Closes the open segment if it has reached its age limit.
+    pub fn close_if_old(&mut self) -> Result<Option<PathBuf>> {
+        match self.deadline() {
+            Some(d) if Instant::now() >= d => self.close(),
+            _ => Ok(None),
+        }
     }
 
     /// Closes the open segment, if any: index, fsync, rename, fsync the directory.
