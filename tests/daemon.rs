@@ -283,9 +283,11 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     s.write_all(&u32::MAX.to_be_bytes()).unwrap();
     drop(s);
     let addr = d.addr.clone();
+    // The garbage frame fails in parsing, the lying length at ingest.
     wait_for("three frames coded", Duration::from_secs(60), || {
-        metric(&addr, "frames_coded_total") == 3 && metric(&addr, "frames_failed_total") == 1
+        metric(&addr, "frames_coded_total") == 3 && metric(&addr, "frames_failed_total") == 2
     });
+    assert_eq!(metric(&addr, "frames_in_total"), 5);
     sigterm(&mut d);
     assert_eq!(segment_frames(&out).len(), 3);
     let log = d.stderr.lock().unwrap().clone();

@@ -240,7 +240,7 @@ pub async fn accept_framed(
                 stats.ingest_connections.fetch_add(1, Relaxed);
                 let (tx, stop, stats) = (tx.clone(), stop.clone(), stats.clone());
                 tokio::spawn(async move {
-                    read_framed(sock, format!("tcp:{peer}"), tx, stop).await;
+                    read_framed(sock, format!("tcp:{peer}"), stats.clone(), tx, stop).await;
                     stats.ingest_connections.fetch_sub(1, Relaxed);
                     drop(slot);
                 });
@@ -262,9 +262,13 @@ pub async fn accept_framed(
 }
 
 /// Reads length-prefixed frames from a byte stream until it ends or `stop` fires.
+///
+/// A frame announced over [`MAX_FRAME_BYTES`], and one the stream ends inside, are logged and
+/// counted as taken and failed, and end the connection (what follows cannot be framed).
 pub async fn read_framed<R: AsyncRead + Unpin>(
     mut r: R,
     source: String,
+    stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
@@ -278,8 +282,13 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             return;
         }
         let len = u32::from_be_bytes(len);
+        let failed = |why: &str| {
+            stats.frames_in.fetch_add(1, Relaxed);
+            stats.frames_failed.fetch_add(1, Relaxed);
+            tracing::warn!(frame = %format!("{source}#{n}"), len, "{why}");
+        };
         if len > MAX_FRAME_BYTES {
-            tracing::warn!(source = %source, len, "frame length above the limit; closing the connection");
+            failed("frame length above the limit; closing the connection");
             return;
         }
         // Read as the bytes arrive rather than into a buffer of the announced length: a peer
@@ -298,7 +307,7 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             return;
         };
         if got.is_err() || bytes.len() != len as usize {
-            tracing::warn!(source = %source, "connection ended inside a frame");
+            failed("connection ended inside a frame");
             return;
         }
         let frame = RawFrame { name: format!("{source}#{n}"), format: sniff(&bytes), bytes, arrived: Instant::now() };
@@ -338,7 +347,7 @@ mod tests {
     }
 
     /// Frames arrive whole and in order; a frame cut short by the peer, or a length above the
-    /// limit, ends the connection without a partial frame.
+    /// limit, ends the connection without a partial frame, and is counted as failed.
     #[tokio::test]
     async fn framed_reads_whole_frames_only() {
         for (tail, what) in [(&[0u8, 0, 1, 0, 1, 2, 3][..], "cut short"), (&[0xff, 0xff, 0xff, 0xff][..], "too long")] {
@@ -350,7 +359,9 @@ mod tests {
             wire.extend_from_slice(tail);
             let (tx, mut rx) = mpsc::channel(8);
             let (_stop_tx, stop) = tokio::sync::watch::channel(false);
-            read_framed(&wire[..], "test".into(), tx, stop).await;
+            let stats = Arc::new(Stats::default());
+            read_framed(&wire[..], "test".into(), stats.clone(), tx, stop).await;
+            assert_eq!((stats.frames_in.load(Relaxed), stats.frames_failed.load(Relaxed)), (1, 1), "{what}");
             let mut got = Vec::new();
             while let Ok(f) = rx.try_recv() {
                 got.push((f.name, f.format, f.bytes));

@@ -239,6 +239,7 @@ pub async fn run(
         sources.push(tokio::spawn(ingest::read_framed(
             tokio::io::stdin(),
             "stdin".into(),
+            stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
         )));
