@@ -118,11 +118,16 @@ fn segment_number(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
-/// One past the highest segment number in `dir` (0 for none).
+/// One past the highest segment number among the files in `dir` (0 for none).
 fn first_free_number(dir: &Path) -> Result<u32> {
     let mut next = 0u32;
     for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let e = e.map_err(|e| Error::io(dir, e))?;
+        // Files only: a directory under a segment's name holds no segment (and writing one
+        // there fails, as it should).
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            continue;
+        }
         if let Some(n) = e.file_name().to_str().and_then(segment_number) {
             next = next.max(
                 n.checked_add(1)
