@@ -176,4 +176,11 @@ fn cli_eval_plot_bdrate_render() {
     assert_ne!(std::fs::read(d.join("r/pass_1.png")).unwrap(), std::fs::read(d.join("r/pass_3.png")).unwrap());
     let (ok, log) = ztmesh(&["render", &p("s.ztm"), "--frame", "7", "-o", &p("r")]);
     assert!(!ok && log.contains("no frame 7"), "{log}");
+    // Image sides out of 1..=4096 are refused by name (100000 used to be a multi-gigabyte
+    // allocation, and a side near 2^32 an overflow).
+    for (cmd, flag, v) in [("render", "--width", "100000"), ("render", "--height", "0"), ("plot", "--width", "5000")] {
+        let target = if cmd == "render" { p("s.ztm") } else { p("out/rd.csv") };
+        let (ok, log) = ztmesh(&[cmd, &target, "-o", &p("big.png"), flag, v]);
+        assert!(!ok && log.contains(flag) && log.contains("1..=4096"), "{cmd} {flag} {v}: {log}");
+    }
 }

@@ -8,6 +8,12 @@ use ztmesh::io::frames;
 use ztmesh::metrics::{MetricsConfig, Sampling};
 use ztmesh::{DecodeOptions, Error, Result};
 
+/// The largest plot or render side accepted, in pixels. A render is supersampled (2 × 2 by
+/// default) with a depth buffer, about 1 GB at this size, and a contact sheet joins several:
+/// a side much larger would be an allocation failure of many gigabytes (or a `u32` overflow)
+/// instead of an error.
+const MAX_IMAGE_SIDE: i64 = 4096;
+
 #[derive(Args)]
 pub struct EvalArgs {
     /// A directory of numbered frames, a printf pattern (frame_%04d.ply) or one mesh.
@@ -67,9 +73,11 @@ pub struct PlotArgs {
     rate_column: Option<String>,
     #[arg(long, default_value = "RD")]
     title: String,
-    #[arg(long, default_value_t = 1200)]
+    /// Plot width in pixels (1..=4096).
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE))]
     width: u32,
-    #[arg(long, default_value_t = 520)]
+    /// Plot height in pixels (1..=4096).
+    #[arg(long, default_value_t = 520, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE))]
     height: u32,
 }
 
@@ -86,9 +94,11 @@ pub struct RenderArgs {
     /// Where pass_K.png and contact_sheet.png go.
     #[arg(short, long)]
     output: PathBuf,
-    #[arg(long, default_value_t = 360)]
+    /// Width of each render in pixels (1..=4096).
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE))]
     width: u32,
-    #[arg(long, default_value_t = 560)]
+    /// Height of each render in pixels (1..=4096).
+    #[arg(long, default_value_t = 560, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE))]
     height: u32,
     /// Camera azimuth about the up axis, degrees (0: from +Z when Y is up).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
