@@ -234,7 +234,7 @@ pub async fn accept_framed(
                 failing = false;
                 let Ok(slot) = slots.clone().try_acquire_owned() else {
                     stats.ingest_refused.fetch_add(1, Relaxed);
-                    tracing::warn!(%peer, limit = max_connections, "ingest connection refused: the limit is open");
+                    tracing::warn!(%peer, limit = max_connections, "ingest connection refused: --max-ingest-connections are open already");
                     continue;
                 };
                 stats.ingest_connections.fetch_add(1, Relaxed);

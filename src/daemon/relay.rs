@@ -237,11 +237,17 @@ pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
 }
 
 /// Decrements the client gauge when a live stream ends, however it ends.
-struct ClientGuard(Arc<Stats>);
+/// A live client's place in the counts, and what it was sent and skipped, logged when it leaves.
+struct ClientGuard {
+    stats: Arc<Stats>,
+    frames: u64,
+    dropped: u64,
+}
 
 impl Drop for ClientGuard {
     fn drop(&mut self) {
-        self.0.clients.fetch_sub(1, Relaxed);
+        self.stats.clients.fetch_sub(1, Relaxed);
+        tracing::info!(frames = self.frames, dropped = self.dropped, "live client left");
     }
 }
 
@@ -263,7 +269,7 @@ async fn live(State(app): State<AppState>, uri: Uri) -> Response {
     stats.clients.fetch_add(1, Relaxed);
     tracing::info!(?budget, "live client joined");
     let body = async_stream::stream! {
-        let _guard = ClientGuard(stats.clone());
+        let mut client = ClientGuard { stats: stats.clone(), frames: 0, dropped: 0 };
         let _slot = slot;
         yield Ok::<Bytes, std::io::Error>(Bytes::from(head));
         loop {
@@ -277,11 +283,20 @@ async fn live(State(app): State<AppState>, uri: Uri) -> Response {
                     let mut out = Vec::new();
                     ZtmMuxer::<Vec<u8>>::frame_chunks(f.index, &truncate::cut(&f.parts, k), &mut out);
                     stats.bytes_out.fetch_add(out.len() as u64, Relaxed);
+                    client.frames += 1;
                     yield Ok(Bytes::from(out));
                 }
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     stats.frames_dropped.fetch_add(n, Relaxed);
-                    tracing::warn!(skipped = n, "slow live client: frames dropped");
+                    // A slow client lags again and again: its first drop is a warning, the
+                    // rest are counted (and logged at debug) so that 20 of them do not flood
+                    // the log; it leaves with its totals.
+                    if client.dropped == 0 {
+                        tracing::warn!(skipped = n, "slow live client: frames dropped (more are counted, not logged)");
+                    } else {
+                        tracing::debug!(skipped = n, "slow live client: frames dropped");
+                    }
+                    client.dropped += n;
                 }
                 Err(broadcast::error::RecvError::Closed) => break,
             }
