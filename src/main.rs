@@ -34,8 +34,8 @@ enum Command {
         input: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
-        /// Frame rate stored in the sequence header.
-        #[arg(long, default_value_t = 30)]
+        /// Frame rate stored in the sequence header (1..=1000).
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=1000))]
         fps: u32,
         /// Rate control: pick each frame's QP and passes for at most N container bytes (--qp
         /// and --passes are then ignored).
@@ -105,8 +105,9 @@ enum Command {
     Metrics {
         reference: PathBuf,
         distorted: PathBuf,
-        /// Grid steps over the largest bounding-box side (mpeg-pcc-mmetric sampling).
-        #[arg(long, default_value_t = 1024, conflicts_with = "vertices")]
+        /// Grid steps over the largest bounding-box side (mpeg-pcc-mmetric sampling, 2..=4096).
+        #[arg(long, default_value_t = 1024, conflicts_with = "vertices",
+              value_parser = clap::value_parser!(u32).range(cli::GRID_SIZES))]
         grid: u32,
         /// Sample the mesh vertices instead of the grid.
         #[arg(long)]
@@ -115,7 +116,7 @@ enum Command {
         #[arg(long)]
         exact: bool,
         /// PSNR peak (default: the reference's largest bounding-box side).
-        #[arg(long)]
+        #[arg(long, value_parser = cli::positive_finite)]
         peak: Option<f64>,
         #[arg(long)]
         json: bool,

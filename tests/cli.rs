@@ -211,3 +211,26 @@ fn tangent_delay_is_honoured_and_checked() {
     assert_eq!(e.read("g.ztm"), e.read("g2.ztm"), "a global frame has no tangential components");
     e.refuses(&["--tangent-delay", "8"], "tangent-delay");
 }
+
+/// Numbers that would make every figure meaningless, or the work unbounded, are refused by
+/// name before anything runs: a frame rate of 0, a metric grid of 10^5 (about 6·10^10
+/// samples), a PSNR peak of 0 or −1, an eval frame rate of infinity.
+#[test]
+fn meaningless_or_unbounded_numbers_are_refused() {
+    let e = EncodeDir::new("cli_numbers", &[]);
+    e.refuses(&["--fps", "0"], "--fps");
+    let f = e.path("f.ply");
+    for (args, flag) in [
+        (vec!["metrics", &f, &f, "--grid", "100000"], "--grid"),
+        (vec!["metrics", &f, &f, "--grid", "1"], "--grid"),
+        (vec!["metrics", &f, &f, "--peak", "0"], "--peak"),
+        (vec!["metrics", &f, &f, "--peak=-1"], "--peak"),
+        (vec!["eval", &f, "-o", "unused", "--fps", "inf"], "--fps"),
+        (vec!["eval", &f, "-o", "unused", "--grid", "5000"], "--grid"),
+    ] {
+        let (ok, log) = ztmesh(&args);
+        assert!(!ok && log.contains(flag) && log.contains("invalid value"), "{args:?}: {log}");
+    }
+    let (ok, log) = ztmesh(&["metrics", &f, &f, "--grid", "64", "--peak", "2"]);
+    assert!(ok, "{log}");
+}

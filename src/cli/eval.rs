@@ -29,14 +29,14 @@ pub struct EvalArgs {
     /// Use only the first N frames.
     #[arg(long)]
     frames: Option<usize>,
-    /// Metric grid steps over the largest bounding-box side.
-    #[arg(long, default_value_t = 1024)]
+    /// Metric grid steps over the largest bounding-box side (2..=4096).
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(super::GRID_SIZES))]
     grid: u32,
     /// PSNR peak (default: each input frame's largest bounding-box side).
-    #[arg(long)]
+    #[arg(long, value_parser = super::positive_finite)]
     peak: Option<f64>,
     /// Frame rate for the kbps column.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = super::positive_finite)]
     fps: f64,
     /// Curves to overlay on the plot: LABEL=FILE.csv or FILE.csv (a rate column, d1_psnr or
     /// psnr, optionally d2_psnr; rd.csv files work too). Use the same rate unit (kbps).

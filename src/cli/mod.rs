@@ -24,3 +24,17 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
 }
 
 pub mod eval;
+
+/// A flag value that must be a positive, finite number (a PSNR peak, a frame rate): 0, a
+/// negative value, NaN or infinity would make every figure computed from it meaningless.
+pub fn positive_finite(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} is not a positive finite number")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// The metric grid sizes accepted: mpeg-pcc-mmetric uses 1024. The sample count grows with the
+/// square of the grid, about 6·4096² ≈ 10^8 samples for a closed surface at the largest.
+pub const GRID_SIZES: std::ops::RangeInclusive<i64> = 2..=4096;
