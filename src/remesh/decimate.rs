@@ -21,11 +21,16 @@
 //! - **Geometry**: a collapse that turns any remaining face by more than ~78° or collapses it to
 //!   a sliver is refused, so the base has no flipped or degenerate faces.
 //!
-//! Collapses come from a binary heap by cost. An entry remembers its end points' versions and is
+//! Collapses come from a priority queue by cost ([`super::radix_heap`]). An entry remembers its end points' versions and is
 //! skipped when either has changed since (a fresh entry was pushed then); stale entries are also
 //! swept out in bulk whenever they may outnumber the live ones. When the heap runs dry
 //! before the target, it is refilled from the surviving edges, whose neighbourhoods have changed,
 //! until a pass makes no progress.
+//!
+//! The queue is a radix heap ([`super::radix_heap`]), which pops exactly what the binary heap
+//! it replaced did, and drops stale entries when it sorts out their bucket instead of moving
+//! them: decimation of a basketball_player frame 38.1–38.2 → 34.1–34.5 ms, igea_134k 538 →
+//! 458 ms (best of 15 and of 3 runs, alternating builds), the same bases.
 //!
 //! Measured and dropped (basketball_player and mitch, 3% and 6%, L = 2 and 3):
 //! - cost-sorted passes with locked end points, as meshoptimizer runs them: 20% faster, but the
@@ -36,15 +41,18 @@
 //! - a lazy heap that keeps old costs as lower bounds: no faster (the re-pushes at pop cost what
 //!   the saved pushes did);
 //! - a 4-ary heap (half the levels per pop), with entries as one 128-bit key: no faster, or
-//!   slower (the cost is the unpredictable comparisons, not the cache misses).
+//!   slower (the cost is the unpredictable comparisons, not the cache misses);
+//! - with the radix heap, no bulk sweeps of stale entries (they are dropped as their buckets
+//!   are sorted out anyway): 4–8% slower, the buckets grow.
 //!
 //! This work is based on: M. Garland and P. Heckbert, *Surface Simplification Using Quadric
-//! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999.
+//! Error Metrics*, SIGGRAPH 1997; T. Dey et al., *Topology Preserving Edge Contraction*, 1999;
+//! R. Ahuja, K. Mehlhorn, J. Orlin and R. Tarjan, *Faster Algorithms for the Shortest Path
+//! Problem*, JACM 1990 (the radix heap).
 
+use super::radix_heap::RadixHeap;
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// Weight of a boundary edge's constraint plane, relative to a face plane of the same area.
 pub const BOUNDARY_WEIGHT: f64 = 100.0;
@@ -522,20 +530,18 @@ impl Collapser {
     }
 }
 
-type Entry = Reverse<(u64, u32, u32, u32, u32)>;
+/// A queued collapse: its edge `(a, b)` and their versions when it was queued, keyed by its
+/// cost's bits (non-negative floats order as their bit patterns).
+type Entry = (u32, u32, u32, u32);
+type Queue = RadixHeap<Entry>;
 
 /// Whether a queued entry's end points are unchanged since it was pushed.
-fn is_current(c: &Collapser, &Reverse((_, a, b, va, vb)): &Entry) -> bool {
+fn is_current(c: &Collapser, &(a, b, va, vb): &Entry) -> bool {
     c.version[a as usize] == va && c.version[b as usize] == vb
 }
 
-fn push_edge(c: &Collapser, heap: &mut BinaryHeap<Entry>, a: u32, b: u32, cost: f64) {
-    heap.push(entry(c, a, b, cost));
-}
-
-fn entry(c: &Collapser, a: u32, b: u32, cost: f64) -> Entry {
-    // Non-negative floats order as their bit patterns.
-    Reverse((cost.to_bits(), a, b, c.version[a as usize], c.version[b as usize]))
+fn push_edge(c: &Collapser, heap: &mut Queue, a: u32, b: u32, cost: f64) {
+    heap.push(cost.to_bits(), (a, b, c.version[a as usize], c.version[b as usize]));
 }
 
 /// Heap refills when it runs dry before the target (each re-checks every surviving edge).
@@ -546,19 +552,19 @@ const MAX_REFILLS: usize = 4;
 /// unreferenced vertices (vertices keep their relative order).
 pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
     let (mut c, first) = Collapser::new(mesh);
-    let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
+    let mut heap = Queue::new();
     let mut around = Neighbours::new();
     let mut first = Some(first);
     for _ in 0..MAX_REFILLS {
         let before = c.live_faces;
         heap.clear();
-        // The first fill takes the edges `Collapser::new` listed, heapified at once (linear,
-        // where a push per edge costs a sift each: 5% of a capture frame's decimation); a
-        // refill lists the surviving ones. (The heap's pops do not depend on how it was
-        // filled: entries are ordered by their whole key.)
+        // The first fill takes the edges `Collapser::new` listed; a refill lists the surviving
+        // ones. (The pops do not depend on the order of the pushes: entries are ordered by
+        // their whole key.)
         if let Some(edges) = first.take() {
-            let entries: Vec<Entry> = edges.into_iter().map(|(v, w)| entry(&c, v, w, c.estimate(v, w))).collect();
-            heap = BinaryHeap::from(entries);
+            for (v, w) in edges {
+                push_edge(&c, &mut heap, v, w, c.estimate(v, w));
+            }
         } else {
             for v in 0..c.pos.len() as u32 {
                 if c.version[v as usize] == u32::MAX {
@@ -584,14 +590,11 @@ pub fn collapse_to(mesh: &Mesh, target: usize) -> Mesh {
             // amortised linear.
             if heap.len() > (2 * c.live_faces + 1024).max(wait_for) {
                 let before = heap.len();
-                heap.retain(|e| is_current(&c, e));
+                heap.retain(|_, e| is_current(&c, e));
                 wait_for = if 4 * heap.len() > 3 * before { 2 * heap.len() } else { 0 };
             }
-            let Some(entry) = heap.pop() else { break };
-            if !is_current(&c, &entry) {
-                continue;
-            }
-            let Reverse((key, a, b, _, _)) = entry;
+            // Stale entries met on the way are dropped (an entry never becomes current again).
+            let Some((key, (a, b, _, _))) = heap.pop_live(|e| is_current(&c, e)) else { break };
             let Some(plan) = c.plan(a, b) else { continue };
             // The cheapest candidate was illegal: the edge goes back at its legal cost.
             if plan.cost > f64::from_bits(key) * (1.0 + 1e-9) + 1e-300 {

@@ -1,7 +1,8 @@
 //! Remeshing: from an input mesh to a base mesh, its subdivision hierarchy and displacements.
 //!
 //! - [`simplify`]: the base-mesh target and [`decimate`](fn@decimate);
-//! - [`decimate`](mod@decimate): topology-preserving QEM edge collapse;
+//! - [`decimate`](mod@decimate): topology-preserving QEM edge collapse, its queue a
+//!   [`radix_heap`];
 //! - [`grid`]: position quantization onto the integer grid the codec works in (V-DMC style);
 //! - [`subdivide`]: mid-point subdivision in V-DMC TM order and the vertex hierarchy (spec §9.1);
 //! - [`bvh`]: exact closest point and nearest line hit on a triangle mesh;
@@ -15,6 +16,7 @@ pub mod decimate;
 pub mod displace;
 pub mod fit;
 pub mod grid;
+pub mod radix_heap;
 pub mod simplify;
 pub mod subdivide;
 
