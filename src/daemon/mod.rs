@@ -14,7 +14,9 @@
 //! pool, each with [`ServeConfig::in_flight`] frames at once. Frames carry a sequence number
 //! and the mux puts them back in order. A malformed frame is logged with its name and the
 //! reason, counted, and skipped. On shutdown (SIGINT or SIGTERM in the CLI) ingest stops, the
-//! frames in flight drain, the open segment closes, and [`run`] returns.
+//! frames in flight drain, the open segment closes, and [`run`] returns, waiting for no peer:
+//! a frame still arriving is dropped (it was never taken) and relay responses get
+//! [`RELAY_SHUTDOWN_GRACE`].
 
 pub mod ingest;
 pub mod relay;
