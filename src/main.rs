@@ -361,6 +361,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 (_, Some(p)) => Some(RateTarget::D1Psnr(p)),
                 _ => None,
             };
+            // Checked once here, so the error is not reported as the first frame's.
+            if let Some(t) = target {
+                ztmesh::codec::rate::validate_target(t)?;
+            }
             let files = frames::expand_inputs(&input)?;
             if codec.frame_threads.is_none() {
                 // Frames are coded one per core; cores left over go to each frame's queries.

@@ -233,4 +233,9 @@ fn meaningless_or_unbounded_numbers_are_refused() {
     }
     let (ok, log) = ztmesh(&["metrics", &f, &f, "--grid", "64", "--peak", "2"]);
     assert!(ok, "{log}");
+    // A bad rate target is the command's error, not the first frame's.
+    for (extra, what) in [(["--target-psnr", "nan"], "target PSNR"), (["--target-bytes", "0"], "target bytes")] {
+        let (ok, log) = e.encode("bad.ztm", &extra);
+        assert!(!ok && log.contains(what) && !log.contains("f.ply"), "{extra:?}: {log}");
+    }
 }

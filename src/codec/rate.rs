@@ -47,6 +47,18 @@ struct Candidate {
     estimate: f64,
 }
 
+/// Checks a rate target before any frame is coded: at least one byte, or a positive finite
+/// PSNR.
+pub fn validate_target(target: RateTarget) -> Result<()> {
+    match target {
+        RateTarget::Bytes(0) => config_error("target bytes must be at least 1"),
+        RateTarget::D1Psnr(p) if !p.is_finite() || p <= 0.0 => {
+            config_error(format!("target PSNR {p} dB is not a positive finite number"))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Encodes frame `index` of a sequence to `target`; `cfg.qp` and `cfg.max_passes` are replaced
 /// by the choice. Returns the frame and the note saying how close it landed.
 pub fn encode_to_target(
@@ -56,11 +68,7 @@ pub fn encode_to_target(
     index: u32,
     metrics_cfg: &MetricsConfig,
 ) -> Result<(EncodedFrame, RateNote)> {
-    match target {
-        RateTarget::Bytes(0) => return config_error("target bytes must be at least 1"),
-        RateTarget::D1Psnr(p) if !p.is_finite() || p <= 0.0 => return config_error(format!("target PSNR {p} dB")),
-        _ => {}
-    }
+    validate_target(target)?;
     let remeshed = remesh_stage(mesh, cfg)?;
     let peak = mesh.bounds().map_or(1.0, |(lo, hi)| (hi - lo).max_element().max(f64::MIN_POSITIVE));
     let scale = remeshed.grid.scale;
