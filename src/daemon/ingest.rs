@@ -150,6 +150,8 @@ pub async fn watch_dir(
         }
         // A directory that cannot be listed (not yet created, briefly unmounted) is tried again
         // at the next scan, and what was known about it is kept.
+        let scan_started = Instant::now();
+        let mut listed_in = Duration::ZERO;
         if let Ok(mut rd) = tokio::fs::read_dir(&dir).await {
             let mut listing = Vec::new();
             while let Ok(Some(e)) = rd.next_entry().await {
@@ -167,7 +169,9 @@ pub async fn watch_dir(
                 };
                 listing.push((path, state));
             }
-            for path in state.scan(listing, Instant::now(), settle) {
+            let settled = state.scan(listing, Instant::now(), settle);
+            listed_in = scan_started.elapsed();
+            for path in settled {
                 let name = path.display().to_string();
                 let bytes = match read_frame_file(&path).await {
                     Ok(b) => b,
@@ -187,10 +191,18 @@ pub async fn watch_dir(
             }
         }
         tokio::select! {
-            _ = tokio::time::sleep(settle.min(Duration::from_millis(100)).max(Duration::from_millis(10))) => {}
+            _ = tokio::time::sleep(scan_interval(settle, listed_in)) => {}
             _ = stop.changed() => {}
         }
     }
+}
+
+/// The pause between two scans of a watched directory: a tenth of a second at most (less for a
+/// short settle time, never under 10 ms), and at least four times what listing the directory
+/// took, so that a rig that keeps its frames (a hundred thousand files after an hour at 30
+/// frames/s) costs the watcher at most a fifth of a core, at the price of a later take.
+pub fn scan_interval(settle: Duration, listed_in: Duration) -> Duration {
+    settle.min(Duration::from_millis(100)).max(Duration::from_millis(10)).max(4 * listed_in)
 }
 
 /// A settled frame file's bytes, or why it cannot be a frame: unreadable (a directory under a
@@ -344,6 +356,15 @@ mod tests {
         growing[3] = file("f_11.ply", 2, 3);
         assert!(d.scan(growing.clone(), at(900), settle).is_empty());
         assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    #[test]
+    fn scans_pause_longer_for_directories_that_take_longer_to_list() {
+        let ms = Duration::from_millis;
+        assert_eq!(scan_interval(ms(200), ms(1)), ms(100));
+        assert_eq!(scan_interval(ms(30), ms(1)), ms(30));
+        assert_eq!(scan_interval(ms(0), Duration::ZERO), ms(10));
+        assert_eq!(scan_interval(ms(200), ms(60)), ms(240), "listing took 60 ms: at most a fifth of the time");
     }
 
     /// Frames arrive whole and in order; a frame cut short by the peer, or a length above the
