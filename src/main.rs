@@ -178,6 +178,10 @@ enum Command {
         /// TCP ingest connections read at once; one more is closed at once.
         #[arg(long, default_value_t = 16)]
         max_ingest_connections: usize,
+        /// The largest frame taken from any source, in MiB (1..=256); a larger one is counted
+        /// as failed.
+        #[arg(long, default_value_t = 256)]
+        max_frame_mib: u32,
         #[arg(long, default_value_t = 30)]
         fps: u32,
         /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
@@ -629,6 +633,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             relay_buffer,
             max_clients,
             max_ingest_connections,
+            max_frame_mib,
             fps,
             config,
             codec,
@@ -638,6 +643,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 (segment_frames, segment_seconds, in_flight, queue);
             let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
             let (mut max_clients, mut max_ingest_connections) = (max_clients, max_ingest_connections);
+            let mut max_frame_mib = max_frame_mib;
             if let Some(path) = &config {
                 let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
                 let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
@@ -668,6 +674,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "relay_buffer" => relay_buffer = n()? as usize,
                         "max_clients" => max_clients = n()? as usize,
                         "max_ingest_connections" => max_ingest_connections = n()? as usize,
+                        "max_frame_mib" => max_frame_mib = n()?.min(u32::MAX as i64) as u32,
                         "fps" => fps = n()? as u32,
                         "levels" => codec.levels = n()? as u8,
                         "bitdepth" => codec.bitdepth = n()? as u8,
@@ -750,13 +757,18 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             cfg.relay_buffer = relay_buffer;
             cfg.max_clients = max_clients;
             cfg.max_ingest_connections = max_ingest_connections;
+            let most = ztmesh::daemon::ingest::MAX_FRAME_BYTES >> 20;
+            if !(1..=most).contains(&max_frame_mib) {
+                return Err(Error::Config(format!("serve: max-frame-mib {max_frame_mib} is outside [1, {most}]")));
+            }
+            cfg.max_frame_bytes = max_frame_mib << 20;
             cfg.fps = fps;
             cfg.encoder = codec.config()?;
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
                 .build()
                 .map_err(|e| Error::io("tokio runtime", e))?;
-            let report = rt.block_on(ztmesh::daemon::run(cfg, shutdown_signal()));
+            let report = rt.block_on(async { ztmesh::daemon::run(cfg, shutdown_signal()?).await });
             // The daemon has drained and closed its segments. A read of stdin still pending
             // cannot be cancelled (tokio reads it on a blocking thread), and dropping the
             // runtime would wait for it, so an idle stdin kept the process alive after SIGTERM.
@@ -924,30 +936,36 @@ fn print_frame(v: &serde_json::Value) {
 }
 
 /// Resolves on SIGINT or SIGTERM.
-/// Resolves at the first SIGINT or SIGTERM, which starts the drain. A second one while the
-/// daemon drains ends the process at once, with status 1: the operator's way out of a long
-/// drain. The open segment is then left as its `.partial` file, as after a crash.
-async fn shutdown_signal() {
+/// Installs the SIGINT and SIGTERM handlers now (inside the runtime, before the daemon says it
+/// is listening: a signal that arrived before them would kill the process outright) and
+/// returns a future that resolves at the first of them, which starts the drain. A second one
+/// while the daemon drains ends the process at once, with status 1: the operator's way out of
+/// a long drain. The open segment is then left as its `.partial` file, as after a crash.
+fn shutdown_signal() -> Result<impl std::future::Future<Output = ()> + Send + 'static> {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
-        let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
-        let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
-        tokio::select! {
-            _ = int.recv() => {}
-            _ = term.recv() => {}
-        }
-        tokio::spawn(async move {
+        let mut term = signal(SignalKind::terminate()).map_err(|e| Error::io("SIGTERM handler", e))?;
+        let mut int = signal(SignalKind::interrupt()).map_err(|e| Error::io("SIGINT handler", e))?;
+        Ok(async move {
             tokio::select! {
                 _ = int.recv() => {}
                 _ = term.recv() => {}
             }
-            eprintln!("ztmesh serve: second signal: exiting without draining");
-            std::process::exit(1);
-        });
+            tokio::spawn(async move {
+                tokio::select! {
+                    _ = int.recv() => {}
+                    _ = term.recv() => {}
+                }
+                eprintln!("ztmesh serve: second signal: exiting without draining");
+                std::process::exit(1);
+            });
+        })
     }
     #[cfg(not(unix))]
-    let _ = tokio::signal::ctrl_c().await;
+    Ok(async {
+        let _ = tokio::signal::ctrl_c().await;
+    })
 }
 
 fn main() -> ExitCode {

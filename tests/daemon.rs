@@ -371,6 +371,27 @@ fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
     drop((s, client));
 }
 
+/// `--max-frame-mib 1`: a 2 MiB frame over TCP ends its connection and a 2 MiB watched file
+/// is skipped, both counted as failed; smaller frames from both sources are coded.
+#[test]
+fn frames_over_max_frame_mib_are_refused_from_every_source() {
+    let (watch, out) = dirs("frame-mib");
+    let small = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, 0), ztmesh::mesh::MeshFormat::Ply);
+    std::fs::write(watch.join("frame_0000.ply"), &small).unwrap();
+    std::fs::write(watch.join("frame_0001.ply"), vec![b'#'; 2 << 20]).unwrap();
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--max-frame-mib", "1"]);
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 1));
+    s.write_all(&(2u32 << 20).to_be_bytes()).unwrap();
+    let addr = d.addr.clone();
+    wait_for("two coded, two failed", Duration::from_secs(60), || {
+        metric(&addr, "frames_coded_total") == 2 && metric(&addr, "frames_failed_total") == 2
+    });
+    drop(s);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(log.contains("over the 1048576-byte frame limit") && log.contains("above the limit"), "{log}");
+}
+
 /// A watched file that cannot be a frame is named, counted as failed and skipped without being
 /// read whole: one over the 256 MiB frame limit (a sparse 1 GiB file; the watcher used to read
 /// any file into memory whatever its size, and counted none of these) and a directory under a
@@ -715,6 +736,8 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--segment-seconds", "1e30"),
         ("--segment-seconds", "0"),
         ("--max-ingest-connections", "0"),
+        ("--max-frame-mib", "0"),
+        ("--max-frame-mib", "5000"),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
             .args([

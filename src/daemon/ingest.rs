@@ -22,7 +22,8 @@ use tokio::sync::{Semaphore, mpsc};
 /// How long TCP ingest waits after a failed accept before it tries again.
 const ACCEPT_RETRY: Duration = Duration::from_millis(100);
 
-/// Largest frame accepted over a socket or stdin.
+/// Largest frame accepted over a socket, stdin or from a watched file, by default
+/// ([`super::ServeConfig::max_frame_bytes`]), and at most.
 pub const MAX_FRAME_BYTES: u32 = 256 << 20;
 
 /// A frame's bytes as ingest delivers them.
@@ -133,12 +134,13 @@ impl DirState {
 /// files that settle in the same scan: a file still being written when a later-numbered one
 /// settles is taken after it).
 ///
-/// A file that cannot be read, or is larger than [`MAX_FRAME_BYTES`], is logged with the reason
+/// A file that cannot be read, or is larger than `max_frame` bytes, is logged with the reason
 /// and counted as a frame taken and failed. Shutdown stops the scan at the next file: the files
 /// not yet sent are not taken.
 pub async fn watch_dir(
     dir: PathBuf,
     settle: Duration,
+    max_frame: u32,
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
@@ -173,7 +175,7 @@ pub async fn watch_dir(
             listed_in = scan_started.elapsed();
             for path in settled {
                 let name = path.display().to_string();
-                let bytes = match read_frame_file(&path).await {
+                let bytes = match read_frame_file(&path, max_frame).await {
                     Ok(b) => b,
                     Err(reason) => {
                         stats.frames_in.fetch_add(1, Relaxed);
@@ -206,10 +208,10 @@ pub fn scan_interval(settle: Duration, listed_in: Duration) -> Duration {
 }
 
 /// A settled frame file's bytes, or why it cannot be a frame: unreadable (a directory under a
-/// frame's name, no permission), or over [`MAX_FRAME_BYTES`], which is checked before reading
+/// frame's name, no permission), or over `max_frame` bytes, which is checked before reading
 /// and again while reading (in case it grew).
-async fn read_frame_file(path: &Path) -> std::result::Result<Vec<u8>, String> {
-    let limit = MAX_FRAME_BYTES as u64;
+async fn read_frame_file(path: &Path, max_frame: u32) -> std::result::Result<Vec<u8>, String> {
+    let limit = max_frame as u64;
     let too_large = |n: u64| format!("{n} bytes is over the {limit}-byte frame limit");
     let file = tokio::fs::File::open(path).await.map_err(|e| format!("cannot open it: {e}"))?;
     let len = file.metadata().await.map_err(|e| format!("cannot stat it: {e}"))?.len();
@@ -230,6 +232,7 @@ async fn read_frame_file(path: &Path) -> std::result::Result<Vec<u8>, String> {
 pub async fn accept_framed(
     listener: tokio::net::TcpListener,
     max_connections: usize,
+    max_frame: u32,
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
@@ -252,7 +255,7 @@ pub async fn accept_framed(
                 stats.ingest_connections.fetch_add(1, Relaxed);
                 let (tx, stop, stats) = (tx.clone(), stop.clone(), stats.clone());
                 tokio::spawn(async move {
-                    read_framed(sock, format!("tcp:{peer}"), stats.clone(), tx, stop).await;
+                    read_framed(sock, format!("tcp:{peer}"), max_frame, stats.clone(), tx, stop).await;
                     stats.ingest_connections.fetch_sub(1, Relaxed);
                     drop(slot);
                 });
@@ -275,11 +278,12 @@ pub async fn accept_framed(
 
 /// Reads length-prefixed frames from a byte stream until it ends or `stop` fires.
 ///
-/// A frame announced over [`MAX_FRAME_BYTES`], and one the stream ends inside, are logged and
+/// A frame announced over `max_frame` bytes, and one the stream ends inside, are logged and
 /// counted as taken and failed, and end the connection (what follows cannot be framed).
 pub async fn read_framed<R: AsyncRead + Unpin>(
     mut r: R,
     source: String,
+    max_frame: u32,
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
@@ -299,7 +303,7 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             stats.frames_failed.fetch_add(1, Relaxed);
             tracing::warn!(frame = %format!("{source}#{n}"), len, "{why}");
         };
-        if len > MAX_FRAME_BYTES {
+        if len > max_frame {
             failed("frame length above the limit; closing the connection");
             return;
         }
@@ -381,7 +385,7 @@ mod tests {
             let (tx, mut rx) = mpsc::channel(8);
             let (_stop_tx, stop) = tokio::sync::watch::channel(false);
             let stats = Arc::new(Stats::default());
-            read_framed(&wire[..], "test".into(), stats.clone(), tx, stop).await;
+            read_framed(&wire[..], "test".into(), MAX_FRAME_BYTES, stats.clone(), tx, stop).await;
             assert_eq!((stats.frames_in.load(Relaxed), stats.frames_failed.load(Relaxed)), (1, 1), "{what}");
             let mut got = Vec::new();
             while let Ok(f) = rx.try_recv() {

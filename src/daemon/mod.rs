@@ -64,9 +64,12 @@ pub struct ServeConfig {
     /// Live clients served at once; one more is answered 503. Default: 256.
     pub max_clients: usize,
     /// TCP ingest connections open at once; one more is closed at once. Each may hold a frame
-    /// of up to [`ingest::MAX_FRAME_BYTES`] while it arrives, so this bounds ingest's memory.
+    /// of up to `max_frame_bytes` while it arrives, so this bounds ingest's memory.
     /// Default: 16.
     pub max_ingest_connections: usize,
+    /// The largest frame taken from any source, in bytes; a larger one is counted as failed.
+    /// Default and most: [`ingest::MAX_FRAME_BYTES`] (256 MiB).
+    pub max_frame_bytes: u32,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,
 }
@@ -87,6 +90,7 @@ impl ServeConfig {
             relay_buffer: 32,
             max_clients: 256,
             max_ingest_connections: 16,
+            max_frame_bytes: ingest::MAX_FRAME_BYTES,
             fps: 30,
         }
     }
@@ -109,6 +113,7 @@ impl ServeConfig {
         check("relay-buffer", self.relay_buffer, 1 << 16)?;
         check("max-clients", self.max_clients, 1 << 20)?;
         check("max-ingest-connections", self.max_ingest_connections, 4096)?;
+        check("max-frame-bytes", self.max_frame_bytes as usize, ingest::MAX_FRAME_BYTES as usize)?;
         check("segment-frames", self.segments.frames as usize, 1 << 24)?;
         check("fps", self.fps as usize, 1000)?;
         Ok(())
@@ -232,6 +237,7 @@ pub async fn run(
         sources.push(tokio::spawn(ingest::watch_dir(
             dir.clone(),
             cfg.settle,
+            cfg.max_frame_bytes,
             stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
@@ -241,6 +247,7 @@ pub async fn run(
         sources.push(tokio::spawn(ingest::read_framed(
             tokio::io::stdin(),
             "stdin".into(),
+            cfg.max_frame_bytes,
             stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
@@ -252,6 +259,7 @@ pub async fn run(
         sources.push(tokio::spawn(ingest::accept_framed(
             l,
             cfg.max_ingest_connections,
+            cfg.max_frame_bytes,
             stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
