@@ -10,6 +10,7 @@
 //! at once ([`accept_framed`]); one more is closed at once, logged and counted.
 
 use super::stats::Stats;
+use super::{ACCEPT_RETRY, AcceptFailures};
 use crate::mesh::MeshFormat;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -18,9 +19,6 @@ use std::sync::atomic::Ordering::Relaxed;
 use std::time::{Duration, Instant, SystemTime};
 use tokio::io::{AsyncRead, AsyncReadExt};
 use tokio::sync::{Semaphore, mpsc};
-
-/// How long TCP ingest waits after a failed accept before it tries again.
-const ACCEPT_RETRY: Duration = Duration::from_millis(100);
 
 /// Largest frame accepted over a socket, stdin or from a watched file, by default
 /// ([`super::ServeConfig::max_frame_bytes`]), and at most.
@@ -238,7 +236,7 @@ pub async fn accept_framed(
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
     let slots = Arc::new(Semaphore::new(max_connections));
-    let mut failing = false;
+    let mut failures = AcceptFailures::new("ingest");
     loop {
         let accepted = tokio::select! {
             r = listener.accept() => r,
@@ -246,7 +244,7 @@ pub async fn accept_framed(
         };
         match accepted {
             Ok((sock, peer)) => {
-                failing = false;
+                failures.accepted();
                 let Ok(slot) = slots.clone().try_acquire_owned() else {
                     stats.ingest_refused.fetch_add(1, Relaxed);
                     tracing::warn!(%peer, limit = max_connections, "ingest connection refused: --max-ingest-connections are open already");
@@ -260,13 +258,9 @@ pub async fn accept_framed(
                     drop(slot);
                 });
             }
-            // A failed accept is a passing condition (a peer that reset before it was taken, no
-            // file descriptors left for now): ingest waits a little and goes on, logging the
-            // first failure of a run of them. It used to end TCP ingest for the rest of the run.
+            // A failed accept used to end TCP ingest for the rest of the run.
             Err(e) => {
-                if !std::mem::replace(&mut failing, true) {
-                    tracing::warn!(error = %e, "ingest accept failed; retrying every 100 ms");
-                }
+                failures.failed(&e);
                 tokio::select! {
                     _ = tokio::time::sleep(ACCEPT_RETRY) => {}
                     _ = stop.changed() => return,

@@ -120,6 +120,36 @@ impl ServeConfig {
     }
 }
 
+/// How long a listener (TCP ingest, the relay) waits after a failed accept before it tries
+/// again.
+pub const ACCEPT_RETRY: Duration = Duration::from_millis(100);
+
+/// A listener's run of failed accepts. They are passing conditions (no file descriptors left
+/// for now, a peer that reset before it was taken), so the listener waits [`ACCEPT_RETRY`] and
+/// goes on; only the first failure of a run is logged.
+#[derive(Debug)]
+struct AcceptFailures {
+    /// The listener, for the log: "ingest", "relay".
+    what: &'static str,
+    failing: bool,
+}
+
+impl AcceptFailures {
+    fn new(what: &'static str) -> Self {
+        AcceptFailures { what, failing: false }
+    }
+
+    fn accepted(&mut self) {
+        self.failing = false;
+    }
+
+    fn failed(&mut self, e: &std::io::Error) {
+        if !std::mem::replace(&mut self.failing, true) {
+            tracing::warn!(error = %e, "{} accept failed; retrying every 100 ms", self.what);
+        }
+    }
+}
+
 /// How long the relay's open responses get to finish at shutdown.
 pub const RELAY_SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
 

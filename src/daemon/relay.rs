@@ -28,8 +28,8 @@
 //! can neither take every file descriptor (the segment writer needs one per segment) nor hold
 //! their slots for ever.
 
-use super::LiveFrame;
 use super::stats::Stats;
+use super::{ACCEPT_RETRY, AcceptFailures, LiveFrame};
 use crate::container::SequenceInfo;
 use crate::container::chunk::{self, ChunkType, SIGNATURE};
 use crate::container::truncate::{self, Budget};
@@ -56,9 +56,6 @@ pub const SPARE_CONNECTIONS: usize = 64;
 /// How long an accepted connection may stay silent before its first bytes.
 pub const FIRST_REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
 
-/// How long the relay waits after a failed accept before it tries again.
-const ACCEPT_RETRY: Duration = Duration::from_millis(100);
-
 /// The relay's HTTP connections at most: `max_clients` live clients and the spare ones.
 pub fn http_connections(max_clients: usize) -> usize {
     max_clients + SPARE_CONNECTIONS
@@ -71,12 +68,12 @@ pub struct LimitedListener {
     inner: tokio::net::TcpListener,
     slots: Arc<Semaphore>,
     stats: Arc<Stats>,
-    failing: bool,
+    failures: AcceptFailures,
 }
 
 impl LimitedListener {
     pub fn new(inner: tokio::net::TcpListener, slots: usize, stats: Arc<Stats>) -> LimitedListener {
-        LimitedListener { inner, slots: Arc::new(Semaphore::new(slots)), stats, failing: false }
+        LimitedListener { inner, slots: Arc::new(Semaphore::new(slots)), stats, failures: AcceptFailures::new("relay") }
     }
 }
 
@@ -89,18 +86,14 @@ impl axum::serve::Listener for LimitedListener {
         loop {
             match self.inner.accept().await {
                 Ok((io, addr)) => {
-                    self.failing = false;
+                    self.failures.accepted();
                     self.stats.http_connections.fetch_add(1, Relaxed);
                     let first_bytes_by = Box::pin(tokio::time::sleep(FIRST_REQUEST_TIMEOUT));
                     let stats = self.stats.clone();
                     return (SlotStream { io, _slot: slot, stats, first_bytes_by: Some(first_bytes_by) }, addr);
                 }
-                // As TCP ingest does: a failed accept (no descriptors left for now, a peer
-                // that reset) is logged once per run of them and retried.
                 Err(e) => {
-                    if !std::mem::replace(&mut self.failing, true) {
-                        tracing::warn!(error = %e, "relay accept failed; retrying every 100 ms");
-                    }
+                    self.failures.failed(&e);
                     tokio::time::sleep(ACCEPT_RETRY).await;
                 }
             }
