@@ -106,15 +106,36 @@ fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
 fn sigterm(d: &mut Daemon) {
     let ok = Command::new("kill").args(["-TERM", &d.child.id().to_string()]).status().unwrap().success();
     assert!(ok);
+    let status = wait_exit(&mut d.child, "daemon did not exit after SIGTERM");
+    assert!(status.success(), "the daemon exits 0 after SIGTERM: {status}\n{}", d.stderr.lock().unwrap());
+}
+
+/// The child's exit status, waiting up to 60 s; `timed_out` is the failure message.
+fn wait_exit(child: &mut Child, timed_out: &str) -> std::process::ExitStatus {
     let t = Instant::now();
     loop {
-        if let Some(status) = d.child.try_wait().unwrap() {
-            assert!(status.success(), "the daemon exits 0 after SIGTERM: {status}\n{}", d.stderr.lock().unwrap());
-            return;
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
         }
-        assert!(t.elapsed() < Duration::from_secs(60), "daemon did not exit after SIGTERM");
-        std::thread::sleep(Duration::from_millis(50));
+        assert!(t.elapsed() < Duration::from_secs(60), "{timed_out}");
+        std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Asserts that the daemon closes `s` (end of stream or a reset) within `within`.
+fn assert_closed_by_daemon(s: &TcpStream, within: Duration, what: &str) {
+    let t = Instant::now();
+    s.set_read_timeout(Some(within)).unwrap();
+    match (&*s).read(&mut [0u8; 1]) {
+        Ok(0) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
+        r => panic!("{what}: {r:?} after {:?}", t.elapsed()),
+    }
+}
+
+/// A local address nothing listens on (for the daemon's TCP ingest).
+fn free_port() -> std::net::SocketAddr {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
 }
 
 /// Every frame in the closed segments, in order, as (index, passes).
@@ -253,18 +274,11 @@ fn a_second_sigterm_ends_the_drain_at_once() {
     let log = d.stderr.clone();
     wait_for("the large frame taken", Duration::from_secs(60), || log.lock().unwrap().contains("frame in"));
     let pid = d.child.id().to_string();
-    let t = Instant::now();
     for _ in 0..2 {
         assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
         std::thread::sleep(Duration::from_millis(300));
     }
-    let status = loop {
-        if let Some(status) = d.child.try_wait().unwrap() {
-            break status;
-        }
-        assert!(t.elapsed() < Duration::from_secs(60), "the daemon did not exit");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_exit(&mut d.child, "the daemon did not exit");
     let log = log.lock().unwrap().clone();
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(log.contains("second signal") && !log.contains("frame coded"), "{log}");
@@ -317,14 +331,7 @@ fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     feed.extend_from_slice(&6u32.to_be_bytes());
     feed.extend_from_slice(b"junk!!");
     let writer = std::thread::spawn(move || stdin.write_all(&feed));
-    let t = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        assert!(t.elapsed() < Duration::from_secs(60), "the daemon did not end with its stdin");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = wait_exit(&mut child, "the daemon did not end with its stdin");
     writer.join().unwrap().unwrap();
     let mut log = String::new();
     child.stderr.take().unwrap().read_to_string(&mut log).unwrap();
@@ -483,7 +490,7 @@ fn an_old_segment_closes_on_time_without_more_frames() {
 /// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
 /// connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let port = free_port();
     let mut args = vec!["--tcp".to_string(), port.to_string(), "--base-faces".into(), "100".into()];
     args.extend(extra.iter().map(|a| a.to_string()));
     let d = start(watch, out, &args.iter().map(String::as_str).collect::<Vec<_>>());
@@ -590,14 +597,8 @@ fn ingest_connections_beyond_the_limit_are_closed() {
     let addr = d.addr.clone();
     wait_for("the first ingest connection", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 1);
     let port = s.peer_addr().unwrap();
-    let mut second = TcpStream::connect(port).unwrap();
-    second.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-    let mut buf = [0u8; 1];
-    match second.read(&mut buf) {
-        Ok(0) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
-        r => panic!("the daemon closes the second connection: {r:?}"),
-    }
+    let second = TcpStream::connect(port).unwrap();
+    assert_closed_by_daemon(&second, Duration::from_secs(20), "the daemon closes the second connection");
     assert_eq!(metric(&addr, "ingest_connections_refused_total"), 1);
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
     wait_for("the first connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
@@ -618,7 +619,7 @@ fn ingest_connections_beyond_the_limit_are_closed() {
 #[test]
 fn ingest_goes_on_after_running_out_of_file_descriptors() {
     let (watch, out) = dirs("ingest-fds");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let port = free_port();
     let port_s = port.to_string();
     let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-ingest-connections", "1000"];
     let mut d = start_with_fd_limit(&watch, &out, &extra, 48);
@@ -644,7 +645,7 @@ fn ingest_goes_on_after_running_out_of_file_descriptors() {
 #[test]
 fn idle_http_connections_leave_the_coder_its_descriptors() {
     let (watch, out) = dirs("http-idle");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let port = free_port();
     let port_s = port.to_string();
     let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-clients", "1"];
     let mut d = start_with_fd_limit(&watch, &out, &extra, 128);
@@ -656,13 +657,7 @@ fn idle_http_connections_leave_the_coder_its_descriptors() {
     wait_for("the frame coded", Duration::from_secs(8), || log.lock().unwrap().contains("frame coded"));
     let first = idle.remove(0);
     drop(idle);
-    let t = Instant::now();
-    first.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    match (&first).read(&mut [0u8; 1]) {
-        Ok(0) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
-        r => panic!("the relay closes an idle connection: {r:?} after {:?}", t.elapsed()),
-    }
+    assert_closed_by_daemon(&first, Duration::from_secs(30), "the relay closes an idle connection");
     assert!(metric(&d.addr, "http_idle_closed_total") >= 1);
     drop(s);
     sigterm(&mut d);
@@ -703,14 +698,7 @@ fn a_segment_write_failure_stops_the_daemon() {
     for i in 0..8u32 {
         send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
     }
-    let t = Instant::now();
-    let status = loop {
-        if let Some(status) = d.child.try_wait().unwrap() {
-            break status;
-        }
-        assert!(t.elapsed() < Duration::from_secs(60), "the daemon kept running after a failed segment write");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = wait_exit(&mut d.child, "the daemon kept running after a failed segment write");
     drop(s);
     let log = d.stderr.lock().unwrap().clone();
     assert!(!status.success(), "{status}: {log}");
