@@ -159,18 +159,22 @@ impl<T: Ord> RadixHeap<T> {
 mod tests {
     use super::*;
 
+    /// A xorshift64 generator: reproducible test sequences without a dependency.
+    fn xorshift(mut x: u64) -> impl FnMut() -> u64 {
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        }
+    }
+
     /// Random pushes and pops, with keys drawn near and below the last one popped, many equal
     /// keys and ties broken by the value, and sweeps by `retain`: every pop is the binary
     /// min-heap's.
     #[test]
     fn pops_what_a_binary_heap_pops() {
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut rnd = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut rnd = xorshift(0x9E37_79B9_7F4A_7C15u64);
         for round in 0..40 {
             let mut radix = RadixHeap::new();
             let mut plain: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
@@ -218,18 +222,12 @@ mod tests {
     /// decimator's stale entries do) pops what `pop` and skipping the dead would.
     #[test]
     fn pop_live_skips_what_pop_would_skip() {
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut rnd = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut rnd = xorshift(0x2545_F491_4F6C_DD1Du64);
         let (mut fast, mut slow) = (RadixHeap::new(), RadixHeap::new());
         let mut dead_below = 0u32;
         let mut last = 0u64;
         for _ in 0..20000 {
-            if rnd() % 3 != 0 {
+            if !rnd().is_multiple_of(3) {
                 let key = last + rnd() % 1000;
                 let v = (rnd() % 100_000) as u32;
                 fast.push(key, v);
