@@ -10,7 +10,7 @@
 //! memory every 10 s, and prints frames/s, latency quantiles and the memory samples.
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpStream;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -57,11 +57,10 @@ fn main() {
         v.sort();
         frames.extend(v.into_iter().map(|p| std::fs::read(p).unwrap()));
     }
-    let ingest = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
     let out = std::env::temp_dir().join(format!("ztmesh-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let mut child = Command::new(root.join("target/release/ztmesh"))
-        .args(["serve", "--tcp", &ingest.to_string(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
+        .args(["serve", "--tcp", "127.0.0.1:0", "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
         .args(["--segment-frames", "300", "--relay-buffer", "32"])
         // Anything else after SECONDS CLIENTS goes to `ztmesh serve` (encoder flags, say).
         .args(&serve_flags)
@@ -70,9 +69,15 @@ fn main() {
         .stderr(Stdio::null())
         .spawn()
         .expect("target/release/ztmesh (cargo build --release first)");
+    // The startup lines: the relay's address, then TCP ingest's.
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    stdout.read_line(&mut line).unwrap();
     let addr = line.trim().rsplit("http://").next().unwrap().to_string();
+    line.clear();
+    stdout.read_line(&mut line).unwrap();
+    let ingest: std::net::SocketAddr =
+        line.trim().strip_prefix("ztmesh serve: TCP ingest on ").and_then(|a| a.parse().ok()).expect("ingest line");
     std::thread::sleep(Duration::from_millis(300));
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for c in 0..clients {

@@ -14,6 +14,8 @@ use ztmesh::container;
 struct Daemon {
     child: Child,
     addr: String,
+    /// TCP ingest's address, as the daemon reported it (`--tcp 127.0.0.1:0` lets it choose).
+    ingest: Option<std::net::SocketAddr>,
     stderr: std::sync::Arc<std::sync::Mutex<String>>,
 }
 
@@ -37,12 +39,21 @@ fn serve_args(watch: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
     args
 }
 
-/// Spawns the daemon and reads its first line for the relay's address.
+/// Spawns the daemon and reads its startup lines: the relay's address, then TCP ingest's when
+/// it has `--tcp`.
 fn launch(cmd: &mut Command) -> Daemon {
+    let tcp = cmd.get_args().any(|a| a == "--tcp");
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("start ztmesh serve");
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    stdout.read_line(&mut line).unwrap();
     let addr = line.trim().rsplit("http://").next().unwrap().to_string();
+    let ingest = tcp.then(|| {
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        let a = line.trim().strip_prefix("ztmesh serve: TCP ingest on ").unwrap_or_else(|| panic!("{line:?}"));
+        a.parse().unwrap()
+    });
     let stderr = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
     let (mut e, log) = (child.stderr.take().unwrap(), stderr.clone());
     std::thread::spawn(move || {
@@ -54,7 +65,7 @@ fn launch(cmd: &mut Command) -> Daemon {
             log.lock().unwrap().push_str(&String::from_utf8_lossy(&buf[..n]));
         }
     });
-    Daemon { child, addr, stderr }
+    Daemon { child, addr, ingest, stderr }
 }
 
 /// A plain HTTP/1.1 GET; returns the de-chunked body (reads until the server closes).
@@ -131,11 +142,6 @@ fn assert_closed_by_daemon(s: &TcpStream, within: Duration, what: &str) {
         Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {}
         r => panic!("{what}: {r:?} after {:?}", t.elapsed()),
     }
-}
-
-/// A local address nothing listens on (for the daemon's TCP ingest).
-fn free_port() -> std::net::SocketAddr {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
 }
 
 /// Every frame in the closed segments, in order, as (index, passes).
@@ -357,7 +363,7 @@ fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
     let _open_stdin = child.stdin.take().unwrap();
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let mut d = Daemon { child, addr: String::new(), stderr: Default::default() };
+    let mut d = Daemon { child, addr: String::new(), ingest: None, stderr: Default::default() };
     sigterm(&mut d);
 
     let (watch, out) = dirs("term-stalls");
@@ -487,24 +493,21 @@ fn an_old_segment_closes_on_time_without_more_frames() {
     assert_eq!(segment_frames(&out).len(), 2);
 }
 
-/// The daemon with TCP ingest on a free port (and a 100-face base), plus `extra` flags, and a
-/// connection to that ingest.
+/// The daemon with TCP ingest on a port it chooses (and a 100-face base), plus `extra` flags,
+/// and a connection to that ingest.
 fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {
-    let port = free_port();
-    let mut args = vec!["--tcp".to_string(), port.to_string(), "--base-faces".into(), "100".into()];
-    args.extend(extra.iter().map(|a| a.to_string()));
-    let d = start(watch, out, &args.iter().map(String::as_str).collect::<Vec<_>>());
-    (d, ingest_socket(port))
+    let mut args = vec!["--tcp", "127.0.0.1:0", "--base-faces", "100"];
+    args.extend(extra);
+    let d = start(watch, out, &args);
+    let s = ingest_socket(&d);
+    (d, s)
 }
 
-/// Connects to the daemon's TCP ingest on `port`, retrying while it starts.
-fn ingest_socket(port: std::net::SocketAddr) -> TcpStream {
-    (0..50)
-        .find_map(|_| {
-            std::thread::sleep(Duration::from_millis(50));
-            TcpStream::connect(port).ok()
-        })
-        .expect("ingest socket")
+/// A connection to the daemon's TCP ingest, which is listening once its address is reported.
+/// (Tests used to pick a free port for it beforehand; another test's connection could take
+/// that port before the daemon bound it.)
+fn ingest_socket(d: &Daemon) -> TcpStream {
+    TcpStream::connect(d.ingest.expect("started with --tcp")).expect("ingest socket")
 }
 
 /// Sends `m` as one length-prefixed PLY frame.
@@ -619,16 +622,14 @@ fn ingest_connections_beyond_the_limit_are_closed() {
 #[test]
 fn ingest_goes_on_after_running_out_of_file_descriptors() {
     let (watch, out) = dirs("ingest-fds");
-    let port = free_port();
-    let port_s = port.to_string();
-    let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-ingest-connections", "1000"];
+    let extra = ["--tcp", "127.0.0.1:0", "--base-faces", "100", "--max-ingest-connections", "1000"];
     let mut d = start_with_fd_limit(&watch, &out, &extra, 48);
     // More connections than the daemon has descriptors for; the kernel queues the rest.
-    let conns: Vec<TcpStream> = (0..80).map(|_| ingest_socket(port)).collect();
+    let conns: Vec<TcpStream> = (0..80).map(|_| ingest_socket(&d)).collect();
     let log = d.stderr.clone();
     wait_for("a failed accept", Duration::from_secs(30), || log.lock().unwrap().contains("ingest accept failed"));
     drop(conns);
-    let mut s = ingest_socket(port);
+    let mut s = ingest_socket(&d);
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
     let addr = d.addr.clone();
     wait_for("the frame after the failures", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
@@ -645,12 +646,10 @@ fn ingest_goes_on_after_running_out_of_file_descriptors() {
 #[test]
 fn idle_http_connections_leave_the_coder_its_descriptors() {
     let (watch, out) = dirs("http-idle");
-    let port = free_port();
-    let port_s = port.to_string();
-    let extra = ["--tcp", &port_s, "--base-faces", "100", "--max-clients", "1"];
+    let extra = ["--tcp", "127.0.0.1:0", "--base-faces", "100", "--max-clients", "1"];
     let mut d = start_with_fd_limit(&watch, &out, &extra, 128);
     let mut idle: Vec<TcpStream> = (0..200).map(|_| TcpStream::connect(&d.addr).unwrap()).collect();
-    let mut s = ingest_socket(port);
+    let mut s = ingest_socket(&d);
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
     let log = d.stderr.clone();
     // Well before the idle connections' 10 s are up (a frame this small codes in milliseconds).
@@ -772,7 +771,7 @@ fn config_file_is_read_and_flags_override_it() {
     }
     let addr = line.trim().rsplit("http://").next().unwrap().to_string();
     wait_for("three frames", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 3);
-    let mut d = Daemon { child, addr, stderr: Default::default() };
+    let mut d = Daemon { child, addr, ingest: None, stderr: Default::default() };
     sigterm(&mut d);
     let frames = segment_frames(&out);
     assert_eq!(frames.len(), 3);

@@ -230,6 +230,19 @@ pub struct LiveFrame {
     pub arrived: Instant,
 }
 
+/// Prints the startup lines that tools and tests read for the ports: the relay's address
+/// first, then TCP ingest's when there is one (both are bound by then, so `:0` shows the port
+/// the system chose). One write, and a closed stdout is no error: the daemon does not need it.
+fn announce(relay: SocketAddr, tcp_ingest: Option<SocketAddr>) {
+    use std::io::Write;
+    let mut lines = format!("ztmesh serve: listening on http://{relay}\n");
+    if let Some(a) = tcp_ingest {
+        lines.push_str(&format!("ztmesh serve: TCP ingest on {a}\n"));
+    }
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(lines.as_bytes()).and_then(|()| out.flush());
+}
+
 /// Runs the daemon until `shutdown` resolves and the pipeline has drained.
 pub async fn run(
     cfg: ServeConfig,
@@ -242,8 +255,18 @@ pub async fn run(
     let listener =
         tokio::net::TcpListener::bind(cfg.listen).await.map_err(|e| Error::io(format!("listen {}", cfg.listen), e))?;
     let addr = listener.local_addr().map_err(|e| Error::io("listen", e))?;
-    // Tools and tests read this line to find the port.
-    println!("ztmesh serve: listening on http://{addr}");
+    // Bound before the startup lines, so that a port of 0 can be reported and a client that
+    // has read the lines finds every socket open.
+    let tcp_ingest = match cfg.tcp_ingest {
+        Some(a) => {
+            let l = tokio::net::TcpListener::bind(a).await.map_err(|e| Error::io(format!("ingest {a}"), e))?;
+            let bound = l.local_addr().map_err(|e| Error::io("ingest", e))?;
+            tracing::info!(addr = %bound, "TCP ingest");
+            Some((l, bound))
+        }
+        None => None,
+    };
+    announce(addr, tcp_ingest.as_ref().map(|(_, a)| *a));
     tracing::info!(%addr, out = %cfg.out_dir.display(), "serving");
     let (live_tx, _) = broadcast::channel::<Arc<LiveFrame>>(cfg.relay_buffer.max(1));
     let state = relay::RelayState {
@@ -283,9 +306,7 @@ pub async fn run(
             stop_rx.clone(),
         )));
     }
-    if let Some(a) = cfg.tcp_ingest {
-        let l = tokio::net::TcpListener::bind(a).await.map_err(|e| Error::io(format!("ingest {a}"), e))?;
-        tracing::info!(addr = %l.local_addr().map_err(|e| Error::io("ingest", e))?, "TCP ingest");
+    if let Some((l, _)) = tcp_ingest {
         sources.push(tokio::spawn(ingest::accept_framed(
             l,
             cfg.max_ingest_connections,
