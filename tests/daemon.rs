@@ -376,7 +376,10 @@ fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
     std::fs::write(out.join("segment_000099.ztm"), vec![7u8; 32 << 20]).unwrap();
     let mut client = TcpStream::connect(&addr).unwrap();
     write!(client, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    // The response has begun (so the relay is sending it) before the signal; the rest is
+    // never read.
+    client.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    assert_eq!(client.read(&mut [0u8; 1]).unwrap(), 1, "the segment's response starts");
     sigterm(&mut d);
     let log = d.stderr.lock().unwrap().clone();
     assert!(log.contains("dropping a frame still arriving"), "{log}");
