@@ -182,6 +182,10 @@ enum Command {
         /// as failed.
         #[arg(long, default_value_t = 256)]
         max_frame_mib: u32,
+        /// Seconds (1..=3600) a relay HTTP connection may make no progress before it is
+        /// closed: no request while one is awaited, or no bytes taken while a response is sent.
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
+        http_timeout_secs: u64,
         #[arg(long, default_value_t = 30)]
         fps: u32,
         /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
@@ -634,6 +638,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             max_clients,
             max_ingest_connections,
             max_frame_mib,
+            http_timeout_secs,
             fps,
             config,
             codec,
@@ -643,7 +648,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 (segment_frames, segment_seconds, in_flight, queue);
             let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
             let (mut max_clients, mut max_ingest_connections) = (max_clients, max_ingest_connections);
-            let mut max_frame_mib = max_frame_mib;
+            let (mut max_frame_mib, mut http_timeout_secs) = (max_frame_mib, http_timeout_secs);
             if let Some(path) = &config {
                 let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
                 let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
@@ -675,6 +680,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "max_clients" => max_clients = n()? as usize,
                         "max_ingest_connections" => max_ingest_connections = n()? as usize,
                         "max_frame_mib" => max_frame_mib = n()?.min(u32::MAX as i64) as u32,
+                        "http_timeout_secs" => http_timeout_secs = n()? as u64,
                         "fps" => fps = n()? as u32,
                         "levels" => codec.levels = n()? as u8,
                         "bitdepth" => codec.bitdepth = n()? as u8,
@@ -762,6 +768,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 return Err(Error::Config(format!("serve: max-frame-mib {max_frame_mib} is outside [1, {most}]")));
             }
             cfg.max_frame_bytes = max_frame_mib << 20;
+            cfg.http_timeout = std::time::Duration::from_secs(http_timeout_secs);
             cfg.fps = fps;
             cfg.encoder = codec.config()?;
             let rt = tokio::runtime::Builder::new_multi_thread()

@@ -666,6 +666,52 @@ fn idle_http_connections_leave_the_coder_its_descriptors() {
     assert_eq!(segment_frames(&out).len(), 1);
 }
 
+/// `--http-timeout-secs 1`: a kept-alive connection that sends no next request is closed, and
+/// so is one whose client takes none of a 32 MiB segment (before, both held their slots for
+/// ever); a live stream that only waits for frames stays open through a pause of 3 s and then
+/// gets the next frame.
+#[test]
+fn stalled_http_connections_are_closed_but_a_waiting_live_stream_is_not() {
+    let (watch, out) = dirs("http-timeout");
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--http-timeout-secs", "1"]);
+    let addr = d.addr.clone();
+    // A response read whole on a kept-alive connection, then nothing.
+    let mut kept = TcpStream::connect(&addr).unwrap();
+    write!(kept, "GET /segments HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") {
+        assert_eq!(kept.read(&mut byte).unwrap(), 1, "the response's headers");
+        head.push(byte[0]);
+    }
+    let head = String::from_utf8_lossy(&head).to_lowercase();
+    assert!(head.starts_with("http/1.1 200") && head.contains("content-length: 0"), "{head}");
+    // A live client, and a segment asked for and never read.
+    let mut live = TcpStream::connect(&addr).unwrap();
+    write!(live, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    live.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut got = vec![0u8; 64 << 10];
+    assert!(live.read(&mut got).unwrap() > 0, "the live stream's start");
+    std::fs::write(out.join("segment_000099.ztm"), vec![7u8; 32 << 20]).unwrap();
+    let mut stalled = TcpStream::connect(&addr).unwrap();
+    write!(stalled, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+
+    assert_closed_by_daemon(&kept, Duration::from_secs(20), "a kept-alive connection with no next request");
+    std::thread::sleep(Duration::from_secs(3));
+    // The stalled download was cut short: what arrived is less than the segment, then the end.
+    stalled.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut taken = Vec::new();
+    let r = stalled.read_to_end(&mut taken);
+    assert!(r.is_ok() || r.as_ref().is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionReset), "{r:?}");
+    assert!(!taken.is_empty() && taken.len() < 32 << 20, "{} bytes of the segment", taken.len());
+    // The live stream, idle for three timeouts, takes the next frame.
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    assert!(live.read(&mut got).unwrap() > 0, "the live stream goes on after the pause");
+    assert!(metric(&addr, "http_idle_closed_total") >= 2);
+    drop((s, live));
+    sigterm(&mut d);
+}
+
 /// A large frame followed by many small ones: while the large one is coded the small ones
 /// overtake it, and the mux must hold them back to keep frame order. It holds at most the
 /// reorder window's worth (before the window, every frame that arrived meanwhile: over 40 of

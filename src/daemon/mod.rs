@@ -70,6 +70,11 @@ pub struct ServeConfig {
     /// The largest frame taken from any source, in bytes; a larger one is counted as failed.
     /// Default and most: [`ingest::MAX_FRAME_BYTES`] (256 MiB).
     pub max_frame_bytes: u32,
+    /// How long a relay HTTP connection may make no progress before it is closed: no request
+    /// bytes while it waits for a request (the first one or the next on a kept-alive
+    /// connection), or no response bytes taken by a client while a response is being sent. A
+    /// live stream waiting for its next frame is not idle. Default: 10 s.
+    pub http_timeout: Duration,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,
 }
@@ -91,6 +96,7 @@ impl ServeConfig {
             max_clients: 256,
             max_ingest_connections: 16,
             max_frame_bytes: ingest::MAX_FRAME_BYTES,
+            http_timeout: relay::DEFAULT_HTTP_TIMEOUT,
             fps: 30,
         }
     }
@@ -116,6 +122,9 @@ impl ServeConfig {
         check("max-frame-bytes", self.max_frame_bytes as usize, ingest::MAX_FRAME_BYTES as usize)?;
         check("segment-frames", self.segments.frames as usize, 1 << 24)?;
         check("fps", self.fps as usize, 1000)?;
+        if !(Duration::from_secs(1)..=Duration::from_secs(3600)).contains(&self.http_timeout) {
+            return Err(Error::Config(format!("serve: http-timeout {:?} is outside [1 s, 3600 s]", self.http_timeout)));
+        }
         Ok(())
     }
 }
@@ -277,7 +286,12 @@ pub async fn run(
         slots: Arc::new(Semaphore::new(cfg.max_clients)),
     };
     let (server_stop_tx, server_stop_rx) = watch::channel(false);
-    let listener = relay::LimitedListener::new(listener, relay::http_connections(cfg.max_clients), stats.clone());
+    let listener = relay::LimitedListener::new(
+        listener,
+        relay::http_connections(cfg.max_clients),
+        cfg.http_timeout,
+        stats.clone(),
+    );
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
 
     // Ingest stops on shutdown, or when the mux cannot write (a full disk): then nothing taken

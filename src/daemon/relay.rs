@@ -23,9 +23,12 @@
 //!
 //! **Connections** ([`LimitedListener`]): at most [`http_connections`] are open at once (the
 //! live clients and [`SPARE_CONNECTIONS`] more for `/metrics` and `/segments`); beyond that
-//! new ones wait in the kernel's backlog until one closes. A connection that sends nothing for
-//! [`FIRST_REQUEST_TIMEOUT`] after it is accepted is closed. So idle or abandoned connections
-//! can neither take every file descriptor (the segment writer needs one per segment) nor hold
+//! new ones wait in the kernel's backlog until one closes. A connection that makes no progress
+//! for [`super::ServeConfig::http_timeout`] is closed ([`SlotStream`]): no request bytes while
+//! one is awaited (the first request, or the next one on a kept-alive connection), or no bytes
+//! taken by the client while a response is being written. A live stream waiting for its next
+//! frame is not idle (a capture may pause). So idle, abandoned or stalled connections can
+//! neither take every file descriptor (the segment writer needs one per segment) nor hold
 //! their slots for ever.
 
 use super::stats::Stats;
@@ -36,7 +39,7 @@ use crate::container::truncate::{self, Budget};
 use crate::container::ztm::{ZtmMuxer, sequence_payload};
 use axum::Router;
 use axum::body::Body;
-use axum::extract::{Path, State};
+use axum::extract::{ConnectInfo, Path, State};
 use axum::http::{HeaderMap, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -44,6 +47,7 @@ use bytes::Bytes;
 use std::path::PathBuf;
 use std::pin::Pin;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::sync::atomic::Ordering::Relaxed;
 use std::task::{Context, Poll};
 use std::time::Duration;
@@ -53,8 +57,8 @@ use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast, watch};
 /// HTTP connections allowed beyond the live clients, for `/metrics` and `/segments`.
 pub const SPARE_CONNECTIONS: usize = 64;
 
-/// How long an accepted connection may stay silent before its first bytes.
-pub const FIRST_REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
+/// [`super::ServeConfig::http_timeout`]'s default.
+pub const DEFAULT_HTTP_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The relay's HTTP connections at most: `max_clients` live clients and the spare ones.
 pub fn http_connections(max_clients: usize) -> usize {
@@ -67,13 +71,16 @@ pub fn http_connections(max_clients: usize) -> usize {
 pub struct LimitedListener {
     inner: tokio::net::TcpListener,
     slots: Arc<Semaphore>,
+    timeout: Duration,
     stats: Arc<Stats>,
     failures: AcceptFailures,
 }
 
 impl LimitedListener {
-    pub fn new(inner: tokio::net::TcpListener, slots: usize, stats: Arc<Stats>) -> LimitedListener {
-        LimitedListener { inner, slots: Arc::new(Semaphore::new(slots)), stats, failures: AcceptFailures::new("relay") }
+    /// `slots` connections at most, each closed after `timeout` without progress.
+    pub fn new(inner: tokio::net::TcpListener, slots: usize, timeout: Duration, stats: Arc<Stats>) -> LimitedListener {
+        let slots = Arc::new(Semaphore::new(slots));
+        LimitedListener { inner, slots, timeout, stats, failures: AcceptFailures::new("relay") }
     }
 }
 
@@ -88,9 +95,16 @@ impl axum::serve::Listener for LimitedListener {
                 Ok((io, addr)) => {
                     self.failures.accepted();
                     self.stats.http_connections.fetch_add(1, Relaxed);
-                    let first_bytes_by = Box::pin(tokio::time::sleep(FIRST_REQUEST_TIMEOUT));
-                    let stats = self.stats.clone();
-                    return (SlotStream { io, _slot: slot, stats, first_bytes_by: Some(first_bytes_by) }, addr);
+                    let stream = SlotStream {
+                        io,
+                        _slot: slot,
+                        stats: self.stats.clone(),
+                        timeout: self.timeout,
+                        deadline: Box::pin(tokio::time::sleep(self.timeout)),
+                        writing: false,
+                        live: Arc::default(),
+                    };
+                    return (stream, addr);
                 }
                 Err(e) => {
                     self.failures.failed(&e);
@@ -105,13 +119,65 @@ impl axum::serve::Listener for LimitedListener {
     }
 }
 
-/// An accepted connection holding its slot of the [`LimitedListener`].
+/// An accepted connection holding its slot of the [`LimitedListener`], closed (an I/O error
+/// of kind `TimedOut`, which ends hyper's connection) when it makes no progress for its
+/// timeout. The deadline moves on whenever bytes are read or written, and when a write starts
+/// after the previous one completed; so a connection times out after `timeout` of
+/// - waiting for request bytes, unless it is streaming live frames (then it waits for frames,
+///   which may pause as long as the capture does), or
+/// - a write that the client does not take (a full socket buffer: a client that stopped
+///   reading).
 pub struct SlotStream {
     io: tokio::net::TcpStream,
     _slot: OwnedSemaphorePermit,
     stats: Arc<Stats>,
-    /// Until the first bytes arrive: when the connection is closed if they have not.
-    first_bytes_by: Option<Pin<Box<tokio::time::Sleep>>>,
+    timeout: Duration,
+    deadline: Pin<Box<tokio::time::Sleep>>,
+    /// A write is waiting for the client (the last one returned `Pending`).
+    writing: bool,
+    /// Set while the connection carries a live stream ([`LiveConnection`]).
+    live: Arc<AtomicBool>,
+}
+
+impl SlotStream {
+    fn progressed(&mut self) {
+        let next = tokio::time::Instant::now() + self.timeout;
+        self.deadline.as_mut().reset(next);
+    }
+
+    /// Whether the deadline has passed (polling it arranges a wake-up for when it does).
+    fn expired(&mut self, cx: &mut Context<'_>) -> bool {
+        if self.deadline.as_mut().poll(cx).is_ready() {
+            self.stats.http_timeouts.fetch_add(1, Relaxed);
+            true
+        } else {
+            false
+        }
+    }
+
+    fn after_write(&mut self, cx: &mut Context<'_>, r: Poll<std::io::Result<usize>>) -> Poll<std::io::Result<usize>> {
+        match r {
+            Poll::Pending => {
+                self.writing = true;
+                if self.expired(cx) {
+                    return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
+                }
+            }
+            Poll::Ready(_) => {
+                self.writing = false;
+                self.progressed();
+            }
+        }
+        r
+    }
+
+    fn before_write(&mut self) {
+        if !self.writing {
+            // A new response, or more of one: the time it may take starts now, not at the
+            // last bytes sent (a live stream's previous frame, say).
+            self.progressed();
+        }
+    }
 }
 
 impl Drop for SlotStream {
@@ -124,15 +190,12 @@ impl AsyncRead for SlotStream {
     fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
         let before = buf.filled().len();
         let r = Pin::new(&mut self.io).poll_read(cx, buf);
-        if let Some(deadline) = self.first_bytes_by.as_mut() {
-            match r {
-                Poll::Ready(Ok(())) if buf.filled().len() > before => self.first_bytes_by = None,
-                Poll::Pending if deadline.as_mut().poll(cx).is_ready() => {
-                    self.stats.http_timeouts.fetch_add(1, Relaxed);
-                    return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
-                }
-                _ => {}
+        match r {
+            Poll::Ready(Ok(())) if buf.filled().len() > before => self.progressed(),
+            Poll::Pending if !self.live.load(Relaxed) && !self.writing && self.expired(cx) => {
+                return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
             }
+            _ => {}
         }
         r
     }
@@ -140,7 +203,9 @@ impl AsyncRead for SlotStream {
 
 impl AsyncWrite for SlotStream {
     fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
-        Pin::new(&mut self.io).poll_write(cx, buf)
+        self.before_write();
+        let r = Pin::new(&mut self.io).poll_write(cx, buf);
+        self.after_write(cx, r)
     }
 
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
@@ -156,11 +221,24 @@ impl AsyncWrite for SlotStream {
         cx: &mut Context<'_>,
         bufs: &[std::io::IoSlice<'_>],
     ) -> Poll<std::io::Result<usize>> {
-        Pin::new(&mut self.io).poll_write_vectored(cx, bufs)
+        self.before_write();
+        let r = Pin::new(&mut self.io).poll_write_vectored(cx, bufs);
+        self.after_write(cx, r)
     }
 
     fn is_write_vectored(&self) -> bool {
         self.io.is_write_vectored()
+    }
+}
+
+/// The connection's flag "carrying a live stream", handed to the `/live` handler through
+/// axum's connection info so that [`SlotStream`] does not time out a stream between frames.
+#[derive(Clone)]
+struct LiveConnection(Arc<AtomicBool>);
+
+impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, LimitedListener>> for LiveConnection {
+    fn connect_info(stream: axum::serve::IncomingStream<'_, LimitedListener>) -> Self {
+        LiveConnection(stream.io().live.clone())
     }
 }
 
@@ -191,7 +269,7 @@ pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Re
         .route("/segments/{name}", get(segment))
         .with_state(AppState { relay, stop: stop.clone() });
     let mut s = stop;
-    let _ = axum::serve(listener, app)
+    let _ = axum::serve(listener, app.into_make_service_with_connect_info::<LiveConnection>())
         .with_graceful_shutdown(async move {
             while !*s.borrow() {
                 if s.changed().await.is_err() {
@@ -235,16 +313,18 @@ struct ClientGuard {
     stats: Arc<Stats>,
     frames: u64,
     dropped: u64,
+    connection: LiveConnection,
 }
 
 impl Drop for ClientGuard {
     fn drop(&mut self) {
+        self.connection.0.store(false, Relaxed);
         self.stats.clients.fetch_sub(1, Relaxed);
         tracing::info!(frames = self.frames, dropped = self.dropped, "live client left");
     }
 }
 
-async fn live(State(app): State<AppState>, uri: Uri) -> Response {
+async fn live(State(app): State<AppState>, ConnectInfo(connection): ConnectInfo<LiveConnection>, uri: Uri) -> Response {
     let budget = match parse_budget(uri.query()) {
         Ok(b) => b,
         Err(e) => return (StatusCode::BAD_REQUEST, e).into_response(),
@@ -262,7 +342,8 @@ async fn live(State(app): State<AppState>, uri: Uri) -> Response {
     stats.clients.fetch_add(1, Relaxed);
     tracing::info!(?budget, "live client joined");
     let body = async_stream::stream! {
-        let mut client = ClientGuard { stats: stats.clone(), frames: 0, dropped: 0 };
+        connection.0.store(true, Relaxed);
+        let mut client = ClientGuard { stats: stats.clone(), frames: 0, dropped: 0, connection };
         let _slot = slot;
         yield Ok::<Bytes, std::io::Error>(Bytes::from(head));
         loop {

@@ -22,7 +22,8 @@ pub struct Stats {
     /// `--max-ingest-connections` were open.
     pub ingest_connections: AtomicU64,
     pub ingest_refused: AtomicU64,
-    /// Relay HTTP connections open, and those closed for sending nothing in time.
+    /// Relay HTTP connections open, and those closed for making no progress in time (no
+    /// request, or a response the client did not take).
     pub http_connections: AtomicU64,
     pub http_timeouts: AtomicU64,
     pub bytes_out: AtomicU64,
@@ -126,7 +127,7 @@ impl Stats {
         counter(
             &mut s,
             "http_idle_closed_total",
-            "Relay HTTP connections closed for sending no request in time.",
+            "Relay HTTP connections closed after --http-timeout-secs without a request or with a response not taken.",
             self.http_timeouts.load(Relaxed),
         );
         gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
