@@ -146,7 +146,12 @@ fn assert_closed_by_daemon(s: &TcpStream, within: Duration, what: &str) {
 
 /// Every frame in the closed segments, in order, as (index, passes).
 fn segment_frames(out: &Path) -> Vec<(u32, usize)> {
-    let mut names: Vec<PathBuf> = std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).collect();
+    // Everything in the output directory but the ingest journal.
+    let mut names: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap() != ztmesh::daemon::journal::JOURNAL_NAME)
+        .collect();
     names.sort();
     assert!(names.iter().all(|p| !p.to_str().unwrap().ends_with(".partial")), "no partial segment left: {names:?}");
     let mut frames = Vec::new();
@@ -475,6 +480,48 @@ fn a_restart_keeps_the_earlier_runs_segments() {
     assert_eq!(std::fs::read(out.join(".segment_000003.ztm.partial")).unwrap(), b"left by a crash");
     let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000004.ztm")).unwrap()).unwrap();
     assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
+}
+
+/// A restarted watcher takes only what the earlier run did not finish: the files whose frames
+/// are in its closed segments, and the malformed one it reported, are in the ingest journal
+/// and are not taken again (before, a restart took every file in the directory again), while
+/// a file rewritten under a finished name and a new file are.
+#[test]
+fn a_restarted_watcher_takes_only_what_the_earlier_run_did_not_finish() {
+    let (watch, out) = dirs("journal");
+    let write = |i: u32, m: ztmesh::Mesh| {
+        let bytes = ztmesh::mesh::to_bytes(&m, ztmesh::mesh::MeshFormat::Ply);
+        std::fs::write(watch.join(format!("frame_{i:04}.ply")), bytes).unwrap();
+    };
+    for i in 0..3 {
+        write(i, ztmesh::mesh::synth::remeshed_blob(2, i));
+    }
+    std::fs::write(watch.join("frame_0003.ply"), b"ply\nnot really").unwrap();
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let addr = d.addr.clone();
+    wait_for("three coded, one failed", Duration::from_secs(60), || {
+        metric(&addr, "frames_coded_total") == 3 && metric(&addr, "frames_failed_total") == 1
+    });
+    sigterm(&mut d);
+    let journal = std::fs::read_to_string(out.join(ztmesh::daemon::journal::JOURNAL_NAME)).unwrap();
+    assert_eq!(journal.lines().filter(|l| !l.starts_with('#')).count(), 4, "{journal}");
+
+    // Between the runs: frame 1 is written again (another mesh), frame 4 is new.
+    write(1, ztmesh::mesh::synth::remeshed_blob(3, 1));
+    write(4, ztmesh::mesh::synth::remeshed_blob(2, 4));
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let addr = d.addr.clone();
+    wait_for("two coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") >= 2);
+    // Time for several more scans, which must take nothing else.
+    std::thread::sleep(Duration::from_millis(1000));
+    assert_eq!((metric(&addr, "frames_in_total"), metric(&addr, "frames_failed_total")), (2, 0));
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(
+        log.contains("frame_0001.ply") && log.contains("frame_0004.ply") && !log.contains("frame_0000.ply"),
+        "{log}"
+    );
+    assert_eq!(segment_frames(&out).len(), 5);
 }
 
 /// `--segment-seconds 1` closes a segment a second after it opened even when no other frame
@@ -824,7 +871,8 @@ fn config_file_is_read_and_flags_override_it() {
     sigterm(&mut d);
     let frames = segment_frames(&out);
     assert_eq!(frames.len(), 3);
-    let segments = std::fs::read_dir(&out).unwrap().count();
+    let segments =
+        std::fs::read_dir(&out).unwrap().filter(|e| e.as_ref().unwrap().file_name() != "ingested.tsv").count();
     assert_eq!(segments, 2, "segment-frames = 2 from the file");
     // An unknown key is an error that names it.
     std::fs::write(&cfg, "bogus = 1\nout = \"x\"\n").unwrap();

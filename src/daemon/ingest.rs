@@ -9,6 +9,7 @@
 //! [`MAX_FRAME_BYTES`] ends the connection. At most `max_connections` TCP connections are read
 //! at once ([`accept_framed`]); one more is closed at once, logged and counted.
 
+use super::journal::{FileId, Finished};
 use super::stats::Stats;
 use super::{ACCEPT_RETRY, AcceptFailures};
 use crate::mesh::MeshFormat;
@@ -32,6 +33,8 @@ pub struct RawFrame {
     pub format: MeshFormat,
     pub bytes: Vec<u8>,
     pub arrived: Instant,
+    /// For a watched file, what the journal records once its frame is finished.
+    pub file: Option<FileId>,
 }
 
 /// The format of a mesh file from its first bytes.
@@ -65,10 +68,19 @@ fn frame_number(path: &Path) -> Option<u64> {
 pub struct DirState {
     taken: HashMap<PathBuf, u64>,
     seen: HashMap<PathBuf, (u64, SystemTime, Instant, u64)>,
+    /// Until the first scan: the files an earlier run finished (the journal's), by name, with
+    /// their size and time then.
+    finished: Finished,
     scan: u64,
 }
 
 impl DirState {
+    /// A watcher that resumes after an earlier run: a file in `finished` (by name, from the
+    /// [`super::journal::Journal`]) is not taken again if its size and time are unchanged.
+    pub fn resuming(finished: Finished) -> DirState {
+        DirState { finished, ..DirState::default() }
+    }
+
     /// Whether `path` was taken already (its size and time need not be looked up).
     pub fn is_taken(&self, path: &Path) -> bool {
         self.taken.contains_key(path)
@@ -93,6 +105,13 @@ impl DirState {
                 continue;
             }
             let Some((len, mtime)) = state else { continue };
+            if !self.finished.is_empty() {
+                let name = path.file_name().and_then(|n| n.to_str());
+                if name.and_then(|n| self.finished.get(n)) == Some(&(len, mtime)) {
+                    self.taken.insert(path, scan);
+                    continue;
+                }
+            }
             match self.seen.get_mut(&path) {
                 Some(e) if (e.0, e.1) == (len, mtime) => {
                     e.3 = scan;
@@ -107,6 +126,8 @@ impl DirState {
         }
         self.taken.retain(|_, at| *at == scan);
         self.seen.retain(|_, e| e.3 == scan);
+        // What the first scan did not list is gone; what it did is in `taken` or `seen` now.
+        self.finished = HashMap::new();
         ready.sort();
         ready
             .into_iter()
@@ -137,13 +158,13 @@ impl DirState {
 /// not yet sent are not taken.
 pub async fn watch_dir(
     dir: PathBuf,
+    mut state: DirState,
     settle: Duration,
     max_frame: u32,
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
-    let mut state = DirState::default();
     loop {
         if *stop.borrow() {
             return;
@@ -173,7 +194,7 @@ pub async fn watch_dir(
             listed_in = scan_started.elapsed();
             for path in settled {
                 let name = path.display().to_string();
-                let bytes = match read_frame_file(&path, max_frame).await {
+                let (bytes, file) = match read_frame_file(&path, max_frame).await {
                     Ok(b) => b,
                     Err(reason) => {
                         stats.frames_in.fetch_add(1, Relaxed);
@@ -183,7 +204,7 @@ pub async fn watch_dir(
                     }
                 };
                 let format = MeshFormat::from_path(&path).unwrap_or(MeshFormat::Obj);
-                let frame = RawFrame { name, format, bytes, arrived: Instant::now() };
+                let frame = RawFrame { name, format, bytes, arrived: Instant::now(), file };
                 tokio::select! {
                     sent = tx.send(frame) => if sent.is_err() { return },
                     _ = stop.changed() => return,
@@ -208,11 +229,17 @@ pub fn scan_interval(settle: Duration, listed_in: Duration) -> Duration {
 /// A settled frame file's bytes, or why it cannot be a frame: unreadable (a directory under a
 /// frame's name, no permission), or over `max_frame` bytes, which is checked before reading
 /// and again while reading (in case it grew).
-async fn read_frame_file(path: &Path, max_frame: u32) -> std::result::Result<Vec<u8>, String> {
+async fn read_frame_file(path: &Path, max_frame: u32) -> std::result::Result<(Vec<u8>, Option<FileId>), String> {
     let limit = max_frame as u64;
     let too_large = |n: u64| format!("{n} bytes is over the {limit}-byte frame limit");
     let file = tokio::fs::File::open(path).await.map_err(|e| format!("cannot open it: {e}"))?;
-    let len = file.metadata().await.map_err(|e| format!("cannot stat it: {e}"))?.len();
+    let meta = file.metadata().await.map_err(|e| format!("cannot stat it: {e}"))?;
+    let len = meta.len();
+    // The file as it was opened: the size and time the journal will match it by.
+    let id = match (path.file_name().and_then(|n| n.to_str()), meta.modified()) {
+        (Some(name), Ok(modified)) => Some(FileId { name: name.to_string(), len, modified }),
+        _ => None,
+    };
     if len > limit {
         return Err(too_large(len));
     }
@@ -221,7 +248,9 @@ async fn read_frame_file(path: &Path, max_frame: u32) -> std::result::Result<Vec
     if bytes.len() as u64 > limit {
         return Err(too_large(bytes.len() as u64));
     }
-    Ok(bytes)
+    // A file that changed while it was read is not journaled: the next run takes it again.
+    let id = id.filter(|_| bytes.len() as u64 == len);
+    Ok((bytes, id))
 }
 
 /// TCP ingest: accepts connections until `stop` fires and reads each one's frames
@@ -320,7 +349,13 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             failed("connection ended inside a frame");
             return;
         }
-        let frame = RawFrame { name: format!("{source}#{n}"), format: sniff(&bytes), bytes, arrived: Instant::now() };
+        let frame = RawFrame {
+            name: format!("{source}#{n}"),
+            format: sniff(&bytes),
+            bytes,
+            arrived: Instant::now(),
+            file: None,
+        };
         if tx.send(frame).await.is_err() {
             return;
         }
@@ -354,6 +389,25 @@ mod tests {
         growing[3] = file("f_11.ply", 2, 3);
         assert!(d.scan(growing.clone(), at(900), settle).is_empty());
         assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    /// Resuming: a file an earlier run finished is not taken if its size and time are those
+    /// the journal has; a changed one and an unknown one are. After the first scan the
+    /// journal's entries are dropped, so a finished name written again later is a new frame.
+    #[test]
+    fn resuming_skips_the_files_an_earlier_run_finished() {
+        let t = |s| SystemTime::UNIX_EPOCH + Duration::from_secs(s);
+        let finished = [("f_0.ply", (5, t(1))), ("f_1.ply", (5, t(1))), ("f_9.ply", (5, t(1)))];
+        let mut d = DirState::resuming(finished.into_iter().map(|(n, e)| (n.to_string(), e)).collect());
+        let (t0, settle) = (Instant::now(), Duration::from_millis(10));
+        let at = |ms| t0 + Duration::from_millis(ms);
+        let listing = vec![file("w/f_0.ply", 5, 1), file("w/f_1.ply", 6, 1), file("w/f_2.ply", 5, 1)];
+        assert!(d.scan(listing.clone(), at(0), settle).is_empty());
+        let got = d.scan(listing, at(20), settle);
+        assert_eq!(got, vec![PathBuf::from("w/f_1.ply"), PathBuf::from("w/f_2.ply")]);
+        assert!(d.finished.is_empty(), "f_9.ply was not listed: gone");
+        assert!(d.scan(vec![file("w/f_9.ply", 5, 1)], at(40), settle).is_empty());
+        assert_eq!(d.scan(vec![file("w/f_9.ply", 5, 1)], at(60), settle), vec![PathBuf::from("w/f_9.ply")]);
     }
 
     #[test]

@@ -19,6 +19,7 @@
 //! [`RELAY_SHUTDOWN_GRACE`].
 
 pub mod ingest;
+pub mod journal;
 pub mod relay;
 pub mod segment;
 pub mod stats;
@@ -183,6 +184,7 @@ struct Meta {
     seq: u64,
     name: String,
     arrived: Instant,
+    file: Option<journal::FileId>,
 }
 
 type Item<T> = (Meta, std::result::Result<T, String>);
@@ -261,6 +263,20 @@ pub async fn run(
     cfg.encoder.validate()?;
     let stats = Arc::new(Stats::default());
     let seq_info = sequence_info(&cfg.encoder, 0, (cfg.fps, 1));
+    // The watched files an earlier run finished are not taken again (journal.rs).
+    let (journal, finished) = match &cfg.watch {
+        Some(dir) => {
+            let (j, finished) = journal::Journal::resume(&cfg.out_dir, dir)?;
+            if !finished.is_empty() {
+                tracing::info!(
+                    files = finished.len(),
+                    "ingest journal: files an earlier run finished are not taken again"
+                );
+            }
+            (Some(j), finished)
+        }
+        None => (None, Default::default()),
+    };
     let listener =
         tokio::net::TcpListener::bind(cfg.listen).await.map_err(|e| Error::io(format!("listen {}", cfg.listen), e))?;
     let addr = listener.local_addr().map_err(|e| Error::io("listen", e))?;
@@ -303,6 +319,7 @@ pub async fn run(
     if let Some(dir) = &cfg.watch {
         sources.push(tokio::spawn(ingest::watch_dir(
             dir.clone(),
+            ingest::DirState::resuming(finished),
             cfg.settle,
             cfg.max_frame_bytes,
             stats.clone(),
@@ -363,7 +380,7 @@ pub async fn run(
                 std::sync::atomic::Ordering::Relaxed,
             );
             tracing::info!(seq, name = %raw.name, bytes = raw.bytes.len(), "frame in");
-            let meta = Meta { seq, name: raw.name.clone(), arrived: raw.arrived };
+            let meta = Meta { seq, name: raw.name.clone(), arrived: raw.arrived, file: raw.file.clone() };
             seq += 1;
             if parse_tx.send((meta, Ok(raw))).await.is_err() {
                 return;
@@ -392,6 +409,9 @@ pub async fn run(
 
     // Mux: back into frame order, then segments and the relay.
     let mut segments = SegmentWriter::new(&cfg.out_dir, seq_info, cfg.segments)?;
+    if let Some(j) = journal {
+        segments = segments.with_journal(j);
+    }
     let mut pending: BTreeMap<u64, Item<(FrameParts, usize)>> = BTreeMap::new();
     let mut next = 0u64;
     let mut index = 0u32;
@@ -423,7 +443,7 @@ pub async fn run(
             match out {
                 Ok((parts, bytes)) => {
                     let t = Instant::now();
-                    if let Err(e) = tokio::task::block_in_place(|| segments.write(index, &parts)) {
+                    if let Err(e) = tokio::task::block_in_place(|| segments.write(index, &parts, meta.file.clone())) {
                         tracing::error!(error = %e, "segment write failed; stopping");
                         first_error.get_or_insert(e);
                         break;
@@ -439,6 +459,9 @@ pub async fn run(
                 Err(reason) => {
                     stats.frames_failed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     tracing::warn!(name = %meta.name, reason = %reason, "malformed frame skipped");
+                    if let Some(file) = meta.file {
+                        tokio::task::block_in_place(|| segments.finished_without_frame(file));
+                    }
                 }
             }
         }

@@ -8,8 +8,10 @@
 //!
 //! Numbering continues after the highest segment already in the directory, finished or
 //! `.partial`, so a restarted daemon neither replaces the segments of an earlier run nor
-//! truncates what a crash left.
+//! truncates what a crash left. With a [`Journal`], the watched files whose frames a segment
+//! holds are journaled once it is closed, so a restarted watcher does not take them again.
 
+use super::journal::{FileId, Journal};
 use crate::bitstream::FrameParts;
 use crate::container::ztm::ZtmMuxer;
 use crate::container::{Muxer, SequenceInfo};
@@ -34,6 +36,8 @@ struct Open {
     path: PathBuf,
     frames: u32,
     opened: Instant,
+    /// The watched files of its frames, journaled when it closes.
+    files: Vec<FileId>,
 }
 
 /// Writes frames into rolling segments.
@@ -43,6 +47,7 @@ pub struct SegmentWriter {
     policy: SegmentPolicy,
     next: u32,
     open: Option<Open>,
+    journal: Option<Journal>,
     /// Final paths of the closed segments.
     pub closed: Vec<PathBuf>,
 }
@@ -54,11 +59,33 @@ impl SegmentWriter {
         if next > 0 {
             tracing::info!(dir = %dir.display(), next, "segments of an earlier run found; numbering after them");
         }
-        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next, open: None, closed: Vec::new() })
+        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next, open: None, journal: None, closed: Vec::new() })
+    }
+
+    /// Journals the watched files of the frames written from now on, as their segments close.
+    pub fn with_journal(mut self, journal: Journal) -> Self {
+        self.journal = Some(journal);
+        self
+    }
+
+    /// Journals a watched file that is finished without a frame (malformed: it was reported
+    /// and would be again).
+    pub fn finished_without_frame(&mut self, file: FileId) {
+        self.journal_files(&[file]);
+    }
+
+    fn journal_files(&mut self, files: &[FileId]) {
+        if let Some(j) = &mut self.journal
+            && let Err(e) = j.append(files)
+        {
+            // The frames are safe in their segment; a restart would only code them again.
+            tracing::warn!(error = %e, "ingest journal not written; a restart may take these files again");
+        }
     }
 
     /// Appends a frame, opening a segment if none is open and closing it when full or old.
-    pub fn write(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+    /// `file` is the watched file it came from, if any, to journal when the segment closes.
+    pub fn write(&mut self, index: u32, frame: &FrameParts, file: Option<FileId>) -> Result<()> {
         self.close_if_old()?;
         if self.open.is_none() {
             let name = format!("segment_{:06}.ztm", self.next);
@@ -66,11 +93,13 @@ impl SegmentWriter {
             let tmp = self.dir.join(format!(".{name}.partial"));
             let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
             let mux = ZtmMuxer::new(BufWriter::new(file), &self.seq, true)?;
-            self.open = Some(Open { mux, tmp, path: self.dir.join(name), frames: 0, opened: Instant::now() });
+            let path = self.dir.join(name);
+            self.open = Some(Open { mux, tmp, path, frames: 0, opened: Instant::now(), files: Vec::new() });
         }
         let o = self.open.as_mut().expect("opened above");
         o.mux.write_frame(index, frame)?;
         o.frames += 1;
+        o.files.extend(file);
         if o.frames >= self.policy.frames {
             self.close()?;
         }
@@ -103,6 +132,7 @@ impl SegmentWriter {
             let _ = d.sync_all();
         }
         self.closed.push(o.path.clone());
+        self.journal_files(&o.files);
         Ok(Some(o.path))
     }
 }
