@@ -223,7 +223,7 @@ fn one_frame(mesh: &ztmesh::Mesh, cfg: &EncoderConfig, curve: bool) -> FrameOut 
     let passes = (first..enc.pass_ends.len())
         .map(|k| {
             let dec = decode_frame(enc.truncated(k), &DecodeOptions::default()).expect("decode");
-            let m = compare(mesh, &dec.mesh, &metrics);
+            let m = compare(mesh, &dec.mesh, &metrics).expect("metrics");
             (enc.pass_ends[k] as f64 * 8.0, m.d1_psnr, m.d2_psnr)
         })
         .collect();

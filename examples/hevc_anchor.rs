@@ -235,7 +235,7 @@ fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path, points: bo
             for k in 1..=most {
                 if k <= passes {
                     let dec = ztmesh::decode_frame(enc.truncated(k), &Default::default()).expect("decode");
-                    d1 = compare(mesh, &dec.mesh, &metrics).d1_psnr;
+                    d1 = compare(mesh, &dec.mesh, &metrics).expect("metrics").d1_psnr;
                 }
                 ctx_rate[k - 1] += 8.0 * (enc.pass_ends[k.min(passes)] - start) as f64;
                 ctx_d1[k - 1] += d1 / meshes.len() as f64;
@@ -250,7 +250,9 @@ fn pass_curves(curves: &[(Setting, Vec<Mesh>)], q0: i32, work: &Path, points: bo
                 .iter()
                 .zip(frames_at_q)
                 .map(|(m, a)| {
-                    compare(m, &encode_analysis(a.clone(), None).expect("encode").reconstruction(), &metrics).d1_psnr
+                    compare(m, &encode_analysis(a.clone(), None).expect("encode").reconstruction(), &metrics)
+                        .expect("metrics")
+                        .d1_psnr
                 })
                 .sum();
             a_d1.push(d1 / meshes.len() as f64);

@@ -67,7 +67,7 @@ fn measure_budgets(coded: &[Coded], fractions: &[f64], d1: bool) -> Vec<Row> {
                 let psnr = *memo.entry((i, bytes.len())).or_insert_with(|| {
                     let d = decode_frame(&bytes, &DecodeOptions::default()).expect("cut decodes");
                     if d1 {
-                        ztmesh::metrics::compare(input, &d.mesh, &metrics).d1_psnr
+                        ztmesh::metrics::compare(input, &d.mesh, &metrics).expect("metrics").d1_psnr
                     } else {
                         vertex_psnr(&d.mesh, lossless)
                     }

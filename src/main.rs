@@ -592,7 +592,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 target: if exact { metrics::Target::Surface } else { metrics::Target::NearestSample },
                 peak,
             };
-            let r = metrics::compare(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg);
+            let r = metrics::compare(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg)?;
             let v = serde_json::json!({
                 "d1_psnr": r.d1_psnr, "d2_psnr": r.d2_psnr, "d1_mse": r.d1_mse, "d2_mse": r.d2_mse,
                 "hausdorff": r.hausdorff, "peak": r.peak,

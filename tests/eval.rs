@@ -71,7 +71,7 @@ fn rows_match_an_independent_encode() {
             base += parts.base.len() as u64 * 8;
             let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
             assert_eq!(dec.mesh, enc.reconstruction());
-            d1 += metrics::compare(&input, &dec.mesh, &cfg.metrics).d1_psnr / 3.0;
+            d1 += metrics::compare(&input, &dec.mesh, &cfg.metrics).expect("metrics").d1_psnr / 3.0;
         }
         let last = rows.last().unwrap();
         assert_eq!((last.total_bits, last.base_bits), (bits, base), "{}", rp.name);

@@ -95,7 +95,7 @@ fn every_shared_mesh_encodes_and_decodes() {
             if dec.mesh != enc.reconstruction() {
                 return Err("decoded mesh differs from the encoder's reconstruction".into());
             }
-            let psnr = ztmesh::metrics::compare(&m, &dec.mesh, &metrics).d1_psnr;
+            let psnr = ztmesh::metrics::compare(&m, &dec.mesh, &metrics).expect("metrics").d1_psnr;
             // A torn or misplaced surface scores far lower.
             if psnr < 50.0 {
                 return Err(format!("lossless D1 PSNR {psnr:.1} dB"));

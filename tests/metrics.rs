@@ -36,7 +36,7 @@ fn configs() -> [MetricsConfig; 3] {
 fn identical_meshes_have_zero_error() {
     let m = synth::blob(3, 0.4);
     for cfg in configs() {
-        let r = compare(&m, &m, &cfg);
+        let r = compare(&m, &m, &cfg).expect("metrics");
         // Exact closest points carry rounding (~1e-33); grid samples coincide exactly.
         assert!(r.d1_mse < 1e-24, "{cfg:?}: {}", r.d1_mse);
         assert!(r.d2_mse < 1e-24);
@@ -53,7 +53,7 @@ fn translated_plane_has_the_translation_as_error() {
     let d = 0.0005;
     let (a, b) = (plane(20, 0.0), plane(20, d));
     for cfg in configs() {
-        let r = compare(&a, &b, &cfg);
+        let r = compare(&a, &b, &cfg).expect("metrics");
         let want = psnr(d * d, 1.0);
         assert!((r.d1_mse - d * d).abs() < 1e-15, "{cfg:?}: {}", r.d1_mse);
         assert!((r.d2_mse - d * d).abs() < 1e-15, "{cfg:?}: D2 {}", r.d2_mse);
@@ -66,7 +66,7 @@ fn translated_plane_has_the_translation_as_error() {
     for p in &mut c.positions {
         p.x += 0.01;
     }
-    let r = compare(&a, &c, &MetricsConfig { target: Target::Surface, ..Default::default() });
+    let r = compare(&a, &c, &MetricsConfig { target: Target::Surface, ..Default::default() }).expect("metrics");
     assert!(r.d2_mse < 1e-20, "{}", r.d2_mse);
 }
 
@@ -81,7 +81,7 @@ fn scaled_sphere_error_is_the_radius_difference() {
     }
     let want = psnr(0.01f64.powi(2), 2.0);
     for (cfg, tol) in [(configs()[1], 0.05), (configs()[2], 0.05), (configs()[0], 0.3)] {
-        let r = compare(&a, &b, &cfg);
+        let r = compare(&a, &b, &cfg).expect("metrics");
         assert!((r.d1_psnr - want).abs() < tol, "{cfg:?}: D1 {} vs {want}", r.d1_psnr);
         assert!((r.d2_psnr - want).abs() < tol + 0.05, "{cfg:?}: D2 {} vs {want}", r.d2_psnr);
         assert!((r.hausdorff - 0.01).abs() < 0.002, "{cfg:?}: {}", r.hausdorff);
@@ -94,9 +94,36 @@ fn worse_direction_wins() {
     let a = plane(20, 0.0);
     let mut half = plane(20, 0.0);
     half.faces.truncate(half.faces.len() / 2);
-    let r = compare(&a, &half, &MetricsConfig { target: Target::Surface, ..Default::default() });
+    let r = compare(&a, &half, &MetricsConfig { target: Target::Surface, ..Default::default() }).expect("metrics");
     assert!(r.b_to_a.d1_mse < 1e-20);
     assert!(r.a_to_b.d1_mse > 1e-3);
     assert_eq!(r.d1_mse, r.a_to_b.d1_mse);
     assert!((r.hausdorff - 0.5).abs() < 0.03, "{}", r.hausdorff);
+}
+
+/// Where a metric would mean nothing it is an error, never a perfect score: a distorted mesh
+/// collapsed to a point (no grid samples: it once scored 99.99 dB), one with no faces, a
+/// bounding box beyond what a double holds, and a reference with no extent and no peak given.
+#[test]
+fn meaningless_comparisons_are_errors() {
+    let a = plane(4, 0.0);
+    let mut point = a.clone();
+    point.positions.iter_mut().for_each(|p| *p = DVec3::splat(0.5));
+    let mut no_faces = a.clone();
+    no_faces.faces.clear();
+    let mut huge = a.clone();
+    huge.positions[0].x = -1e308;
+    huge.positions[1].x = 1e308;
+    let cfg = MetricsConfig::default();
+    for (b, want) in [(&point, "no grid samples"), (&no_faces, "no faces"), (&huge, "not finite")] {
+        let e = compare(&a, b, &cfg).expect_err(want).to_string();
+        assert!(e.contains("distorted") && e.contains(want), "{e}");
+    }
+    let e = compare(&point, &a, &cfg).expect_err("a point as reference").to_string();
+    assert!(e.contains("peak"), "{e}");
+    // With a peak given, the point (0.5, 0.5, 0.5) as reference is measured: the plane's 5 × 5
+    // vertices are on average 0.125 + 0.125 + 0.25 (squared) from it, its corners √0.75.
+    let r = compare(&point, &a, &MetricsConfig { peak: Some(1.0), sampling: Sampling::Vertices, ..cfg }).unwrap();
+    assert!((r.b_to_a.d1_mse - 0.5).abs() < 1e-12 && (r.hausdorff - 0.75f64.sqrt()).abs() < 1e-12, "{r:?}");
+    assert!((r.d1_psnr - psnr(0.5, 1.0)).abs() < 1e-9, "{r:?}");
 }

@@ -32,7 +32,7 @@ fn byte_target_is_kept_and_reported_exactly() {
         // The frame decodes, to the encoder's reconstruction.
         let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
         assert_eq!(dec.mesh, enc.reconstruction());
-        sizes.push((bytes, compare(&m, &dec.mesh, &metric()).d1_psnr));
+        sizes.push((bytes, compare(&m, &dec.mesh, &metric()).expect("metrics").d1_psnr));
     }
     // More bytes buy quality until the front end's own error is all that is left (the blob at
     // these settings tops out near 57.6 dB at about 1.8 kB).
@@ -58,7 +58,7 @@ fn psnr_target_is_reached_with_the_metric_eval_uses() {
     for target in [50.0, 56.0] {
         let (enc, note) = encode_to_target(&m, &small(), RateTarget::D1Psnr(target), 0, &metric()).unwrap();
         let dec = decode_frame(&enc.bytes, &DecodeOptions::default()).unwrap();
-        let d1 = compare(&m, &dec.mesh, &metric()).d1_psnr;
+        let d1 = compare(&m, &dec.mesh, &metric()).expect("metrics").d1_psnr;
         assert!(note.met && d1 >= target, "{target}: D1 {d1}, {note:?}");
         assert!((note.achieved - d1).abs() < 1e-9, "the note is the decoded frame's D1");
         let bytes = container_bytes(&enc, 0).unwrap();

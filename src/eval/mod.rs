@@ -158,7 +158,7 @@ pub fn measure_frame(
         let t = Instant::now();
         let dec = decode_frame(enc.truncated(k), &DecodeOptions::default())?;
         let decode_ms = t.elapsed().as_secs_f64() * 1e3;
-        let m = metrics::compare(input, &dec.mesh, metrics_cfg);
+        let m = metrics::compare(input, &dec.mesh, metrics_cfg)?;
         let total_bits = frame_bytes(index, &parts, k) * 8;
         points.push(PassPoint {
             passes: k,
@@ -174,7 +174,7 @@ pub fn measure_frame(
     if points.is_empty() {
         // No pass at all (every coefficient zero): the base-only frame is the whole stream.
         let dec = decode_frame(&enc.bytes, &DecodeOptions::default())?;
-        let m = metrics::compare(input, &dec.mesh, metrics_cfg);
+        let m = metrics::compare(input, &dec.mesh, metrics_cfg)?;
         let total_bits = frame_bytes(index, &parts, 0) * 8;
         points.push(PassPoint {
             passes: 0,

@@ -16,6 +16,7 @@ pub mod bdrate;
 pub mod kdtree;
 pub mod sample;
 
+use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::remesh::bvh::Bvh;
 use glam::DVec3;
@@ -89,11 +90,38 @@ pub fn psnr(mse: f64, peak: f64) -> f64 {
     (10.0 * (3.0 * peak * peak / mse).log10()).min(PSNR_CLIP)
 }
 
-fn samples(m: &Mesh, cfg: &MetricsConfig, origin: DVec3, step: f64) -> Samples {
-    match cfg.sampling {
-        Sampling::Grid(_) => sample::grid_sample(m, origin, step),
+/// `what`'s samples; none is an error: a mesh with no samples would have no error to measure,
+/// and its PSNR would read as perfect.
+fn samples(m: &Mesh, what: &str, cfg: &MetricsConfig, origin: DVec3, step: f64) -> Result<Samples> {
+    let s = match cfg.sampling {
+        Sampling::Grid(_) => sample::grid_sample(m, origin, step)?,
         Sampling::Vertices => sample::vertex_samples(m),
+    };
+    if s.points.is_empty() {
+        return Err(metric_error(format!(
+            "the {what} mesh has no grid samples: its faces are too small for the grid or have no area"
+        )));
     }
+    Ok(s)
+}
+
+fn metric_error(what: String) -> Error {
+    Error::Mesh(format!("metrics: {what}"))
+}
+
+/// A mesh's bounding box, which must exist and be finite, and its faces, which must exist (the
+/// samples' normals and the exact distances come from them).
+fn checked_bounds(m: &Mesh, what: &str) -> Result<(DVec3, DVec3)> {
+    let (lo, hi) = m.bounds().ok_or_else(|| metric_error(format!("the {what} mesh has no vertices")))?;
+    if !(hi - lo).is_finite() {
+        return Err(metric_error(format!(
+            "the {what} mesh's bounding box is not finite (a coordinate is not finite, or they span more than a double holds)"
+        )));
+    }
+    if m.faces.is_empty() {
+        return Err(metric_error(format!("the {what} mesh has no faces")));
+    }
+    Ok((lo, hi))
 }
 
 fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Directional {
@@ -145,24 +173,39 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
 }
 
 /// Compares `b` (distorted) with `a` (reference), symmetrically.
-pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Metrics {
-    let (alo, ahi) = a.bounds().unwrap_or((DVec3::ZERO, DVec3::ZERO));
-    let (blo, bhi) = b.bounds().unwrap_or((alo, ahi));
+///
+/// Where the answer would mean nothing it is an error, never a perfect score: a mesh with no
+/// vertices, no faces or no grid samples (a reconstruction collapsed to a point once scored
+/// 99.99 dB), a bounding box that is not finite, a peak that is not positive and finite (a
+/// reference that is a single point needs a given peak), or more than
+/// [`sample::MAX_GRID_SAMPLES`] samples.
+pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Result<Metrics> {
+    let (alo, ahi) = checked_bounds(a, "reference")?;
+    let (blo, bhi) = checked_bounds(b, "distorted")?;
     let (lo, hi) = (alo.min(blo), ahi.max(bhi));
-    let range = (hi - lo).max_element().max(f64::MIN_POSITIVE);
+    let range = (hi - lo).max_element();
+    if !range.is_finite() {
+        return Err(metric_error("the two meshes together span more than a double holds".into()));
+    }
+    let range = range.max(f64::MIN_POSITIVE);
+    let peak = cfg.peak.unwrap_or_else(|| (ahi - alo).max_element());
+    if !(peak.is_finite() && peak > 0.0) {
+        return Err(metric_error(format!(
+            "the PSNR peak {peak} is not positive and finite (a reference with no extent needs a given peak)"
+        )));
+    }
     let grid = match cfg.sampling {
         Sampling::Grid(n) => n.max(2),
         Sampling::Vertices => 1024,
     };
     let step = range / (grid - 1) as f64;
-    let sa = samples(a, cfg, lo, step);
-    let sb = samples(b, cfg, lo, step);
+    let sa = samples(a, "reference", cfg, lo, step)?;
+    let sb = samples(b, "distorted", cfg, lo, step)?;
     let a_to_b = direction(&sa, &sb, b, cfg.target);
     let b_to_a = direction(&sb, &sa, a, cfg.target);
-    let peak = cfg.peak.unwrap_or_else(|| (ahi - alo).max_element());
     let d1_mse = a_to_b.d1_mse.max(b_to_a.d1_mse);
     let d2_mse = a_to_b.d2_mse.max(b_to_a.d2_mse);
-    Metrics {
+    Ok(Metrics {
         a_to_b,
         b_to_a,
         peak,
@@ -171,5 +214,5 @@ pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Metrics {
         d1_psnr: psnr(d1_mse, peak),
         d2_psnr: psnr(d2_mse, peak),
         hausdorff: a_to_b.max_distance.max(b_to_a.max_distance),
-    }
+    })
 }

@@ -5,8 +5,14 @@
 //! along the coordinate axis closest to its normal through the grid points its projection
 //! covers, and each hit is a sample with the face normal. Duplicate points are dropped.
 
+use crate::error::{Result, limit_error};
 use crate::mesh::Mesh;
 use glam::DVec3;
+
+/// Most samples [`grid_sample`] makes of one mesh (about 6 GiB with their normals): more than
+/// a closed surface of the largest grid, 4096 steps, needs. A mesh that would make more
+/// (layers of large faces over one another) is refused instead of filling memory.
+pub const MAX_GRID_SAMPLES: usize = 1 << 27;
 
 /// A sampled point cloud with per-point normals.
 #[derive(Clone, Debug, Default)]
@@ -16,8 +22,8 @@ pub struct Samples {
 }
 
 /// Grid sampling (see the module docs). `origin` and `step` fix the grid, so two meshes sampled
-/// with the same values share grid lines.
-pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
+/// with the same values share grid lines. More than [`MAX_GRID_SAMPLES`] is an error.
+pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Result<Samples> {
     let mut out = Samples::default();
     for f in &mesh.faces {
         let [a, b, c] = f.map(|v| mesh.positions[v as usize]);
@@ -51,6 +57,11 @@ pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
             continue;
         }
         for i in umin.ceil() as i64..=umax.floor() as i64 {
+            if out.points.len() > MAX_GRID_SAMPLES {
+                return limit_error(format!(
+                    "metrics: grid sampling makes more than {MAX_GRID_SAMPLES} samples of one mesh (use a coarser --grid)"
+                ));
+            }
             for j in vmin.ceil() as i64..=vmax.floor() as i64 {
                 let (x, y) = (i as f64, j as f64);
                 // Barycentric coordinates in the projection; inclusive edges.
@@ -83,7 +94,7 @@ pub fn grid_sample(mesh: &Mesh, origin: DVec3, step: f64) -> Samples {
     out.points.retain(|_| *k.next().expect("same length"));
     let mut k = keep.iter();
     out.normals.retain(|_| *k.next().expect("same length"));
-    out
+    Ok(out)
 }
 
 /// Every vertex as a sample, with area-weighted vertex normals (for meshes finer than the grid).

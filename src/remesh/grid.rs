@@ -30,6 +30,13 @@ impl GridTransform {
         let side = (hi - lo).max_element();
         let max = ((1u32 << bitdepth) - 1) as f64;
         let scale = if side > 0.0 { max / side } else { 1.0 };
+        // Finite coordinates can still span more than a double holds (±1e308), or so little
+        // that the scale overflows; either would turn every grid position into NaN.
+        if !(side.is_finite() && scale.is_finite()) {
+            return Err(crate::Error::Mesh(format!(
+                "the bounding box (largest side {side:e}) cannot be mapped to a {bitdepth}-bit grid"
+            )));
+        }
         Ok(GridTransform { origin: lo, scale, bitdepth })
     }
 
@@ -60,5 +67,27 @@ impl GridTransform {
     /// The mesh in grid coordinates (not rounded).
     pub fn mesh_to_grid(&self, mesh: &Mesh) -> Mesh {
         Mesh::new(mesh.positions.iter().map(|&p| self.to_grid(p)).collect(), mesh.faces.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Coordinates that are finite but span more than a double holds, or a span so small that
+    /// the scale overflows, are refused by name; before, every grid position was NaN and the
+    /// error came from the quantizer ("coefficient NaN … raise QP").
+    #[test]
+    fn boxes_that_cannot_map_to_the_grid_are_refused() {
+        let tri = |a: f64, b: f64| Mesh {
+            positions: vec![DVec3::new(a, 0.0, 0.0), DVec3::new(b, 0.0, 0.0), DVec3::new(0.0, b, 0.0)],
+            faces: vec![[0, 1, 2]],
+        };
+        for m in [tri(-1e308, 1e308), tri(0.0, 1e-320)] {
+            let e = GridTransform::fit(&m, 12).expect_err("refused").to_string();
+            assert!(e.contains("cannot be mapped"), "{e}");
+        }
+        let g = GridTransform::fit(&tri(-1.0, 1.0), 12).unwrap();
+        assert_eq!(g.to_grid(DVec3::new(1.0, 0.0, 0.0)).x, 4095.0);
     }
 }
