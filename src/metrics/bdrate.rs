@@ -23,9 +23,20 @@ pub enum Fit {
 /// Why a BD figure could not be computed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum BdError {
-    TooFewPoints { need: usize, have: usize },
+    TooFewPoints {
+        need: usize,
+        have: usize,
+    },
     NoOverlap,
     NotFinite,
+    /// Sorted by rate, a curve's PSNR must rise strictly from point to point, and no two
+    /// points may share a rate: otherwise neither rate nor PSNR is a function of the other,
+    /// and the integrals mean nothing (a falling curve once gave "BD-rate +0.00%").
+    NotIncreasing {
+        curve: &'static str,
+        rate: f64,
+        psnr: f64,
+    },
 }
 
 impl std::fmt::Display for BdError {
@@ -36,6 +47,10 @@ impl std::fmt::Display for BdError {
             }
             BdError::NoOverlap => write!(f, "bdrate: the curves share no range"),
             BdError::NotFinite => write!(f, "bdrate: a rate or PSNR is not finite and positive"),
+            BdError::NotIncreasing { curve, rate, psnr } => write!(
+                f,
+                "bdrate: the {curve} curve is not an RD curve: sorted by rate, its point ({rate}, {psnr} dB) has no more rate or no more PSNR than the one before"
+            ),
         }
     }
 }
@@ -134,11 +149,11 @@ fn pchip_integral(x: &[f64], y: &[f64], lo: f64, hi: f64) -> f64 {
     total
 }
 
-/// Mean over [lo, hi] of curve y(x) under the fit. Points are sorted by x first.
+/// Mean over [lo, hi] of curve y(x) under the fit. Points are sorted by x first (their x are
+/// distinct: [`check`]).
 fn mean_over(x: &[f64], y: &[f64], lo: f64, hi: f64, fit: Fit) -> f64 {
     let mut pts: Vec<(f64, f64)> = x.iter().copied().zip(y.iter().copied()).collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-    pts.dedup_by(|a, b| a.0 == b.0);
     let (xs, ys): (Vec<f64>, Vec<f64>) = pts.into_iter().unzip();
     let integral = match fit {
         Fit::Cubic => poly_integral(&polyfit3(&xs, &ys), lo, hi),
@@ -147,13 +162,18 @@ fn mean_over(x: &[f64], y: &[f64], lo: f64, hi: f64, fit: Fit) -> f64 {
     integral / (hi - lo)
 }
 
-fn check(rate: &[f64], psnr: &[f64], fit: Fit) -> Result<(), BdError> {
+fn check(curve: &'static str, rate: &[f64], psnr: &[f64], fit: Fit) -> Result<(), BdError> {
     let need = if fit == Fit::Cubic { 4 } else { 2 };
     if rate.len() < need || psnr.len() != rate.len() {
         return Err(BdError::TooFewPoints { need, have: rate.len().min(psnr.len()) });
     }
     if rate.iter().chain(psnr).any(|v| !v.is_finite()) || rate.iter().any(|&r| r <= 0.0) {
         return Err(BdError::NotFinite);
+    }
+    let mut pts: Vec<(f64, f64)> = rate.iter().copied().zip(psnr.iter().copied()).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    if let Some(w) = pts.windows(2).find(|w| w[1].0 <= w[0].0 || w[1].1 <= w[0].1) {
+        return Err(BdError::NotIncreasing { curve, rate: w[1].0, psnr: w[1].1 });
     }
     Ok(())
 }
@@ -173,8 +193,8 @@ fn log_rates(
     test_psnr: &[f64],
     fit: Fit,
 ) -> Result<(Vec<f64>, Vec<f64>), BdError> {
-    check(anchor_rate, anchor_psnr, fit)?;
-    check(test_rate, test_psnr, fit)?;
+    check("anchor", anchor_rate, anchor_psnr, fit)?;
+    check("test", test_rate, test_psnr, fit)?;
     let log = |r: &[f64]| r.iter().map(|x| x.log10()).collect::<Vec<f64>>();
     Ok((log(anchor_rate), log(test_rate)))
 }
@@ -323,5 +343,23 @@ mod tests {
         let far: Vec<f64> = p.iter().map(|x| x + 100.0).collect();
         assert_eq!(bd_rate(&r, &p, &r, &far, Fit::Pchip), Err(BdError::NoOverlap));
         assert_eq!(bd_rate(&[0.0, 1.0], &[1.0, 2.0], &r, &p, Fit::Pchip), Err(BdError::NotFinite));
+        // Not RD curves: PSNR falling with rate, flat, or two PSNRs at one rate (each gave a
+        // number before: +0.00%, or −21.39% from whichever duplicate came first).
+        let falling: Vec<f64> = p.iter().rev().copied().collect();
+        let flat = vec![35.0; p.len()];
+        let mut dup = r.clone();
+        dup[1] = dup[0];
+        for (tr, tp) in [(&r, &falling), (&r, &flat), (&dup, &p)] {
+            for fit in [Fit::Cubic, Fit::Pchip] {
+                let e = bd_rate(&r, &p, tr, tp, fit).unwrap_err();
+                assert!(matches!(e, BdError::NotIncreasing { curve: "test", .. }), "{e:?}");
+                assert!(matches!(bd_psnr(tr, tp, &r, &p, fit), Err(BdError::NotIncreasing { curve: "anchor", .. })));
+            }
+        }
+        // Points in any order are sorted first.
+        let (mut rr, mut pr) = (r.clone(), p.clone());
+        rr.reverse();
+        pr.reverse();
+        assert!(bd_rate(&r, &p, &rr, &pr, Fit::Pchip).unwrap().abs() < 1e-12);
     }
 }
