@@ -81,6 +81,8 @@ pub fn expand_inputs(input: &Path) -> Result<Vec<PathBuf>> {
             }
         }
     } else {
+        // One mesh: a missing or unreadable one is reported now, before any work is planned.
+        std::fs::metadata(input).map_err(|e| Error::io(input, e))?;
         return Ok(vec![input.to_path_buf()]);
     }
     frames.sort();
@@ -100,6 +102,12 @@ mod tests {
         assert_eq!(format_pattern(Path::new("d/f%d.obj"), 12).unwrap(), PathBuf::from("d/f12.obj"));
         assert!(format_pattern(Path::new("a%s.ply"), 1).is_err());
         assert!(format_pattern(Path::new("a%d%d.ply"), 1).is_err());
+    }
+
+    #[test]
+    fn a_missing_single_mesh_is_an_io_error_naming_it() {
+        let e = expand_inputs(Path::new("no/such/mesh.ply")).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }) && e.to_string().starts_with("no/such/mesh.ply: "), "{e}");
     }
 
     #[test]
