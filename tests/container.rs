@@ -134,6 +134,11 @@ fn corrupted_pass_is_reported_its_frame_keeps_earlier_passes_and_decoding_resume
     assert!(!v.is_clean());
     let f1 = &v.frames[1];
     assert!(f1.issues.iter().any(|s| s.contains("CRC mismatch")), "{:?}", f1.issues);
+    // One issue for the damaged chunk, with what was skipped to the next one: not one per
+    // false sync marker inside it.
+    let container: Vec<_> = f1.issues.iter().filter(|s| s.starts_with("container:")).collect();
+    let skipped = format!("; {} bytes skipped to the next chunk", end - start);
+    assert!(container.len() == 1 && container[0].ends_with(&skipped), "{:?}", f1.issues);
     assert_eq!(f1.passes, 2, "frame 1 decodes from the passes before the damaged one");
     assert!(f1.decodes);
     assert_eq!(v.frames[2].passes as usize, frames[2].passes.len(), "frame 2 is untouched");

@@ -263,6 +263,10 @@ pub struct ZtmDemuxer<R: Read> {
     lost: Option<u32>,
     ready: VecDeque<DemuxedFrame>,
     issues: Vec<String>,
+    /// While damage is being skipped: what the first damaged chunk was, and the bytes skipped
+    /// so far. One issue per damaged stretch, not one per false start: a damaged pass used to
+    /// give a "no sync marker" line for every 0xA5 byte in it.
+    skipping: Option<(String, usize)>,
 }
 
 impl<R: Read> ZtmDemuxer<R> {
@@ -289,6 +293,7 @@ impl<R: Read> ZtmDemuxer<R> {
             lost: None,
             ready: VecDeque::new(),
             issues: Vec::new(),
+            skipping: None,
         }
     }
 
@@ -311,6 +316,13 @@ impl<R: Read> ZtmDemuxer<R> {
             self.eof = true;
         }
         Ok(())
+    }
+
+    /// Reports the damaged stretch being skipped, if any, as one issue.
+    fn end_skip(&mut self) {
+        if let Some((what, n)) = self.skipping.take() {
+            self.note(format!("{what}; {n} bytes skipped to the next chunk"));
+        }
     }
 
     fn note(&mut self, what: String) {
@@ -438,6 +450,7 @@ impl<R: Read> ZtmDemuxer<R> {
         }
         if self.pos == self.buf.len() {
             if self.eof {
+                self.end_skip();
                 return Ok(false);
             }
             self.fill()?;
@@ -454,18 +467,23 @@ impl<R: Read> ZtmDemuxer<R> {
                 return Ok(true);
             }
             Parsed::Incomplete => {
+                self.end_skip();
                 let rest = self.buf.len() - self.pos;
                 let skip = self.buf[self.pos + 1..].iter().position(|&b| b == chunk::SYNC[0]).map_or(rest, |p| p + 1);
                 self.note(format!("stream ends inside a chunk: {skip} bytes of an incomplete chunk ignored"));
                 (skip, None)
             }
             Parsed::Corrupt { skip, what } => {
-                self.note(what);
+                match &mut self.skipping {
+                    Some((_, n)) => *n += skip,
+                    None => self.skipping = Some((what, skip)),
+                }
                 (skip, None)
             }
         };
         self.pos += consumed;
         if let Some((kind, frame, pass, payload)) = outcome {
+            self.end_skip();
             self.handle(chunk::Chunk { kind, frame, pass, payload: &payload });
         }
         Ok(true)
