@@ -537,7 +537,9 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
         }
         Command::Verify { input } => {
-            let v = sequence::verify(read(&input)?)?;
+            let bytes = read(&input)?;
+            let glb = bytes.starts_with(b"glTF");
+            let v = sequence::verify(bytes)?;
             for f in &v.frames {
                 let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
                 let total = f.total_passes.map_or("?".to_string(), |t| t.to_string());
@@ -551,6 +553,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             }
             let bad = v.frames.iter().filter(|f| !f.issues.is_empty() || !f.decodes).count();
             out!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
+            if glb {
+                // Not a clean bill of health: there was nothing to check the bytes against.
+                out!("note: a GLB carriage has no CRCs (spec §12): only damage that stops a frame decoding is found");
+            }
             if !v.is_clean() {
                 return Err(Error::Decode(format!("{}: damaged", input.display())));
             }

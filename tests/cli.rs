@@ -29,6 +29,9 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(ok, "{log}");
     let v: serde_json::Value = serde_json::from_str(&log).unwrap();
     assert!(v["frames"].as_array().unwrap().iter().all(|f| f["passes"] == 2), "{v}");
+    // GLB carries no CRCs, and verify says so rather than give a clean bill.
+    let (ok, log) = ztmesh(&["verify", &p("s.glb")]);
+    assert!(ok && log.contains("0 with damage") && log.contains("no CRCs"), "{log}");
     for stream in ["t.ztm", "s.glb"] {
         let (ok, log) = ztmesh(&["decode", &p(stream), "-o", &p("out_%02d.obj")]);
         assert!(ok, "{log}");
