@@ -674,6 +674,10 @@ fn ingest_goes_on_after_running_out_of_file_descriptors() {
     let (watch, out) = dirs("ingest-fds");
     let extra = ["--tcp", "127.0.0.1:0", "--base-faces", "100", "--max-ingest-connections", "1000"];
     let mut d = start_with_fd_limit(&watch, &out, &extra, 48);
+    // /metrics shows the daemon's own descriptor limit and use.
+    let text = String::from_utf8(http_get(&d.addr, "/metrics")).unwrap();
+    assert!(text.lines().any(|l| l == "process_max_fds 48"), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("process_open_fds ")), "{text}");
     // More connections than the daemon has descriptors for; the kernel queues the rest.
     let conns: Vec<TcpStream> = (0..80).map(|_| ingest_socket(&d)).collect();
     let log = d.stderr.clone();

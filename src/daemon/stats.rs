@@ -184,7 +184,35 @@ impl Stats {
             let v = self.latency_quantile_us(q).unwrap_or(0.0) as u64;
             gauge(&mut s, &format!("latency_{name}_microseconds"), "Latency quantile (histogram bucket bound).", v);
         }
+        process_metrics(&mut s);
         s
+    }
+}
+
+/// The process's resident memory and file descriptors, under the names Prometheus's own
+/// process collectors use, so that "memory flat over time" and "descriptors left for the
+/// segment writer" can be watched where the daemon runs. From `/proc` (Linux); absent where
+/// it cannot be read.
+fn process_metrics(s: &mut String) {
+    let mut gauge = |name: &str, help: &str, v: u64| {
+        let _ = writeln!(s, "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}");
+    };
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kib =
+        status.lines().find_map(|l| l.strip_prefix("VmRSS:")?.trim().strip_suffix("kB")?.trim().parse::<u64>().ok());
+    if let Some(kib) = kib {
+        gauge("process_resident_memory_bytes", "Resident memory size in bytes.", kib * 1024);
+    }
+    if let Ok(fds) = std::fs::read_dir("/proc/self/fd") {
+        gauge("process_open_fds", "Number of open file descriptors.", fds.count() as u64);
+    }
+    let limits = std::fs::read_to_string("/proc/self/limits").unwrap_or_default();
+    let max = limits
+        .lines()
+        .find(|l| l.starts_with("Max open files"))
+        .and_then(|l| l.split_whitespace().nth(3)?.parse().ok());
+    if let Some(max) = max {
+        gauge("process_max_fds", "Maximum number of open file descriptors.", max);
     }
 }
 
@@ -204,5 +232,12 @@ mod tests {
         let text = st.render();
         assert!(text.contains("ztmesh_latency_seconds_bucket{le=\"+Inf\"} 10"), "{text}");
         assert!(text.contains("ztmesh_latency_p50_microseconds 5656"), "{text}");
+        // This process's own memory and descriptors (a test binary has a few MiB and fds 0-2).
+        let value = |name: &str| -> u64 {
+            text.lines().find_map(|l| l.strip_prefix(&format!("{name} "))?.parse().ok()).unwrap_or(0)
+        };
+        assert!(value("process_resident_memory_bytes") > 1 << 20, "{text}");
+        let (open, max) = (value("process_open_fds"), value("process_max_fds"));
+        assert!(open >= 3 && max >= open, "{open} of {max}");
     }
 }
