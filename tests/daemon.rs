@@ -482,6 +482,36 @@ fn a_restart_keeps_the_earlier_runs_segments() {
     assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
 }
 
+/// A frame written slowly is not overtaken by the next one, written whole meanwhile: the
+/// watcher holds the settled later file back until the earlier one settles (before, the later
+/// frame was taken first and the stream was out of order).
+#[test]
+fn a_slowly_written_frame_is_not_overtaken_by_the_next() {
+    let (watch, out) = dirs("order");
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let bytes = |i| ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+    let (first, second) = (bytes(0), bytes(1));
+    let mut f = std::fs::File::create(watch.join("frame_0000.ply")).unwrap();
+    let pieces: Vec<&[u8]> = first.chunks(first.len() / 10 + 1).collect();
+    f.write_all(pieces[0]).unwrap();
+    f.flush().unwrap();
+    std::fs::write(watch.join("frame_0001.ply"), &second).unwrap();
+    // Ten pieces 100 ms apart: well inside the 150 ms settle time each, 1 s in all.
+    for piece in &pieces[1..] {
+        std::thread::sleep(Duration::from_millis(100));
+        f.write_all(piece).unwrap();
+        f.flush().unwrap();
+    }
+    drop(f);
+    let addr = d.addr.clone();
+    wait_for("both coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    let taken: Vec<&str> = log.lines().filter(|l| l.contains("frame in")).collect();
+    assert!(taken.len() == 2 && taken[0].contains("frame_0000") && taken[1].contains("frame_0001"), "{log}");
+    assert_eq!(segment_frames(&out).len(), 2);
+}
+
 /// A restarted watcher takes only what the earlier run did not finish: the files whose frames
 /// are in its closed segments, and the malformed one it reported, are in the ingest journal
 /// and are not taken again (before, a restart took every file in the directory again), while

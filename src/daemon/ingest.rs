@@ -57,6 +57,24 @@ fn frame_number(path: &Path) -> Option<u64> {
     digits.chars().rev().collect::<String>().parse().ok()
 }
 
+/// How long a settled frame file waits for a lower-numbered one that is still being written:
+/// frames are taken in numeric order unless an earlier one takes longer than this to settle
+/// (a writer that stalled), so that one slow file cannot hold the stream for ever.
+pub const ORDER_HOLD: Duration = Duration::from_secs(10);
+
+/// A frame file not taken yet.
+#[derive(Debug)]
+struct Pending {
+    number: u64,
+    len: u64,
+    mtime: SystemTime,
+    /// Since when its size and time have been what they are.
+    unchanged_since: Instant,
+    first_seen: Instant,
+    /// The latest scan that listed it.
+    scan: u64,
+}
+
 /// What the directory watcher knows between scans: the files it has taken, and for the others
 /// their size and modification time and since when they have been unchanged.
 ///
@@ -67,7 +85,7 @@ fn frame_number(path: &Path) -> Option<u64> {
 #[derive(Debug, Default)]
 pub struct DirState {
     taken: HashMap<PathBuf, u64>,
-    seen: HashMap<PathBuf, (u64, SystemTime, Instant, u64)>,
+    seen: HashMap<PathBuf, Pending>,
     /// Until the first scan: the files an earlier run finished (the journal's), by name, with
     /// their size and time then.
     finished: Finished,
@@ -88,7 +106,9 @@ impl DirState {
 
     /// One scan's listing: every frame-named file with its size and modification time (`None`
     /// for a file already taken), at `now`. Returns the files that have been unchanged for
-    /// `settle` and are not taken yet, in numeric order, and marks them taken.
+    /// `settle` and are not taken yet, in numeric order, and marks them taken. A settled file
+    /// numbered above one that is still changing stays back, for up to [`ORDER_HOLD`] after the
+    /// earlier one was first seen, so that a slowly written frame is not overtaken.
     pub fn scan(
         &mut self,
         listing: impl IntoIterator<Item = (PathBuf, Option<(u64, SystemTime)>)>,
@@ -113,21 +133,31 @@ impl DirState {
                 }
             }
             match self.seen.get_mut(&path) {
-                Some(e) if (e.0, e.1) == (len, mtime) => {
-                    e.3 = scan;
-                    if now.duration_since(e.2) >= settle {
+                Some(e) if (e.len, e.mtime) == (len, mtime) => {
+                    e.scan = scan;
+                    if now.duration_since(e.unchanged_since) >= settle {
                         ready.push((n, path));
                     }
                 }
-                _ => {
-                    self.seen.insert(path, (len, mtime, now, scan));
+                Some(e) => (e.len, e.mtime, e.unchanged_since, e.scan) = (len, mtime, now, scan),
+                None => {
+                    let p = Pending { number: n, len, mtime, unchanged_since: now, first_seen: now, scan };
+                    self.seen.insert(path, p);
                 }
             }
         }
         self.taken.retain(|_, at| *at == scan);
-        self.seen.retain(|_, e| e.3 == scan);
+        self.seen.retain(|_, e| e.scan == scan);
         // What the first scan did not list is gone; what it did is in `taken` or `seen` now.
         self.finished = HashMap::new();
+        // The lowest-numbered file still being written, unless it has been for too long.
+        let hold = self
+            .seen
+            .values()
+            .filter(|e| now.duration_since(e.unchanged_since) < settle && now.duration_since(e.first_seen) < ORDER_HOLD)
+            .map(|e| e.number)
+            .min();
+        ready.retain(|(n, _)| hold.is_none_or(|h| *n < h));
         ready.sort();
         ready
             .into_iter()
@@ -149,9 +179,8 @@ impl DirState {
     }
 }
 
-/// Watches `dir` until `stop` fires, sending complete frame files in numeric order (among the
-/// files that settle in the same scan: a file still being written when a later-numbered one
-/// settles is taken after it).
+/// Watches `dir` until `stop` fires, sending complete frame files in numeric order (a settled
+/// file waits for a lower-numbered one still being written, up to [`ORDER_HOLD`]).
 ///
 /// A file that cannot be read, or is larger than `max_frame` bytes, is logged with the reason
 /// and counted as a frame taken and failed. Shutdown stops the scan at the next file: the files
@@ -389,6 +418,31 @@ mod tests {
         growing[3] = file("f_11.ply", 2, 3);
         assert!(d.scan(growing.clone(), at(900), settle).is_empty());
         assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    /// A settled file waits for a lower-numbered one still being written (before, f_2 went
+    /// first and the stream's frames were out of order), but not for longer than ORDER_HOLD.
+    #[test]
+    fn a_settled_frame_waits_for_an_earlier_one_still_being_written() {
+        let (mut d, t0, settle) = (DirState::default(), Instant::now(), Duration::from_millis(200));
+        let at = |ms| t0 + Duration::from_millis(ms);
+        // f_1 grows by one byte per scan until 1000 ms; f_2 is complete from the start.
+        let listing = |ms: u64| vec![file("f_1.ply", 1 + ms.min(1000) / 100, 1), file("f_2.ply", 9, 1)];
+        for ms in (0..=1000).step_by(100) {
+            assert!(d.scan(listing(ms), at(ms), settle).is_empty(), "{ms} ms: f_2 waits for f_1");
+        }
+        assert!(d.scan(listing(1100), at(1100), settle).is_empty());
+        assert_eq!(d.scan(listing(1200), at(1200), settle), vec![PathBuf::from("f_1.ply"), PathBuf::from("f_2.ply")]);
+        // A file that never stops changing holds the later ones for ORDER_HOLD only.
+        let mut d = DirState::default();
+        let hold = ORDER_HOLD.as_millis() as u64;
+        let listing = |ms: u64| vec![file("f_1.ply", ms, 1), file("f_2.ply", 9, 1)];
+        let mut ms = 0;
+        while ms < hold {
+            assert!(d.scan(listing(ms), at(ms), settle).is_empty(), "{ms} ms");
+            ms += 100;
+        }
+        assert_eq!(d.scan(listing(ms), at(ms), settle), vec![PathBuf::from("f_2.ply")]);
     }
 
     /// Resuming: a file an earlier run finished is not taken if its size and time are those
