@@ -276,7 +276,8 @@ fn sigterm_mid_stream_loses_no_frame_taken() {
 }
 
 /// A second SIGTERM while the daemon drains a large frame ends it at once, with status 1 (a
-/// single SIGTERM waits for the frame: the tests above).
+/// single SIGTERM waits for the frame: the tests above). `/health` is 200 before the first
+/// signal and 503 during the drain.
 #[test]
 fn a_second_sigterm_ends_the_drain_at_once() {
     let (watch, out) = dirs("term-twice");
@@ -284,10 +285,17 @@ fn a_second_sigterm_ends_the_drain_at_once() {
     send_frame(&mut s, &ztmesh::mesh::synth::blob(7, 0.0));
     let log = d.stderr.clone();
     wait_for("the large frame taken", Duration::from_secs(60), || log.lock().unwrap().contains("frame in"));
+    let (status, _, body) = http_raw(&d.addr, "/health", "");
+    assert_eq!((status, body), (200, b"ok\n".to_vec()));
     let pid = d.child.id().to_string();
-    for _ in 0..2 {
+    for signal in 0..2 {
         assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
         std::thread::sleep(Duration::from_millis(300));
+        if signal == 0 {
+            // Draining: a load balancer should send no new viewers.
+            let (status, _, body) = http_raw(&d.addr, "/health", "");
+            assert_eq!((status, body), (503, b"draining\n".to_vec()));
+        }
     }
     let status = wait_exit(&mut d.child, "the daemon did not exit");
     let log = log.lock().unwrap().clone();

@@ -293,6 +293,10 @@ pub async fn run(
     };
     announce(addr, tcp_ingest.as_ref().map(|(_, a)| *a));
     tracing::info!(%addr, out = %cfg.out_dir.display(), "serving");
+    // Ingest stops on shutdown, or when the mux cannot write (a full disk): then nothing taken
+    // in could be kept. `/health` reports it too.
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let stop_tx = Arc::new(stop_tx);
     let (live_tx, _) = broadcast::channel::<Arc<LiveFrame>>(cfg.relay_buffer.max(1));
     let state = relay::RelayState {
         live: live_tx.clone(),
@@ -300,6 +304,7 @@ pub async fn run(
         seq: seq_info.clone(),
         segments: cfg.out_dir.clone(),
         slots: Arc::new(Semaphore::new(cfg.max_clients)),
+        ingest_stopped: stop_rx.clone(),
     };
     let (server_stop_tx, server_stop_rx) = watch::channel(false);
     let listener = relay::LimitedListener::new(
@@ -310,10 +315,6 @@ pub async fn run(
     );
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
 
-    // Ingest stops on shutdown, or when the mux cannot write (a full disk): then nothing taken
-    // in could be kept.
-    let (stop_tx, stop_rx) = watch::channel(false);
-    let stop_tx = Arc::new(stop_tx);
     let (raw_tx, mut raw_rx) = mpsc::channel::<RawFrame>(cfg.queue.max(1));
     let mut sources = Vec::new();
     if let Some(dir) = &cfg.watch {

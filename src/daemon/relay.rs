@@ -10,6 +10,7 @@
 //! | `GET /segments` | the closed segments, one name per line |
 //! | `GET /segments/NAME` | a closed segment, with `Range: bytes=…` support |
 //! | `GET /metrics` | Prometheus text |
+//! | `GET /health` | 200 `ok` while ingest runs, 503 `draining` once it has stopped |
 //!
 //! **Slow clients** (the documented policy): every client reads frames from one bounded
 //! broadcast buffer of [`super::ServeConfig::relay_buffer`] frames. The coder never waits for a
@@ -252,6 +253,9 @@ pub struct RelayState {
     /// One permit per live client that may be served (`--max-clients`): each client holds
     /// its memory of the stream, so their number is bounded too.
     pub slots: Arc<Semaphore>,
+    /// Turns true when ingest stops (a shutdown signal, or a segment that cannot be written):
+    /// `/health` then answers 503, so a load balancer sends no new viewers.
+    pub ingest_stopped: watch::Receiver<bool>,
 }
 
 #[derive(Clone)]
@@ -265,6 +269,7 @@ pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Re
     let app = Router::new()
         .route("/live", get(live))
         .route("/metrics", get(metrics))
+        .route("/health", get(health))
         .route("/segments", get(list_segments))
         .route("/segments/{name}", get(segment))
         .with_state(AppState { relay, stop: stop.clone() });
@@ -377,6 +382,14 @@ async fn live(State(app): State<AppState>, ConnectInfo(connection): ConnectInfo<
         }
     };
     ([(header::CONTENT_TYPE, "application/vnd.ztmesh")], Body::from_stream(body)).into_response()
+}
+
+async fn health(State(app): State<AppState>) -> Response {
+    if *app.relay.ingest_stopped.borrow() {
+        (StatusCode::SERVICE_UNAVAILABLE, "draining\n").into_response()
+    } else {
+        "ok\n".into_response()
+    }
 }
 
 async fn metrics(State(app): State<AppState>) -> Response {
