@@ -90,9 +90,10 @@ impl Journal {
     pub fn resume(out_dir: &Path, watch: &Path) -> Result<(Journal, Finished)> {
         std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
         let path = out_dir.join(JOURNAL_NAME);
-        // The directory as given may be relative, or missing for now (the watcher waits for
-        // it); the header names it absolutely where it can.
-        let watch = std::fs::canonicalize(watch).unwrap_or_else(|_| watch.to_path_buf());
+        // The header names the directory absolutely, without resolving links: the same
+        // whether or not it exists yet (the watcher waits for a missing one), so a journal
+        // written while it was missing still matches after it appeared.
+        let watch = std::path::absolute(watch).unwrap_or_else(|_| watch.to_path_buf());
         let header = header(&watch);
         let mut done = Finished::new();
         if let Ok(f) = File::open(&path) {
@@ -176,6 +177,24 @@ mod tests {
         {
             assert_eq!(FileId::parse(torn), None, "{torn:?}");
         }
+    }
+
+    /// A watched directory that does not exist yet at the first start (the watcher waits for
+    /// it), given as a relative path: its journal still matches at the next start, when it
+    /// exists (resolving it only where it existed gave two different headers).
+    #[test]
+    fn a_directory_missing_at_first_start_keeps_its_journal() {
+        let root = PathBuf::from(format!("target/ztmesh-journal-missing-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let (watch, out) = (root.join("watch"), root.join("out"));
+        let (mut j, done) = Journal::resume(&out, &watch).unwrap();
+        assert!(done.is_empty());
+        std::fs::create_dir_all(&watch).unwrap();
+        std::fs::write(watch.join("f_0.ply"), "x").unwrap();
+        j.append(&[id_of(&watch, "f_0.ply")]).unwrap();
+        let (_, done) = Journal::resume(&out, &watch).unwrap();
+        assert_eq!(done.len(), 1, "{}", std::fs::read_to_string(out.join(JOURNAL_NAME)).unwrap());
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     /// What was appended comes back at the next start for files still there and unchanged;
