@@ -755,12 +755,13 @@ fn idle_http_connections_leave_the_coder_its_descriptors() {
     assert_eq!(segment_frames(&out).len(), 1);
 }
 
-/// `--http-timeout-secs 1`: a kept-alive connection that sends no next request is closed, and
-/// so is one whose client takes none of a 32 MiB segment (before, both held their slots for
-/// ever); a live stream that only waits for frames stays open through a pause of 3 s and then
-/// gets the next frame.
+/// `--http-timeout-secs 1`: a kept-alive connection that sends no next request is closed
+/// (before, it held its slot for ever); a live stream that only waits for frames stays open
+/// through a pause of 3 s and then gets the next frame; and a client reading a 32 MiB segment
+/// slowly is not cut off, though the kernel leaves the daemon's writes pending for seconds at a
+/// time (a version that timed out pending writes closed it, and every slow client of a soak).
 #[test]
-fn stalled_http_connections_are_closed_but_a_waiting_live_stream_is_not() {
+fn idle_kept_alive_connections_are_closed_but_waiting_and_slow_clients_are_not() {
     let (watch, out) = dirs("http-timeout");
     let (mut d, mut s) = start_tcp(&watch, &out, &["--http-timeout-secs", "1"]);
     let addr = d.addr.clone();
@@ -775,29 +776,32 @@ fn stalled_http_connections_are_closed_but_a_waiting_live_stream_is_not() {
     }
     let head = String::from_utf8_lossy(&head).to_lowercase();
     assert!(head.starts_with("http/1.1 200") && head.contains("content-length: 0"), "{head}");
-    // A live client, and a segment asked for and never read.
+    // A live client, and a segment read slowly.
     let mut live = TcpStream::connect(&addr).unwrap();
     write!(live, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
     live.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     let mut got = vec![0u8; 64 << 10];
     assert!(live.read(&mut got).unwrap() > 0, "the live stream's start");
     std::fs::write(out.join("segment_000099.ztm"), vec![7u8; 32 << 20]).unwrap();
-    let mut stalled = TcpStream::connect(&addr).unwrap();
-    write!(stalled, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut slow = TcpStream::connect(&addr).unwrap();
+    write!(slow, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    slow.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
 
     assert_closed_by_daemon(&kept, Duration::from_secs(20), "a kept-alive connection with no next request");
-    std::thread::sleep(Duration::from_secs(3));
-    // The stalled download was cut short: what arrived is less than the segment, then the end.
-    stalled.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    let mut taken = Vec::new();
-    let r = stalled.read_to_end(&mut taken);
-    assert!(r.is_ok() || r.as_ref().is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionReset), "{r:?}");
-    assert!(!taken.is_empty() && taken.len() < 32 << 20, "{} bytes of the segment", taken.len());
+    // 64 KiB every 100 ms for 4 s: about 2.5 MiB of the 32, and data to the end.
+    let (mut taken, mut chunk) = (0usize, vec![0u8; 64 << 10]);
+    for _ in 0..40 {
+        std::thread::sleep(Duration::from_millis(100));
+        let n = slow.read(&mut chunk).unwrap();
+        assert!(n > 0, "the slow download was cut off after {taken} bytes");
+        taken += n;
+    }
+    assert!(taken < 32 << 20);
     // The live stream, idle for three timeouts, takes the next frame.
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
     assert!(live.read(&mut got).unwrap() > 0, "the live stream goes on after the pause");
-    assert!(metric(&addr, "http_idle_closed_total") >= 2);
-    drop((s, live));
+    assert_eq!(metric(&addr, "http_idle_closed_total"), 1, "the kept-alive connection alone");
+    drop((s, live, slow));
     sigterm(&mut d);
 }
 

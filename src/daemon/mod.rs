@@ -71,10 +71,9 @@ pub struct ServeConfig {
     /// The largest frame taken from any source, in bytes; a larger one is counted as failed.
     /// Default and most: [`ingest::MAX_FRAME_BYTES`] (256 MiB).
     pub max_frame_bytes: u32,
-    /// How long a relay HTTP connection may make no progress before it is closed: no request
-    /// bytes while it waits for a request (the first one or the next on a kept-alive
-    /// connection), or no response bytes taken by a client while a response is being sent. A
-    /// live stream waiting for its next frame is not idle. Default: 10 s.
+    /// How long a relay HTTP connection may wait for a request (the first one, or the next on
+    /// a kept-alive connection) before it is closed. A live stream waiting for its next frame
+    /// is not waiting for a request, nor is a response being written. Default: 10 s.
     pub http_timeout: Duration,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,

@@ -24,13 +24,12 @@
 //!
 //! **Connections** ([`LimitedListener`]): at most [`http_connections`] are open at once (the
 //! live clients and [`SPARE_CONNECTIONS`] more for `/metrics` and `/segments`); beyond that
-//! new ones wait in the kernel's backlog until one closes. A connection that makes no progress
-//! for [`super::ServeConfig::http_timeout`] is closed ([`SlotStream`]): no request bytes while
-//! one is awaited (the first request, or the next one on a kept-alive connection), or no bytes
-//! taken by the client while a response is being written. A live stream waiting for its next
-//! frame is not idle (a capture may pause). So idle, abandoned or stalled connections can
-//! neither take every file descriptor (the segment writer needs one per segment) nor hold
-//! their slots for ever.
+//! new ones wait in the kernel's backlog until one closes. A connection that sends no request
+//! for [`super::ServeConfig::http_timeout`] while one is awaited (the first request, or the
+//! next one on a kept-alive connection) is closed ([`SlotStream`]); a live stream waiting for
+//! its next frame is not awaiting a request (a capture may pause). So idle or abandoned
+//! connections can neither take every file descriptor (the segment writer needs one per
+//! segment) nor hold their slots for ever.
 
 use super::stats::Stats;
 use super::{ACCEPT_RETRY, AcceptFailures, LiveFrame};
@@ -121,20 +120,25 @@ impl axum::serve::Listener for LimitedListener {
 }
 
 /// An accepted connection holding its slot of the [`LimitedListener`], closed (an I/O error
-/// of kind `TimedOut`, which ends hyper's connection) when it makes no progress for its
-/// timeout. The deadline moves on whenever bytes are read or written, and when a write starts
-/// after the previous one completed; so a connection times out after `timeout` of
-/// - waiting for request bytes, unless it is streaming live frames (then it waits for frames,
-///   which may pause as long as the capture does), or
-/// - a write that the client does not take (a full socket buffer: a client that stopped
-///   reading).
+/// of kind `TimedOut`, which ends hyper's connection) after `timeout` of waiting for request
+/// bytes: the first request, or the next one on a kept-alive connection. The deadline moves on
+/// whenever bytes are read or a write completes. A connection streaming live frames is not
+/// waiting for a request (it waits for frames, which may pause as long as the capture does),
+/// and neither is one whose response is being written.
+///
+/// A write the client does not take is *not* timed out. It cannot be told from a slow reader:
+/// the kernel wakes a blocked writer only once about half of the (autotuned, megabytes on
+/// loopback) send buffer has drained, so a viewer reading steadily at 64 KiB/s saw its writes
+/// pending for over 10 s, and a first version that closed such connections dropped all 20
+/// slow clients of a soak within 40 s. A client that stops reading holds its slot: a live one
+/// one of `--max-clients` (and it skips frames), a segment download one of the spare ones.
 pub struct SlotStream {
     io: tokio::net::TcpStream,
     _slot: OwnedSemaphorePermit,
     stats: Arc<Stats>,
     timeout: Duration,
     deadline: Pin<Box<tokio::time::Sleep>>,
-    /// A write is waiting for the client (the last one returned `Pending`).
+    /// A response is being written and waits for the client (the last write was `Pending`).
     writing: bool,
     /// Set while the connection carries a live stream ([`LiveConnection`]).
     live: Arc<AtomicBool>,
@@ -156,28 +160,12 @@ impl SlotStream {
         }
     }
 
-    fn after_write(&mut self, cx: &mut Context<'_>, r: Poll<std::io::Result<usize>>) -> Poll<std::io::Result<usize>> {
-        match r {
-            Poll::Pending => {
-                self.writing = true;
-                if self.expired(cx) {
-                    return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
-                }
-            }
-            Poll::Ready(_) => {
-                self.writing = false;
-                self.progressed();
-            }
-        }
-        r
-    }
-
-    fn before_write(&mut self) {
-        if !self.writing {
-            // A new response, or more of one: the time it may take starts now, not at the
-            // last bytes sent (a live stream's previous frame, say).
+    fn after_write(&mut self, r: Poll<std::io::Result<usize>>) -> Poll<std::io::Result<usize>> {
+        self.writing = r.is_pending();
+        if r.is_ready() {
             self.progressed();
         }
+        r
     }
 }
 
@@ -204,9 +192,8 @@ impl AsyncRead for SlotStream {
 
 impl AsyncWrite for SlotStream {
     fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
-        self.before_write();
         let r = Pin::new(&mut self.io).poll_write(cx, buf);
-        self.after_write(cx, r)
+        self.after_write(r)
     }
 
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
@@ -222,9 +209,8 @@ impl AsyncWrite for SlotStream {
         cx: &mut Context<'_>,
         bufs: &[std::io::IoSlice<'_>],
     ) -> Poll<std::io::Result<usize>> {
-        self.before_write();
         let r = Pin::new(&mut self.io).poll_write_vectored(cx, bufs);
-        self.after_write(cx, r)
+        self.after_write(r)
     }
 
     fn is_write_vectored(&self) -> bool {

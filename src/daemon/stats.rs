@@ -22,8 +22,7 @@ pub struct Stats {
     /// `--max-ingest-connections` were open.
     pub ingest_connections: AtomicU64,
     pub ingest_refused: AtomicU64,
-    /// Relay HTTP connections open, and those closed for making no progress in time (no
-    /// request, or a response the client did not take).
+    /// Relay HTTP connections open, and those closed for sending no request in time.
     pub http_connections: AtomicU64,
     pub http_timeouts: AtomicU64,
     pub bytes_out: AtomicU64,
@@ -127,7 +126,7 @@ impl Stats {
         counter(
             &mut s,
             "http_idle_closed_total",
-            "Relay HTTP connections closed after --http-timeout-secs without a request or with a response not taken.",
+            "Relay HTTP connections closed after --http-timeout-secs without a request.",
             self.http_timeouts.load(Relaxed),
         );
         gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
