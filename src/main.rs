@@ -83,9 +83,9 @@ enum Command {
         #[arg(long, conflicts_with = "kbps")]
         bytes_per_frame: Option<u64>,
         /// Keep what fits R kbit/s at --fps frames per second.
-        #[arg(long, requires = "fps")]
+        #[arg(long, requires = "fps", value_parser = cli::non_negative_finite)]
         kbps: Option<f64>,
-        #[arg(long)]
+        #[arg(long, value_parser = cli::positive_finite)]
         fps: Option<f64>,
     },
     /// Check every CRC and report, per frame, what decodes. Exits non-zero on any damage.
@@ -514,7 +514,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             let budget = match (passes, bytes_per_frame, kbps, fps) {
                 (Some(k), _, _, _) => Budget::Passes(k),
                 (_, Some(b), _, _) => Budget::BytesPerFrame(b),
-                (_, _, Some(r), Some(f)) if f > 0.0 && r >= 0.0 => Budget::from_rate(r, f),
+                (_, _, Some(r), Some(f)) => Budget::from_rate(r, f),
                 _ => {
                     return Err(Error::Config(
                         "truncate needs --passes, --bytes-per-frame, or --kbps with --fps > 0".into(),

@@ -217,7 +217,8 @@ fn tangent_delay_is_honoured_and_checked() {
 
 /// Numbers that would make every figure meaningless, or the work unbounded, are refused by
 /// name before anything runs: a frame rate of 0, a metric grid of 10^5 (about 6·10^10
-/// samples), a PSNR peak of 0 or −1, an eval frame rate of infinity.
+/// samples), a PSNR peak of 0 or −1, an eval frame rate of infinity, a truncation rate of NaN
+/// or −5 kbit/s or at 0 frames/s.
 #[test]
 fn meaningless_or_unbounded_numbers_are_refused() {
     let e = EncodeDir::new("cli_numbers", &[]);
@@ -230,6 +231,10 @@ fn meaningless_or_unbounded_numbers_are_refused() {
         (vec!["metrics", &f, &f, "--peak=-1"], "--peak"),
         (vec!["eval", &f, "-o", "unused", "--fps", "inf"], "--fps"),
         (vec!["eval", &f, "-o", "unused", "--grid", "5000"], "--grid"),
+        // truncate's rate: NaN kbps was reported as "needs --kbps with --fps > 0".
+        (vec!["truncate", &f, "-o", "unused", "--kbps", "nan", "--fps", "30"], "--kbps"),
+        (vec!["truncate", &f, "-o", "unused", "--kbps=-5", "--fps", "30"], "--kbps"),
+        (vec!["truncate", &f, "-o", "unused", "--kbps", "100", "--fps", "0"], "--fps"),
     ] {
         let (ok, log) = ztmesh(&args);
         assert!(!ok && log.contains(flag) && log.contains("invalid value"), "{args:?}: {log}");

@@ -35,6 +35,16 @@ pub fn positive_finite(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A flag value that must be finite and not negative (a bit rate, where 0 keeps the base
+/// mesh only).
+pub fn non_negative_finite(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number ≥ 0")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// The metric grid sizes accepted: mpeg-pcc-mmetric uses 1024. The sample count grows with the
 /// square of the grid, about 6·4096² ≈ 10^8 samples for a closed surface at the largest.
 pub const GRID_SIZES: std::ops::RangeInclusive<i64> = 2..=4096;
