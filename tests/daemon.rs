@@ -343,7 +343,7 @@ fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     let mut stdin = child.stdin.take().unwrap();
     let mut feed = Vec::new();
     for i in 0..3u32 {
-        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+        let bytes = blob_ply(2, i);
         feed.extend_from_slice(&(bytes.len() as u32).to_be_bytes());
         feed.extend_from_slice(&bytes);
     }
@@ -405,7 +405,7 @@ fn sigterm_ends_the_daemon_whatever_its_sources_and_clients_do() {
 #[test]
 fn frames_over_max_frame_mib_are_refused_from_every_source() {
     let (watch, out) = dirs("frame-mib");
-    let small = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, 0), ztmesh::mesh::MeshFormat::Ply);
+    let small = blob_ply(2, 0);
     std::fs::write(watch.join("frame_0000.ply"), &small).unwrap();
     std::fs::write(watch.join("frame_0001.ply"), vec![b'#'; 2 << 20]).unwrap();
     let (mut d, mut s) = start_tcp(&watch, &out, &["--max-frame-mib", "1"]);
@@ -429,7 +429,7 @@ fn frames_over_max_frame_mib_are_refused_from_every_source() {
 fn oversized_and_unreadable_frame_files_are_counted_and_skipped() {
     let (watch, out) = dirs("bad-files");
     let write = |i: u32| {
-        let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+        let bytes = blob_ply(2, i);
         std::fs::write(watch.join(format!("frame_{i:04}.ply")), bytes).unwrap();
     };
     write(0);
@@ -455,7 +455,7 @@ fn oversized_and_unreadable_frame_files_are_counted_and_skipped() {
 #[test]
 fn sigterm_leaves_a_watched_backlog_untaken() {
     let (watch, out) = dirs("term-backlog");
-    let bytes = ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(5, 0), ztmesh::mesh::MeshFormat::Ply);
+    let bytes = blob_ply(5, 0);
     for i in 0..60 {
         std::fs::write(watch.join(format!("frame_{i:04}.ply")), &bytes).unwrap();
     }
@@ -497,7 +497,7 @@ fn a_restart_keeps_the_earlier_runs_segments() {
 fn a_slowly_written_frame_is_not_overtaken_by_the_next() {
     let (watch, out) = dirs("order");
     let mut d = start(&watch, &out, &["--base-faces", "100"]);
-    let bytes = |i| ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(2, i), ztmesh::mesh::MeshFormat::Ply);
+    let bytes = |i| blob_ply(2, i);
     let (first, second) = (bytes(0), bytes(1));
     let mut f = std::fs::File::create(watch.join("frame_0000.ply")).unwrap();
     let pieces: Vec<&[u8]> = first.chunks(first.len() / 10 + 1).collect();
@@ -596,6 +596,11 @@ fn start_tcp(watch: &Path, out: &Path, extra: &[&str]) -> (Daemon, TcpStream) {
 /// that port before the daemon bound it.)
 fn ingest_socket(d: &Daemon) -> TcpStream {
     TcpStream::connect(d.ingest.expect("started with --tcp")).expect("ingest socket")
+}
+
+/// The generated test surface at `detail`, frame `frame`, as a PLY file.
+fn blob_ply(detail: u32, frame: u32) -> Vec<u8> {
+    ztmesh::mesh::to_bytes(&ztmesh::mesh::synth::remeshed_blob(detail, frame), ztmesh::mesh::MeshFormat::Ply)
 }
 
 /// Sends `m` as one length-prefixed PLY frame.

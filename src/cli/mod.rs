@@ -28,19 +28,19 @@ pub mod eval;
 /// A flag value that must be a positive, finite number (a PSNR peak, a frame rate): 0, a
 /// negative value, NaN or infinity would make every figure computed from it meaningless.
 pub fn positive_finite(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("{v} is not a positive finite number")),
-        Err(e) => Err(e.to_string()),
-    }
+    finite_number(s, |v| v > 0.0, "a positive finite number")
 }
 
 /// A flag value that must be finite and not negative (a bit rate, where 0 keeps the base
 /// mesh only).
 pub fn non_negative_finite(s: &str) -> Result<f64, String> {
+    finite_number(s, |v| v >= 0.0, "a finite number ≥ 0")
+}
+
+fn finite_number(s: &str, ok: fn(f64) -> bool, what: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        Ok(v) => Err(format!("{v} is not a finite number ≥ 0")),
+        Ok(v) if v.is_finite() && ok(v) => Ok(v),
+        Ok(v) => Err(format!("{v} is not {what}")),
         Err(e) => Err(e.to_string()),
     }
 }

@@ -154,7 +154,7 @@ impl AcceptFailures {
 
     fn failed(&mut self, e: &std::io::Error) {
         if !std::mem::replace(&mut self.failing, true) {
-            tracing::warn!(error = %e, "{} accept failed; retrying every 100 ms", self.what);
+            tracing::warn!(error = %e, "{} accept failed; retrying every {} ms", self.what, ACCEPT_RETRY.as_millis());
         }
     }
 }
