@@ -183,7 +183,8 @@ enum Command {
         #[arg(long, default_value_t = 256)]
         max_frame_mib: u32,
         /// Seconds (1..=3600) a relay HTTP connection may wait for a request (the first, or the
-        /// next on a kept-alive connection) before it is closed.
+        /// next on a kept-alive connection), or have its client take none of a response, before
+        /// it is closed.
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
         http_timeout_secs: u64,
         #[arg(long, default_value_t = 30)]

@@ -684,6 +684,38 @@ fn live_clients_beyond_the_limit_are_refused() {
     sigterm(&mut d);
 }
 
+/// `--max-clients 1 --http-timeout-secs 1`: a live client that stops reading is closed once the
+/// frames it does not take fill its socket, and gives its slot back, so the next viewer is
+/// served. Before, it held the only slot for ever (skipping every frame), and every later
+/// viewer got 503.
+#[test]
+fn a_live_client_that_stops_reading_gives_its_slot_back() {
+    let (watch, out) = dirs("stopped-live");
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--max-clients", "1", "--http-timeout-secs", "1"]);
+    let addr = d.addr.clone();
+    let mut stopped = TcpStream::connect(&addr).unwrap();
+    write!(stopped, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut head = [0u8; 12];
+    stopped.read_exact(&mut head).unwrap();
+    assert!(head.ends_with(b"200"), "{}", String::from_utf8_lossy(&head));
+    assert_eq!(http_raw(&addr, "/live", "").0, 503, "the one slot is taken");
+    let t = Instant::now();
+    let mut sent = 0u32;
+    while metric(&addr, "http_stalled_closed_total") == 0 {
+        assert!(t.elapsed() < Duration::from_secs(120), "the stopped live client was not closed after {sent} frames");
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(4, sent));
+        sent += 1;
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    wait_for("the slot given back", Duration::from_secs(30), || metric(&addr, "relay_clients") == 0);
+    let mut next = TcpStream::connect(&addr).unwrap();
+    write!(next, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    next.read_exact(&mut head).unwrap();
+    assert!(head.ends_with(b"200"), "the next viewer: {}", String::from_utf8_lossy(&head));
+    drop((s, stopped, next));
+    sigterm(&mut d);
+}
+
 /// `--max-ingest-connections 1`: a second ingest connection is closed at once and counted,
 /// while the first one's frames are coded; once the first closes, a new one is read again.
 #[test]
@@ -761,12 +793,14 @@ fn idle_http_connections_leave_the_coder_its_descriptors() {
 }
 
 /// `--http-timeout-secs 1`: a kept-alive connection that sends no next request is closed
-/// (before, it held its slot for ever); a live stream that only waits for frames stays open
-/// through a pause of 3 s and then gets the next frame; and a client reading a 32 MiB segment
-/// slowly is not cut off, though the kernel leaves the daemon's writes pending for seconds at a
-/// time (a version that timed out pending writes closed it, and every slow client of a soak).
+/// (before, it held its slot for ever), and so is one whose client stops reading a 32 MiB
+/// segment (before, it held its slot for ever too); a live stream that only waits for frames
+/// stays open through a pause of 3 s and then gets the next frame; and a client reading the
+/// segment slowly is not cut off. (Without `TCP_NOTSENT_LOWAT` the kernel leaves the daemon's
+/// writes to a slow reader pending for seconds at a time: a version that timed out pending
+/// writes then closed it, and every slow client of a soak.)
 #[test]
-fn idle_kept_alive_connections_are_closed_but_waiting_and_slow_clients_are_not() {
+fn idle_and_stalled_connections_are_closed_but_waiting_and_slow_clients_are_not() {
     let (watch, out) = dirs("http-timeout");
     let (mut d, mut s) = start_tcp(&watch, &out, &["--http-timeout-secs", "1"]);
     let addr = d.addr.clone();
@@ -791,9 +825,11 @@ fn idle_kept_alive_connections_are_closed_but_waiting_and_slow_clients_are_not()
     let mut slow = TcpStream::connect(&addr).unwrap();
     write!(slow, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
     slow.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut stopped = TcpStream::connect(&addr).unwrap();
+    write!(stopped, "GET /segments/segment_000099.ztm HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
 
-    assert_closed_by_daemon(&kept, Duration::from_secs(20), "a kept-alive connection with no next request");
-    // 64 KiB every 100 ms for 4 s: about 2.5 MiB of the 32, and data to the end.
+    // 64 KiB every 100 ms for 4 s: about 2.5 MiB of the 32, and data to the end. (It reads at
+    // once: a client that takes nothing for the 1 s timeout is a stalled one.)
     let (mut taken, mut chunk) = (0usize, vec![0u8; 64 << 10]);
     for _ in 0..40 {
         std::thread::sleep(Duration::from_millis(100));
@@ -802,11 +838,31 @@ fn idle_kept_alive_connections_are_closed_but_waiting_and_slow_clients_are_not()
         taken += n;
     }
     assert!(taken < 32 << 20);
+    assert_closed_by_daemon(&kept, Duration::from_secs(20), "a kept-alive connection with no next request");
+    // The stopped client was closed (its socket still holds what the kernel had buffered,
+    // then ends), and only it: the slow one goes on.
+    wait_for("the stalled download closed", Duration::from_secs(20), || {
+        metric(&addr, "http_stalled_closed_total") == 1
+    });
+    stopped.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut rest = 0usize;
+    loop {
+        match stopped.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => rest += n,
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break,
+            Err(e) => panic!("the stalled download after {rest} bytes: {e}"),
+        }
+    }
+    assert!(rest < 16 << 20, "the stalled download got {rest} bytes, as if it had not been closed");
+    assert!(slow.read(&mut chunk).unwrap() > 0, "the slow download goes on");
+    drop(slow);
     // The live stream, idle for three timeouts, takes the next frame.
     send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
     assert!(live.read(&mut got).unwrap() > 0, "the live stream goes on after the pause");
     assert_eq!(metric(&addr, "http_idle_closed_total"), 1, "the kept-alive connection alone");
-    drop((s, live, slow));
+    assert_eq!(metric(&addr, "http_stalled_closed_total"), 1, "the stopped download alone");
+    drop((s, live, stopped));
     sigterm(&mut d);
 }
 

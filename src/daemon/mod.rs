@@ -72,8 +72,9 @@ pub struct ServeConfig {
     /// Default and most: [`ingest::MAX_FRAME_BYTES`] (256 MiB).
     pub max_frame_bytes: u32,
     /// How long a relay HTTP connection may wait for a request (the first one, or the next on
-    /// a kept-alive connection) before it is closed. A live stream waiting for its next frame
-    /// is not waiting for a request, nor is a response being written. Default: 10 s.
+    /// a kept-alive connection), or have its client take none of a response, before it is
+    /// closed. A live stream waiting for its next frame is not waiting for a request, nor is a
+    /// response being written. Default: 10 s.
     pub http_timeout: Duration,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,

@@ -26,10 +26,11 @@
 //! live clients and [`SPARE_CONNECTIONS`] more for `/metrics` and `/segments`); beyond that
 //! new ones wait in the kernel's backlog until one closes. A connection that sends no request
 //! for [`super::ServeConfig::http_timeout`] while one is awaited (the first request, or the
-//! next one on a kept-alive connection) is closed ([`SlotStream`]); a live stream waiting for
-//! its next frame is not awaiting a request (a capture may pause). So idle or abandoned
-//! connections can neither take every file descriptor (the segment writer needs one per
-//! segment) nor hold their slots for ever.
+//! next one on a kept-alive connection) is closed, and so is one whose client takes none of a
+//! response for that long ([`SlotStream`]); a live stream waiting for its next frame is not
+//! awaiting a request (a capture may pause). So idle, abandoned or stopped connections can
+//! neither take every file descriptor (the segment writer needs one per segment) nor hold
+//! their slots for ever: a viewer that stops reading gives its `--max-clients` slot back.
 
 use super::stats::Stats;
 use super::{ACCEPT_RETRY, AcceptFailures, LiveFrame};
@@ -59,6 +60,33 @@ pub const SPARE_CONNECTIONS: usize = 64;
 
 /// [`super::ServeConfig::http_timeout`]'s default.
 pub const DEFAULT_HTTP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The `TCP_NOTSENT_LOWAT` of relay connections: the kernel holds at most about this many bytes
+/// that the client's window has not yet let out, and wakes a waiting writer once they are below
+/// half of it. So a slow client's writes complete often, and a stalled one is seen as stalled
+/// ([`SlotStream`]). It also keeps a slow live client's backlog in the relay, where whole frames
+/// are skipped, rather than in a kernel buffer of megabytes (stale frames the client would
+/// still have to read). What is in flight is not limited, so neither is throughput.
+pub const NOTSENT_LOWAT: u32 = 128 << 10;
+
+/// Sets [`NOTSENT_LOWAT`] on `io`; whether it took (Linux only).
+fn limit_unsent(io: &tokio::net::TcpStream) -> bool {
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    {
+        match socket2::SockRef::from(io).set_tcp_notsent_lowat(NOTSENT_LOWAT) {
+            Ok(()) => true,
+            Err(e) => {
+                tracing::debug!("relay: TCP_NOTSENT_LOWAT not set ({e}); stalled writes are not timed out");
+                false
+            }
+        }
+    }
+    #[cfg(not(any(target_os = "linux", target_os = "android")))]
+    {
+        let _ = io;
+        false
+    }
+}
 
 /// The relay's HTTP connections at most: `max_clients` live clients and the spare ones.
 pub fn http_connections(max_clients: usize) -> usize {
@@ -95,6 +123,7 @@ impl axum::serve::Listener for LimitedListener {
                 Ok((io, addr)) => {
                     self.failures.accepted();
                     self.stats.http_connections.fetch_add(1, Relaxed);
+                    let stall_timeout = limit_unsent(&io);
                     let stream = SlotStream {
                         io,
                         _slot: slot,
@@ -102,6 +131,7 @@ impl axum::serve::Listener for LimitedListener {
                         timeout: self.timeout,
                         deadline: Box::pin(tokio::time::sleep(self.timeout)),
                         writing: false,
+                        stall_timeout,
                         live: Arc::default(),
                     };
                     return (stream, addr);
@@ -120,18 +150,25 @@ impl axum::serve::Listener for LimitedListener {
 }
 
 /// An accepted connection holding its slot of the [`LimitedListener`], closed (an I/O error
-/// of kind `TimedOut`, which ends hyper's connection) after `timeout` of waiting for request
-/// bytes: the first request, or the next one on a kept-alive connection. The deadline moves on
-/// whenever bytes are read or a write completes. A connection streaming live frames is not
-/// waiting for a request (it waits for frames, which may pause as long as the capture does),
-/// and neither is one whose response is being written.
+/// of kind `TimedOut`, which ends hyper's connection) after `timeout` during which
 ///
-/// A write the client does not take is *not* timed out. It cannot be told from a slow reader:
-/// the kernel wakes a blocked writer only once about half of the (autotuned, megabytes on
-/// loopback) send buffer has drained, so a viewer reading steadily at 64 KiB/s saw its writes
-/// pending for over 10 s, and a first version that closed such connections dropped all 20
-/// slow clients of a soak within 40 s. A client that stops reading holds its slot: a live one
-/// one of `--max-clients` (and it skips frames), a segment download one of the spare ones.
+/// - it waits for request bytes (the first request, or the next one on a kept-alive
+///   connection), or
+/// - a write is pending and the client takes nothing: the response has stalled.
+///
+/// The clock restarts whenever bytes are read or a write completes. A connection streaming
+/// live frames is not waiting for a request (it waits for frames, which may pause as long as
+/// the capture does), and neither is one whose response is being written.
+///
+/// A pending write tells a stopped client from a slow one only because the socket has
+/// `TCP_NOTSENT_LOWAT` ([`NOTSENT_LOWAT`]): the kernel then wakes the writer as soon as its
+/// unsent bytes fall below half of that, so a client that reads at all completes a write every
+/// `NOTSENT_LOWAT / 2 / rate`. Without it the kernel waits until about a third of the
+/// (autotuned, megabytes on loopback) send buffer has drained: a viewer reading steadily at
+/// 64 KiB/s saw its writes pending for over 10 s, and a first version of this timeout that ran
+/// on such sockets dropped all 20 slow clients of a soak within 40 s. Where the option cannot
+/// be set (not Linux), pending writes are not timed out, and a client that stops reading holds
+/// its slot.
 pub struct SlotStream {
     io: tokio::net::TcpStream,
     _slot: OwnedSemaphorePermit,
@@ -140,6 +177,8 @@ pub struct SlotStream {
     deadline: Pin<Box<tokio::time::Sleep>>,
     /// A response is being written and waits for the client (the last write was `Pending`).
     writing: bool,
+    /// Whether a pending write may time out: the socket has [`NOTSENT_LOWAT`].
+    stall_timeout: bool,
     /// Set while the connection carries a live stream ([`LiveConnection`]).
     live: Arc<AtomicBool>,
 }
@@ -152,18 +191,24 @@ impl SlotStream {
 
     /// Whether the deadline has passed (polling it arranges a wake-up for when it does).
     fn expired(&mut self, cx: &mut Context<'_>) -> bool {
-        if self.deadline.as_mut().poll(cx).is_ready() {
-            self.stats.http_timeouts.fetch_add(1, Relaxed);
-            true
-        } else {
-            false
-        }
+        self.deadline.as_mut().poll(cx).is_ready()
     }
 
-    fn after_write(&mut self, r: Poll<std::io::Result<usize>>) -> Poll<std::io::Result<usize>> {
-        self.writing = r.is_pending();
+    fn after_write(&mut self, cx: &mut Context<'_>, r: Poll<std::io::Result<usize>>) -> Poll<std::io::Result<usize>> {
         if r.is_ready() {
+            self.writing = false;
             self.progressed();
+            return r;
+        }
+        if !self.writing {
+            // The stall is timed from the write that first waits, not from the last progress
+            // (a live stream may have had no frame to write for minutes).
+            self.writing = true;
+            self.progressed();
+        }
+        if self.stall_timeout && self.expired(cx) {
+            self.stats.http_stalls.fetch_add(1, Relaxed);
+            return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
         }
         r
     }
@@ -182,6 +227,7 @@ impl AsyncRead for SlotStream {
         match r {
             Poll::Ready(Ok(())) if buf.filled().len() > before => self.progressed(),
             Poll::Pending if !self.live.load(Relaxed) && !self.writing && self.expired(cx) => {
+                self.stats.http_timeouts.fetch_add(1, Relaxed);
                 return Poll::Ready(Err(std::io::ErrorKind::TimedOut.into()));
             }
             _ => {}
@@ -193,7 +239,7 @@ impl AsyncRead for SlotStream {
 impl AsyncWrite for SlotStream {
     fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
         let r = Pin::new(&mut self.io).poll_write(cx, buf);
-        self.after_write(r)
+        self.after_write(cx, r)
     }
 
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
@@ -210,7 +256,7 @@ impl AsyncWrite for SlotStream {
         bufs: &[std::io::IoSlice<'_>],
     ) -> Poll<std::io::Result<usize>> {
         let r = Pin::new(&mut self.io).poll_write_vectored(cx, bufs);
-        self.after_write(r)
+        self.after_write(cx, r)
     }
 
     fn is_write_vectored(&self) -> bool {

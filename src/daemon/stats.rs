@@ -22,9 +22,11 @@ pub struct Stats {
     /// `--max-ingest-connections` were open.
     pub ingest_connections: AtomicU64,
     pub ingest_refused: AtomicU64,
-    /// Relay HTTP connections open, and those closed for sending no request in time.
+    /// Relay HTTP connections open, those closed for sending no request in time, and those
+    /// closed because their client took none of a response in that time.
     pub http_connections: AtomicU64,
     pub http_timeouts: AtomicU64,
+    pub http_stalls: AtomicU64,
     pub bytes_out: AtomicU64,
     /// Per stage: total microseconds and count.
     pub stage_us: [AtomicU64; 4],
@@ -128,6 +130,12 @@ impl Stats {
             "http_idle_closed_total",
             "Relay HTTP connections closed after --http-timeout-secs without a request.",
             self.http_timeouts.load(Relaxed),
+        );
+        counter(
+            &mut s,
+            "http_stalled_closed_total",
+            "Relay HTTP connections closed after --http-timeout-secs in which the client took none of a response.",
+            self.http_stalls.load(Relaxed),
         );
         gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
         counter(
