@@ -30,6 +30,9 @@ pub enum Error {
     /// Any other error, raised while working on a named file (one frame of a sequence, say):
     /// the file the message would otherwise not name.
     InFile { path: PathBuf, source: Box<Error> },
+    /// Any other error, raised while doing `what` (one frame at one rate point of an
+    /// evaluation, say): the cause keeps its own kind.
+    During { what: String, source: Box<Error> },
 }
 
 impl Error {
@@ -41,9 +44,16 @@ impl Error {
     /// on many files reports, so that "no faces left after cleaning" says which frame had none.
     pub fn in_file(self, path: impl Into<PathBuf>) -> Self {
         match self {
-            Error::Io { .. } | Error::Format { .. } | Error::InFile { .. } => self,
+            Error::Io { .. } | Error::Format { .. } | Error::InFile { .. } | Error::During { .. } => self,
             other => Error::InFile { path: path.into(), source: Box::new(other) },
         }
+    }
+}
+
+impl Error {
+    /// This error, as raised while doing `what`.
+    pub fn during(self, what: impl Into<String>) -> Self {
+        Error::During { what: what.into(), source: Box::new(self) }
     }
 }
 
@@ -73,6 +83,7 @@ impl fmt::Display for Error {
             Error::Config(m) => write!(f, "invalid configuration: {m}"),
             Error::Mesh(m) => write!(f, "mesh: {m}"),
             Error::InFile { path, source } => write!(f, "{}: {source}", path.display()),
+            Error::During { what, source } => write!(f, "{what}: {source}"),
         }
     }
 }
@@ -81,7 +92,7 @@ impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Error::Io { source, .. } => Some(source),
-            Error::InFile { source, .. } => Some(source.as_ref()),
+            Error::InFile { source, .. } | Error::During { source, .. } => Some(source.as_ref()),
             _ => None,
         }
     }

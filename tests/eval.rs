@@ -98,8 +98,13 @@ fn failures_name_the_frame_and_rate_point() {
     std::fs::write(&bad, b"ply\nformat ascii 1.0\nelement vertex 3\n").unwrap();
     files.push(bad);
     let cfg = EvalConfig { metrics: small_metrics(), ..EvalConfig::new(rate_points::preset("quick", "").unwrap()) };
-    let err = eval::run(&files, &cfg, &mut |_| {}).unwrap_err().to_string();
+    let err = eval::run(&files, &cfg, &mut |_| {}).unwrap_err();
+    // A malformed frame is a format error, not an invalid configuration (it used to read so).
+    let cause = std::error::Error::source(&err).and_then(|s| s.downcast_ref::<ztmesh::Error>());
+    assert!(matches!(cause, Some(ztmesh::Error::Format { .. })), "{err:?}");
+    let err = err.to_string();
     assert!(err.contains("broken.ply") && err.contains("rate point q"), "{err}");
+    assert!(!err.contains("invalid configuration"), "{err}");
     let bad_point = RatePoint { levels: 9, ..rate_points::preset("quick", "").unwrap()[0].clone() };
     let err = eval::run(&files[..1], &EvalConfig::new(vec![bad_point]), &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("levels"), "{err}");

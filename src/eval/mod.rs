@@ -235,8 +235,9 @@ pub fn run(frames: &[PathBuf], cfg: &EvalConfig, progress: &mut dyn FnMut(Progre
                     ControlFlow::Continue(())
                 }
                 Err(e) => {
-                    failure = Some(Error::Config(format!(
-                        "eval: {} at rate point {}: {e}",
+                    // The cause keeps its kind: a frame that does not code is not a bad setting.
+                    failure = Some(e.during(format!(
+                        "eval: {} at rate point {}",
                         frames[f].display(),
                         cfg.rate_points[r].name
                     )));
