@@ -643,8 +643,10 @@ fn traverse_positions(
         let kind = if avail[v] > 0 {
             for &c in corners.row(v) {
                 if missing[c as usize] == 0 && nq < MAX_PARALLELOGRAMS {
-                    let [x, y, u] = [next(c), prev(c), opposite[c as usize]].map(|k| pos[corner(k) as usize]);
-                    quads[nq] = std::array::from_fn(|ax| x[ax] as i64 + y[ax] as i64 - u[ax] as i64);
+                    let x = pos[corner(next(c)) as usize];
+                    let y = pos[corner(prev(c)) as usize];
+                    let u = pos[corner(opposite[c as usize]) as usize];
+                    quads[nq] = [0, 1, 2].map(|ax| x[ax] as i64 + y[ax] as i64 - u[ax] as i64);
                     nq += 1;
                 }
             }
