@@ -174,3 +174,35 @@ fn decoder_is_bounded_on_a_huge_claim() {
     let err = BaseMesh::read(&unit, 12).unwrap_err().to_string();
     assert!(err.contains("faces from 16 bytes"), "{err}");
 }
+
+/// FNV-1a, 64 bits.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// The units' bytes are pinned: a change to the coder that is meant to keep the format (a
+/// faster decoder, say) must leave them as they are, and one that changes the format must
+/// change the spec (§7.3.2, §9.10) and these digests together. The meshes are integers from
+/// end to end (no floating point, no libm), so the bytes are the same on every machine.
+#[test]
+fn cut_border_units_are_byte_for_byte_pinned() {
+    // Bumpy heights from an integer hash, so that every prediction kind and residual class occurs.
+    let z: Vec<u32> = (0..97u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 20) % 700).collect();
+    let cases = [
+        ((12, 9, false, false, vec![(3, 3), (7, 2), (8, 2)]), 12u8),
+        ((10, 8, true, true, vec![(4, 4)]), 12),
+        ((9, 7, true, false, vec![]), 10),
+    ];
+    let mut got = Vec::new();
+    for ((w, h, wx, wy, holes), bits) in cases {
+        let (p, f) = grid(w, h, wx, wy, &holes, &z);
+        let m = compact(&p, &f);
+        let mut unit = Vec::new();
+        assert_eq!(m.write(bits, &mut unit), BaseCoding::CutBorder);
+        got.push((unit.len(), fnv1a(&unit)));
+    }
+    // Set at b8dcf71, and the same at afd1280, before its decoder change.
+    let pinned =
+        [(170, 14_885_195_981_123_350_063), (186, 6_187_181_527_921_292_701), (143, 10_777_867_935_469_325_881)];
+    assert_eq!(got, pinned, "the cut-border unit's bytes changed: a format change needs the spec and these updated");
+}
