@@ -346,7 +346,14 @@ fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, V
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
         let parts = FrameParts::split(&bytes)?;
         let n = parts.passes.len() as u32;
-        let f = DemuxedFrame { index: 0, parts: Some(parts), declared_passes: Some(n), issues: Vec::new(), rate: None };
+        let f = DemuxedFrame {
+            index: 0,
+            parts: Some(parts),
+            declared_passes: Some(n),
+            issues: Vec::new(),
+            rate: None,
+            checked: false,
+        };
         return Ok((None, vec![f], Vec::new()));
     }
     container::read_all(bytes).map_err(|e| match e {
@@ -539,7 +546,6 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
         }
         Command::Verify { input } => {
             let bytes = read(&input)?;
-            let glb = bytes.starts_with(b"glTF");
             let v = sequence::verify(bytes)?;
             for f in &v.frames {
                 let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
@@ -554,9 +560,12 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             }
             let bad = v.frames.iter().filter(|f| !f.issues.is_empty() || !f.decodes).count();
             out!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
-            if glb {
-                // Not a clean bill of health: there was nothing to check the bytes against.
-                out!("note: a GLB carriage has no CRCs (spec §12): only damage that stops a frame decoding is found");
+            let unchecked = v.frames.iter().filter(|f| !f.checked).count();
+            if unchecked > 0 {
+                // Not a clean bill of health: there was nothing to check those bytes against.
+                out!(
+                    "note: {unchecked} frames carry no CRCs (a GLB from before version 2 of its extension, spec §12): only damage that stops a frame decoding is found in them"
+                );
             }
             if !v.is_clean() {
                 return Err(Error::Decode(format!("{}: damaged", input.display())));

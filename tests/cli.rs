@@ -29,9 +29,16 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(ok, "{log}");
     let v: serde_json::Value = serde_json::from_str(&log).unwrap();
     assert!(v["frames"].as_array().unwrap().iter().all(|f| f["passes"] == 2), "{v}");
-    // GLB carries no CRCs, and verify says so rather than give a clean bill.
+    // GLB's unit views carry CRCs (version 2 of its extension): a clean file is clean, and a
+    // flipped bit in the last frame's passes (the end of the BIN chunk) is found.
     let (ok, log) = ztmesh(&["verify", &p("s.glb")]);
-    assert!(ok && log.contains("0 with damage") && log.contains("no CRCs"), "{log}");
+    assert!(ok && log.contains("0 with damage") && !log.contains("no CRCs"), "{log}");
+    let mut glb = std::fs::read(p("s.glb")).unwrap();
+    let at = glb.len() - 20;
+    glb[at] ^= 0x04;
+    std::fs::write(p("bad.glb"), &glb).unwrap();
+    let (ok, log) = ztmesh(&["verify", &p("bad.glb")]);
+    assert!(!ok && log.contains("fails its CRC-32") && log.contains("1 with damage"), "{log}");
     for stream in ["t.ztm", "s.glb"] {
         let (ok, log) = ztmesh(&["decode", &p(stream), "-o", &p("out_%02d.obj")]);
         assert!(ok, "{log}");

@@ -365,3 +365,70 @@ fn parallel_encode_files_keeps_frame_order() {
         assert_eq!(f.parts.as_ref().unwrap(), &want, "frame {i} is the frame of file {i}");
     }
 }
+
+/// A GLB's JSON document and where its BIN chunk's data begins.
+fn glb_json(bytes: &[u8]) -> (serde_json::Value, usize) {
+    let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    (serde_json::from_slice(&bytes[20..20 + len]).unwrap(), 28 + len)
+}
+
+/// Where view `kind` ("header", "base", or pass n as "passes/n") of frame node `node` lies in
+/// the GLB's bytes.
+fn glb_view_at(bytes: &[u8], node: usize, kind: &str) -> usize {
+    let (doc, bin) = glb_json(bytes);
+    let view = doc.pointer(&format!("/nodes/{node}/extensions/ZTMESH_zerotree/{kind}")).unwrap().as_u64().unwrap();
+    bin + doc["bufferViews"][view as usize]["byteOffset"].as_u64().unwrap() as usize
+}
+
+/// Version 2 of the GLB carriage (spec §12) checks every unit's view against its CRC-32, as
+/// `.ztm` checks its chunks: a flipped bit in a pass drops that pass and the later ones (the
+/// frame still decodes from the earlier), one in the header or the base mesh loses the frame,
+/// and either is reported. Before, a GLB had no CRCs, and such a flip either broke the decode
+/// or went unseen. A GLB without the CRCs (version 1) still reads, unchecked.
+#[test]
+fn glb_views_are_checked_by_their_crcs() {
+    let frames = generated_frames(2);
+    let clean = mux(&frames, ContainerFormat::Glb);
+    let (_, got, _) = container::read_all(clean.clone()).unwrap();
+    assert!(got.iter().all(|f| f.checked && f.issues.is_empty()));
+
+    let mut bytes = clean.clone();
+    bytes[glb_view_at(&clean, 1, "passes/1") + 3] ^= 0x10;
+    let (_, got, _) = container::read_all(bytes.clone()).unwrap();
+    assert!(got[0].issues.is_empty() && got[0].parts.as_ref() == Some(&frames[0]));
+    assert!(got[1].issues.iter().any(|i| i.contains("pass 1 view fails its CRC-32")), "{:?}", got[1].issues);
+    let kept = got[1].parts.as_ref().unwrap();
+    assert_eq!(kept.passes, frames[1].passes[..1], "the passes before the damaged one");
+    let decoded = sequence::decode_demuxed(&got[1], &DecodeOptions::default()).unwrap().expect("decodes");
+    assert_eq!(decoded.passes, 1);
+    assert!(!sequence::verify(bytes).unwrap().is_clean());
+
+    for kind in ["header", "base"] {
+        let mut bytes = clean.clone();
+        bytes[glb_view_at(&clean, 0, kind) + 1] ^= 0x01;
+        let (_, got, _) = container::read_all(bytes).unwrap();
+        assert!(got[0].parts.is_none(), "{kind}: the frame is lost");
+        assert!(got[0].issues.iter().any(|i| i.contains("view fails its CRC-32")), "{kind}: {:?}", got[0].issues);
+        assert!(got[1].issues.is_empty() && got[1].parts.as_ref() == Some(&frames[1]), "{kind}: frame 1 intact");
+    }
+
+    // Without the CRCs (a version-1 file): the same frames, marked unchecked. With a list of
+    // the wrong length: the frame is refused, by name.
+    let (mut doc, bin_at) = glb_json(&clean);
+    let bin = clean[bin_at..].to_vec();
+    for node in doc["nodes"].as_array_mut().unwrap() {
+        node["extensions"]["ZTMESH_zerotree"].as_object_mut().unwrap().remove("crc32");
+    }
+    let old = ztmesh::mesh::gltf::glb_container(doc.to_string().into_bytes(), bin.clone());
+    let (_, got, _) = container::read_all(old).unwrap();
+    assert!(got.iter().all(|f| !f.checked && f.issues.is_empty()));
+    assert_eq!(got.iter().map(|f| f.parts.clone().unwrap()).collect::<Vec<_>>(), frames);
+    doc["nodes"][1]["extensions"]["ZTMESH_zerotree"]["crc32"] = serde_json::json!([1, 2]);
+    let (_, got, _) =
+        container::read_all(ztmesh::mesh::gltf::glb_container(doc.to_string().into_bytes(), bin)).unwrap();
+    assert!(
+        got[1].parts.is_none() && got[1].issues.iter().any(|i| i.contains("crc32 lists 2 CRCs")),
+        "{:?}",
+        got[1].issues
+    );
+}

@@ -95,6 +95,8 @@ pub struct FrameCheck {
     pub decodes: bool,
     /// Everything that went wrong, chunk level and decode level.
     pub issues: Vec<String>,
+    /// Whether the container checked the frame's bytes against CRCs ([`DemuxedFrame::checked`]).
+    pub checked: bool,
 }
 
 /// The result of checking a whole container.
@@ -140,7 +142,16 @@ pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
                 (0, None, false)
             }
         };
-        FrameCheck { index: f.index, passes, total_passes, declared_passes: f.declared_passes, bytes, decodes, issues }
+        FrameCheck {
+            index: f.index,
+            passes,
+            total_passes,
+            declared_passes: f.declared_passes,
+            bytes,
+            decodes,
+            issues,
+            checked: f.checked,
+        }
     };
     crate::parallel::run_jobs_in_order(
         frames.len(),

@@ -5,12 +5,19 @@
 //! shows the coarse surface. Node i carries the extension
 //!
 //! ```json
-//! "extensions": { "ZTMESH_zerotree": { "frame": 7, "header": 3, "base": 4, "passes": [5, 6, 7] } }
+//! "extensions": { "ZTMESH_zerotree": { "frame": 7, "header": 3, "base": 4, "passes": [5, 6, 7],
+//!                                      "crc32": [h, b, p0, p1, p2] } }
 //! ```
 //!
 //! whose numbers are buffer views holding the frame header (§7.2), the base-mesh unit (§7.3) and
-//! the pass units (§7.4). The extension is listed in `extensionsUsed`, not `extensionsRequired`.
-//! Truncating passes means dropping trailing entries of `passes`.
+//! the pass units (§7.4), and the CRC-32 of each of those views, in that order (version 2 of the
+//! extension; version 1 had none). The extension is listed in `extensionsUsed`, not
+//! `extensionsRequired`. Truncating passes means dropping trailing entries of `passes` and
+//! `crc32`.
+//!
+//! A view that fails its CRC is damage, reported as `.ztm` chunk damage is (spec §11.5): the
+//! header's or the base mesh's makes the frame undecodable, and a pass's drops it and the
+//! passes after it, so the frame still decodes from the passes before.
 
 use super::{DemuxedFrame, Demuxer, Muxer, SequenceInfo};
 use crate::bitstream::{BaseMesh, FrameParts};
@@ -21,6 +28,9 @@ use std::io::Write;
 
 /// The extension's name.
 pub const EXTENSION: &str = "ZTMESH_zerotree";
+
+/// The extension's version: 2 adds `crc32` to each frame's node.
+pub const VERSION: u32 = 2;
 
 /// Collects frames and writes the GLB at [`Muxer::finish`] (GLB needs its total size first).
 pub struct GlbMuxer<W: Write> {
@@ -71,18 +81,20 @@ pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>
         let hv = view(&mut bin, &parts.header, None);
         let bv = view(&mut bin, &parts.base, None);
         let passes: Vec<usize> = parts.passes.iter().map(|p| view(&mut bin, p, None)).collect();
+        let crcs: Vec<u32> =
+            [&parts.header, &parts.base].into_iter().chain(&parts.passes).map(|v| crc32fast::hash(v)).collect();
         accessors.push(json!({"bufferView": pv, "componentType": 5126, "count": base.positions.len(), "type": "VEC3", "min": lo, "max": hi}));
         accessors
             .push(json!({"bufferView": iv, "componentType": 5125, "count": base.faces.len() * 3, "type": "SCALAR"}));
         meshes.push(json!({"name": format!("frame {index} base mesh"), "primitives": [{"attributes": {"POSITION": 2 * i}, "indices": 2 * i + 1, "mode": 4}]}));
         nodes.push(json!({"name": format!("frame {index}"), "mesh": i,
-            "extensions": {EXTENSION: {"frame": index, "header": hv, "base": bv, "passes": passes}}}));
+            "extensions": {EXTENSION: {"frame": index, "header": hv, "base": bv, "passes": passes, "crc32": crcs}}}));
         scenes.push(json!({"name": format!("frame {index}"), "nodes": [i]}));
     }
     let doc = json!({
         "asset": {"version": "2.0", "generator": "ztmesh"},
         "extensionsUsed": [EXTENSION],
-        "extensions": {EXTENSION: {"version": 1, "frame_count": seq.frame_count, "fps": [seq.fps_num, seq.fps_den],
+        "extensions": {EXTENSION: {"version": VERSION, "frame_count": seq.frame_count, "fps": [seq.fps_num, seq.fps_den],
             "profile": seq.profile, "levels": seq.levels, "bitdepth": seq.bitdepth, "frame_mode": seq.frame_mode, "qp": seq.qp}},
         "scene": 0,
         "scenes": scenes,
@@ -150,7 +162,9 @@ impl GlbDemuxer {
         for (n, node) in doc.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
             let Some(e) = node.pointer(&format!("/extensions/{EXTENSION}")) else { continue };
             let index = u32_of(e.get("frame"));
-            let parts = (|| -> std::result::Result<FrameParts, String> {
+            let mut issues = Vec::new();
+            let has_crcs = e.get("crc32").is_some();
+            let parts = (|| -> std::result::Result<(FrameParts, Option<Vec<u32>>), String> {
                 let header = slice(e.get("header").ok_or("no header view")?)?;
                 let base = slice(e.get("base").ok_or("no base view")?)?;
                 let passes = e.get("passes").and_then(Value::as_array).ok_or("no passes list")?;
@@ -158,17 +172,58 @@ impl GlbDemuxer {
                     return Err(format!("{} passes (at most 25)", passes.len()));
                 }
                 let passes = passes.iter().map(&slice).collect::<std::result::Result<Vec<_>, _>>()?;
-                Ok(FrameParts { header, base, passes })
+                let crcs = match e.get("crc32") {
+                    None => None,
+                    Some(v) => Some(crc_list(v, 2 + passes.len())?),
+                };
+                Ok((FrameParts { header, base, passes }, crcs))
             })();
-            let (parts, issues) = match parts {
-                Ok(p) => (Some(p), Vec::new()),
-                Err(what) => (None, vec![format!("frame {index} (node {n}): {what}")]),
+            let (parts, declared, checked) = match parts {
+                Ok((p, None)) => {
+                    let n = p.passes.len() as u32;
+                    (Some(p), Some(n), false)
+                }
+                Ok((p, Some(crcs))) => {
+                    let n = p.passes.len() as u32;
+                    (checked_parts(p, &crcs, index, &mut issues), Some(n), true)
+                }
+                Err(what) => {
+                    issues.push(format!("frame {index} (node {n}): {what}"));
+                    (None, None, has_crcs)
+                }
             };
-            let declared = parts.as_ref().map(|p| p.passes.len() as u32);
-            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues, rate: None });
+            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues, rate: None, checked });
         }
         Ok(GlbDemuxer { seq: Some(seq), frames })
     }
+}
+
+/// A node's `crc32` list: `len` numbers, each a u32.
+fn crc_list(v: &Value, len: usize) -> std::result::Result<Vec<u32>, String> {
+    let list = v.as_array().ok_or("crc32 is not a list")?;
+    if list.len() != len {
+        return Err(format!("crc32 lists {} CRCs for {len} views", list.len()));
+    }
+    list.iter()
+        .map(|c| c.as_u64().and_then(|c| u32::try_from(c).ok()).ok_or_else(|| format!("crc32 entry {c} is not a u32")))
+        .collect()
+}
+
+/// The frame's views checked against their CRCs (header, base, passes): `None` when the header
+/// or the base mesh fails; otherwise the passes before the first that fails.
+fn checked_parts(mut p: FrameParts, crcs: &[u32], index: u32, issues: &mut Vec<String>) -> Option<FrameParts> {
+    for (what, view, crc) in [("frame header", &p.header, crcs[0]), ("base mesh", &p.base, crcs[1])] {
+        if crc32fast::hash(view) != crc {
+            issues.push(format!("frame {index}: {what} view fails its CRC-32: the frame cannot be decoded"));
+            return None;
+        }
+    }
+    if let Some(k) = p.passes.iter().zip(&crcs[2..]).position(|(v, &c)| crc32fast::hash(v) != c) {
+        issues
+            .push(format!("frame {index}: pass {k} view fails its CRC-32: passes {k}..{} dropped", p.passes.len() - 1));
+        p.passes.truncate(k);
+    }
+    Some(p)
 }
 
 impl Demuxer for GlbDemuxer {

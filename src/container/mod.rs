@@ -112,6 +112,10 @@ pub struct DemuxedFrame {
     pub issues: Vec<String>,
     /// The rate-control note, if the encoder wrote one.
     pub rate: Option<RateNote>,
+    /// Whether the container checked the frame's bytes against CRCs (`.ztm` chunks, GLB
+    /// buffer views from version 2 of the extension); damage in an unchecked frame is found only
+    /// where it stops the decode.
+    pub checked: bool,
 }
 
 impl DemuxedFrame {

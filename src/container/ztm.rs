@@ -247,7 +247,14 @@ impl Assembly {
                 None
             }
         };
-        DemuxedFrame { index: self.index, parts, declared_passes: self.declared, issues, rate: self.rate }
+        DemuxedFrame {
+            index: self.index,
+            parts,
+            declared_passes: self.declared,
+            issues,
+            rate: self.rate,
+            checked: true,
+        }
     }
 }
 
@@ -352,6 +359,7 @@ impl<R: Read> ZtmDemuxer<R> {
                 declared_passes: None,
                 issues: vec![format!("frame {frame}: {what} chunk without its frame header (header lost)")],
                 rate: None,
+                checked: true,
             });
         }
     }
