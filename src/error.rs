@@ -48,9 +48,7 @@ impl Error {
             other => Error::InFile { path: path.into(), source: Box::new(other) },
         }
     }
-}
 
-impl Error {
     /// This error, as raised while doing `what`.
     pub fn during(self, what: impl Into<String>) -> Self {
         Error::During { what: what.into(), source: Box::new(self) }

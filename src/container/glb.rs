@@ -172,27 +172,31 @@ impl GlbDemuxer {
                     return Err(format!("{} passes (at most 25)", passes.len()));
                 }
                 let passes = passes.iter().map(&slice).collect::<std::result::Result<Vec<_>, _>>()?;
-                let crcs = match e.get("crc32") {
-                    None => None,
-                    Some(v) => Some(crc_list(v, 2 + passes.len())?),
-                };
+                let crcs = e.get("crc32").map(|v| crc_list(v, 2 + passes.len())).transpose()?;
                 Ok((FrameParts { header, base, passes }, crcs))
             })();
-            let (parts, declared, checked) = match parts {
-                Ok((p, None)) => {
+            let (parts, declared) = match parts {
+                Ok((p, crcs)) => {
                     let n = p.passes.len() as u32;
-                    (Some(p), Some(n), false)
-                }
-                Ok((p, Some(crcs))) => {
-                    let n = p.passes.len() as u32;
-                    (checked_parts(p, &crcs, index, &mut issues), Some(n), true)
+                    let parts = match crcs {
+                        Some(c) => checked_parts(p, &c, index, &mut issues),
+                        None => Some(p),
+                    };
+                    (parts, Some(n))
                 }
                 Err(what) => {
                     issues.push(format!("frame {index} (node {n}): {what}"));
-                    (None, None, has_crcs)
+                    (None, None)
                 }
             };
-            frames.push_back(DemuxedFrame { index, parts, declared_passes: declared, issues, rate: None, checked });
+            frames.push_back(DemuxedFrame {
+                index,
+                parts,
+                declared_passes: declared,
+                issues,
+                rate: None,
+                checked: has_crcs,
+            });
         }
         Ok(GlbDemuxer { seq: Some(seq), frames })
     }
