@@ -142,7 +142,7 @@ enum Command {
         /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
         #[arg(long)]
         watch: Option<PathBuf>,
-        /// Accept length-prefixed frames (4-byte big-endian length, then a mesh file) on this address.
+        /// Accept length-prefixed frames (4-byte big-endian length, then a mesh file) on this address. A connection that opens with the 4 bytes ZTR1 gets a receipt line per frame: `stored N SEGMENT INDEX` once it is in a closed segment, or `rejected N REASON`
         #[arg(long)]
         tcp: Option<std::net::SocketAddr>,
         /// Read length-prefixed frames from stdin.

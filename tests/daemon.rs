@@ -327,6 +327,70 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     assert!(log.contains("above the limit"), "{log}");
 }
 
+/// A TCP sender that opens with `ZTR1` is told what became of each frame: `rejected` for a bad
+/// one, and `stored` with the segment and the stream index once the segment holding it is closed
+/// (the file is then there under that name, with that frame in it), including the frames that
+/// SIGTERM's drain stores. A sender that did not ask gets nothing back.
+#[test]
+fn tcp_ingest_receipts_say_what_is_stored_and_what_is_rejected() {
+    let (watch, out) = dirs("receipts");
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    let mut plain = ingest_socket(&d);
+    s.write_all(&ztmesh::daemon::ingest::RECEIPTS_MAGIC).unwrap();
+    // Frames 0, 1, 2, then garbage (3), then 4: stream frames 0 to 3 fill segment 0 (4 frames).
+    for i in 0..3u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, i));
+    }
+    s.write_all(&5u32.to_be_bytes()).unwrap();
+    s.write_all(b"junk!").unwrap();
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, 3));
+    // The plain connection's garbage frame is rejected too, silently.
+    plain.write_all(&5u32.to_be_bytes()).unwrap();
+    plain.write_all(b"junk!").unwrap();
+    let mut lines = BufReader::new(s.try_clone().unwrap());
+    let read_line = |lines: &mut BufReader<TcpStream>| {
+        let mut l = String::new();
+        lines.read_line(&mut l).unwrap();
+        l
+    };
+    // The rejection comes as soon as the mux reaches it, the rest as the segment closes.
+    let mut got: Vec<String> = (0..5).map(|_| read_line(&mut lines)).collect();
+    got.sort();
+    assert!(got[0].starts_with("rejected 3 ") && got[0].ends_with('\n'), "{got:?}");
+    assert_eq!(
+        &got[1..],
+        [
+            "stored 0 segment_000000.ztm 0\n",
+            "stored 1 segment_000000.ztm 1\n",
+            "stored 2 segment_000000.ztm 2\n",
+            "stored 4 segment_000000.ztm 3\n"
+        ]
+    );
+    let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000000.ztm")).unwrap()).unwrap();
+    assert!(issues.is_empty());
+    assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [0, 1, 2, 3]);
+    // Frame 5 stays in the open segment until SIGTERM closes it; its receipt comes then, and
+    // the daemon ends the connection after it.
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, 5));
+    let addr = d.addr.clone();
+    wait_for("frame 5 coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 5);
+    assert_eq!(metric(&addr, "frames_failed_total"), 2);
+    // Coded is not stored: no receipt while its segment is open.
+    s.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    let mut early = String::new();
+    assert!(lines.read_line(&mut early).is_err() && early.is_empty(), "a receipt before its segment closed: {early:?}");
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    sigterm(&mut d);
+    assert_eq!(read_line(&mut lines), "stored 5 segment_000001.ztm 4\n");
+    assert_eq!(read_line(&mut lines), "", "the connection ends after the last receipt");
+    assert_eq!(segment_frames(&out).len(), 5);
+    plain.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut back = Vec::new();
+    let _ = plain.read_to_end(&mut back);
+    assert!(back.is_empty(), "nothing is written back unasked: {back:?}");
+}
+
 /// `--stdin` alone: length-prefixed frames are coded, a garbage one is reported by its name,
 /// and at the end of stdin the daemon drains and exits 0 with every frame in its segment.
 #[test]

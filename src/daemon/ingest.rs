@@ -8,6 +8,14 @@
 //! the format is detected from its first bytes (`ply`, `glTF`, else OBJ). A length above
 //! [`MAX_FRAME_BYTES`] ends the connection. At most `max_connections` TCP connections are read
 //! at once ([`accept_framed`]); one more is closed at once, logged and counted.
+//!
+//! **Receipts**: a TCP connection that opens with [`RECEIPTS_MAGIC`] (`ZTR1`, before its first
+//! frame) is told what became of each of its frames, one text line per frame on the same
+//! connection ([`Receipt`]): `stored N SEGMENT INDEX` once frame N (counted from 0 on this
+//! connection) is in a closed segment, fsynced and renamed into place, or `rejected N REASON`.
+//! So a sender can keep each frame until it is stored and, after a daemon crash, send again
+//! the ones that are not. Without the magic nothing is written back. A frame in flight at a
+//! crash gets no receipt; shutdown sends the receipts of the frames it drains.
 
 use super::journal::{FileId, Finished};
 use super::stats::Stats;
@@ -25,6 +33,80 @@ use tokio::sync::{Semaphore, mpsc};
 /// ([`super::ServeConfig::max_frame_bytes`]), and at most.
 pub const MAX_FRAME_BYTES: u32 = 256 << 20;
 
+/// The 4 bytes a TCP ingest connection may open with to ask for [`Receipt`]s. Read as a
+/// frame length it is above any frame limit, so a plain framed stream never starts with it.
+pub const RECEIPTS_MAGIC: [u8; 4] = *b"ZTR1";
+const _: () = assert!(u32::from_be_bytes(RECEIPTS_MAGIC) > MAX_FRAME_BYTES);
+
+/// Receipts queued for one connection at most: a client that asked for receipts but reads none
+/// loses the newest beyond these (counted in `ingest_receipts_dropped_total`); ingest and the
+/// coder never wait for it.
+pub const RECEIPT_QUEUE: usize = 1024;
+
+/// How long one receipt may take to be written to a client that is not reading them before
+/// the daemon gives up on that connection's receipts.
+pub const RECEIPT_WRITE_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// What a frame's sender is told once the frame is finished: stored or rejected (see the
+/// module docs). Used once; a receipt dropped unsent (a frame lost in a crash or a failed
+/// segment write) tells nothing, and the sender keeps the frame.
+#[derive(Debug)]
+pub struct Receipt {
+    /// The frame's number on its connection, from 0.
+    n: u64,
+    tx: mpsc::Sender<String>,
+    stats: Arc<Stats>,
+}
+
+impl Receipt {
+    /// The frame is stream frame `index` of `segment` (a file name in the output directory),
+    /// which is closed: fsynced and renamed into place.
+    pub fn stored(self, segment: &str, index: u32) {
+        self.send(format!("stored {} {segment} {index}\n", self.n));
+    }
+
+    /// The frame was not coded; `reason` says why (on one line).
+    pub fn rejected(self, reason: &str) {
+        let reason: String = reason.chars().map(|c| if c.is_control() { ' ' } else { c }).take(400).collect();
+        self.send(format!("rejected {} {reason}\n", self.n));
+    }
+
+    fn send(&self, line: String) {
+        if let Err(mpsc::error::TrySendError::Full(_)) = self.tx.try_send(line) {
+            self.stats.receipts_dropped.fetch_add(1, Relaxed);
+        }
+    }
+}
+
+/// Writes a connection's receipts as they come, until every [`Receipt`] and the reader are
+/// done with the channel. A client that takes none for [`RECEIPT_WRITE_TIMEOUT`], or has gone,
+/// gets no more. `_done` is held until then, so that shutdown can wait for the last receipts.
+pub async fn write_receipts<W: tokio::io::AsyncWrite + Unpin>(
+    mut w: W,
+    mut rx: mpsc::Receiver<String>,
+    stats: Arc<Stats>,
+    _done: mpsc::Sender<()>,
+) {
+    use tokio::io::AsyncWriteExt;
+    while let Some(line) = rx.recv().await {
+        match tokio::time::timeout(RECEIPT_WRITE_TIMEOUT, w.write_all(line.as_bytes())).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) | Err(_) => {
+                // This one and whatever is still queued are lost to the client.
+                rx.close();
+                let mut lost = 1;
+                while rx.recv().await.is_some() {
+                    lost += 1;
+                }
+                stats.receipts_dropped.fetch_add(lost, Relaxed);
+                tracing::warn!(lost, "ingest client not taking its receipts; giving up on them");
+                return;
+            }
+        }
+    }
+    let _ = tokio::time::timeout(RECEIPT_WRITE_TIMEOUT, w.shutdown()).await;
+}
+
 /// A frame's bytes as ingest delivers them.
 #[derive(Debug)]
 pub struct RawFrame {
@@ -35,6 +117,8 @@ pub struct RawFrame {
     pub arrived: Instant,
     /// For a watched file, what the journal records once its frame is finished.
     pub file: Option<FileId>,
+    /// For a TCP frame whose connection asked for receipts, its receipt.
+    pub receipt: Option<Receipt>,
 }
 
 /// The format of a mesh file from its first bytes.
@@ -233,7 +317,7 @@ pub async fn watch_dir(
                     }
                 };
                 let format = MeshFormat::from_path(&path).unwrap_or(MeshFormat::Obj);
-                let frame = RawFrame { name, format, bytes, arrived: Instant::now(), file };
+                let frame = RawFrame { name, format, bytes, arrived: Instant::now(), file, receipt: None };
                 tokio::select! {
                     sent = tx.send(frame) => if sent.is_err() { return },
                     _ = stop.changed() => return,
@@ -284,7 +368,11 @@ async fn read_frame_file(path: &Path, max_frame: u32) -> std::result::Result<(Ve
 
 /// TCP ingest: accepts connections until `stop` fires and reads each one's frames
 /// ([`read_framed`]), at most `max_connections` at a time, so ingest holds at most that many
-/// frames in arrival. A connection beyond the limit is closed at once, logged and counted.
+/// frames in arrival. A connection beyond the limit is closed at once, logged and counted. One
+/// that asked for receipts counts until its last receipt is written.
+///
+/// Each connection's receipts, if it asks for them, are written by a task of their own that
+/// holds a clone of `receipts_done` until they are all out.
 pub async fn accept_framed(
     listener: tokio::net::TcpListener,
     max_connections: usize,
@@ -292,6 +380,7 @@ pub async fn accept_framed(
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
+    receipts_done: mpsc::Sender<()>,
 ) {
     let slots = Arc::new(Semaphore::new(max_connections));
     let mut failures = AcceptFailures::new("ingest");
@@ -310,10 +399,20 @@ pub async fn accept_framed(
                 };
                 stats.ingest_connections.fetch_add(1, Relaxed);
                 let (tx, stop, stats) = (tx.clone(), stop.clone(), stats.clone());
+                let (rd, wr) = sock.into_split();
+                let (receipt_tx, receipt_rx) = mpsc::channel(RECEIPT_QUEUE);
+                // The connection, and its slot, last until its last receipt is out: the
+                // writer holds its socket's write half until then, so the limit bounds the
+                // descriptors ingest holds, receipts and all.
+                let (done, writer_stats) = (receipts_done.clone(), stats.clone());
                 tokio::spawn(async move {
-                    read_framed(sock, format!("tcp:{peer}"), max_frame, stats.clone(), tx, stop).await;
-                    stats.ingest_connections.fetch_sub(1, Relaxed);
+                    write_receipts(wr, receipt_rx, writer_stats.clone(), done).await;
+                    writer_stats.ingest_connections.fetch_sub(1, Relaxed);
                     drop(slot);
+                });
+                tokio::spawn(async move {
+                    let source = format!("tcp:{peer}");
+                    read_framed(rd, source, max_frame, stats, tx, stop, Some(receipt_tx)).await;
                 });
             }
             // A failed accept used to end TCP ingest for the rest of the run.
@@ -332,6 +431,8 @@ pub async fn accept_framed(
 ///
 /// A frame announced over `max_frame` bytes, and one the stream ends inside, are logged and
 /// counted as taken and failed, and end the connection (what follows cannot be framed).
+/// `receipts` is where this stream's receipts go if it opens with [`RECEIPTS_MAGIC`] (`None`
+/// for a source with no way back, stdin: there the magic is logged and ignored).
 pub async fn read_framed<R: AsyncRead + Unpin>(
     mut r: R,
     source: String,
@@ -339,8 +440,11 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
     stats: Arc<Stats>,
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
+    receipts: Option<mpsc::Sender<String>>,
 ) {
-    for n in 0u64.. {
+    let mut asked = false;
+    let mut n = 0u64;
+    loop {
         let mut len = [0u8; 4];
         let read = tokio::select! {
             r = r.read_exact(&mut len) => r,
@@ -349,14 +453,29 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
         if read.is_err() {
             return;
         }
+        if n == 0 && !asked && len == RECEIPTS_MAGIC {
+            asked = true;
+            if receipts.is_none() {
+                tracing::warn!(source = %source, "receipts asked for on a source that cannot carry them; going on without");
+            }
+            continue;
+        }
+        // Not asked for: nothing is written back. (The sender is kept all the same: the
+        // connection stays as it was, open both ways, until this loop ends.)
+        let receipt = receipts.as_ref().filter(|_| asked).map(|tx| Receipt { n, tx: tx.clone(), stats: stats.clone() });
+        let name = format!("{source}#{n}");
+        n += 1;
         let len = u32::from_be_bytes(len);
-        let failed = |why: &str| {
+        let failed = |why: &str, receipt: Option<Receipt>| {
             stats.frames_in.fetch_add(1, Relaxed);
             stats.frames_failed.fetch_add(1, Relaxed);
-            tracing::warn!(frame = %format!("{source}#{n}"), len, "{why}");
+            tracing::warn!(frame = %name, len, "{why}");
+            if let Some(r) = receipt {
+                r.rejected(why);
+            }
         };
         if len > max_frame {
-            failed("frame length above the limit; closing the connection");
+            failed("frame length above the limit; closing the connection", receipt);
             return;
         }
         // Read as the bytes arrive rather than into a buffer of the announced length: a peer
@@ -375,16 +494,10 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             return;
         };
         if got.is_err() || bytes.len() != len as usize {
-            failed("connection ended inside a frame");
+            failed("connection ended inside a frame", receipt);
             return;
         }
-        let frame = RawFrame {
-            name: format!("{source}#{n}"),
-            format: sniff(&bytes),
-            bytes,
-            arrived: Instant::now(),
-            file: None,
-        };
+        let frame = RawFrame { name, format: sniff(&bytes), bytes, arrived: Instant::now(), file: None, receipt };
         if tx.send(frame).await.is_err() {
             return;
         }
@@ -487,7 +600,7 @@ mod tests {
             let (tx, mut rx) = mpsc::channel(8);
             let (_stop_tx, stop) = tokio::sync::watch::channel(false);
             let stats = Arc::new(Stats::default());
-            read_framed(&wire[..], "test".into(), MAX_FRAME_BYTES, stats.clone(), tx, stop).await;
+            read_framed(&wire[..], "test".into(), MAX_FRAME_BYTES, stats.clone(), tx, stop, None).await;
             assert_eq!((stats.frames_in.load(Relaxed), stats.frames_failed.load(Relaxed)), (1, 1), "{what}");
             let mut got = Vec::new();
             while let Ok(f) = rx.try_recv() {
@@ -502,6 +615,71 @@ mod tests {
                 "{what}"
             );
         }
+    }
+
+    /// `ZTR1` first asks for receipts: the frames after it carry theirs (numbered from 0, the
+    /// magic is no frame), and one refused at ingest is answered there. Without the magic, or
+    /// on a source with no way back, frames are read the same and nothing is answered.
+    #[tokio::test]
+    async fn the_receipts_magic_asks_for_receipts() {
+        let frames = |magic: bool| {
+            let mut wire = Vec::new();
+            if magic {
+                wire.extend_from_slice(&RECEIPTS_MAGIC);
+            }
+            for body in [&b"ply one"[..], b"# obj two"] {
+                wire.extend_from_slice(&(body.len() as u32).to_be_bytes());
+                wire.extend_from_slice(body);
+            }
+            wire.extend_from_slice(&[0xff, 0xff, 0xff, 0xff]);
+            wire
+        };
+        for (magic, way_back) in [(true, true), (false, true), (true, false)] {
+            let (tx, mut rx) = mpsc::channel(8);
+            let (rtx, mut rrx) = mpsc::channel(8);
+            let (_stop_tx, stop) = tokio::sync::watch::channel(false);
+            let stats = Arc::new(Stats::default());
+            let wire = frames(magic);
+            read_framed(&wire[..], "t".into(), MAX_FRAME_BYTES, stats.clone(), tx, stop, way_back.then_some(rtx)).await;
+            let mut names = Vec::new();
+            while let Ok(f) = rx.try_recv() {
+                names.push(f.name.clone());
+                if let Some(r) = f.receipt {
+                    r.stored("s.ztm", 7);
+                }
+            }
+            assert_eq!(names, ["t#0", "t#1"], "magic {magic}, way back {way_back}");
+            let mut lines = Vec::new();
+            while let Ok(l) = rrx.try_recv() {
+                lines.push(l);
+            }
+            if magic && way_back {
+                assert_eq!(
+                    lines,
+                    [
+                        "rejected 2 frame length above the limit; closing the connection\n",
+                        "stored 0 s.ztm 7\n",
+                        "stored 1 s.ztm 7\n"
+                    ]
+                );
+            } else {
+                assert!(lines.is_empty(), "magic {magic}, way back {way_back}: {lines:?}");
+            }
+            assert_eq!(stats.frames_failed.load(Relaxed), 1);
+        }
+    }
+
+    /// A client that reads no receipts never blocks anyone: past the queue they are dropped
+    /// and counted, and a reason is sent on one line.
+    #[test]
+    fn receipts_beyond_the_queue_are_dropped_and_counted() {
+        let (tx, mut rx) = mpsc::channel(2);
+        let stats = Arc::new(Stats::default());
+        for n in 0..5 {
+            Receipt { n, tx: tx.clone(), stats: stats.clone() }.rejected("bad\nframe");
+        }
+        assert_eq!(stats.receipts_dropped.load(Relaxed), 3);
+        assert_eq!(rx.try_recv().unwrap(), "rejected 0 bad frame\n");
     }
 
     /// What the watcher remembers is what the directory holds: a rig that removes consumed

@@ -13,7 +13,8 @@
 //! fill and ingest waits: backpressure reaches the source. The CPU stages run on the blocking
 //! pool, each with [`ServeConfig::in_flight`] frames at once. Frames carry a sequence number
 //! and the mux puts them back in order. A malformed frame is logged with its name and the
-//! reason, counted, and skipped. On shutdown (SIGINT or SIGTERM in the CLI) ingest stops, the
+//! reason, counted, and skipped. A TCP sender that asks for receipts ([`ingest::Receipt`]) is
+//! told when each frame is in a closed segment, or why it was rejected. On shutdown (SIGINT or SIGTERM in the CLI) ingest stops, the
 //! frames in flight drain, the open segment closes, and [`run`] returns, waiting for no peer:
 //! a frame still arriving is dropped (it was never taken) and relay responses get
 //! [`RELAY_SHUTDOWN_GRACE`].
@@ -179,12 +180,13 @@ pub fn reorder_window(cfg: &ServeConfig) -> usize {
 }
 
 /// Where a frame came from, carried with it through the stages.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 struct Meta {
     seq: u64,
     name: String,
     arrived: Instant,
     file: Option<journal::FileId>,
+    receipt: Option<ingest::Receipt>,
 }
 
 type Item<T> = (Meta, std::result::Result<T, String>);
@@ -316,6 +318,8 @@ pub async fn run(
     let server = tokio::spawn(relay::serve(listener, state, server_stop_rx));
 
     let (raw_tx, mut raw_rx) = mpsc::channel::<RawFrame>(cfg.queue.max(1));
+    // Every TCP connection's receipt writer holds a clone until its last receipt is out.
+    let (receipts_done, mut receipts_written) = mpsc::channel::<()>(1);
     let mut sources = Vec::new();
     if let Some(dir) = &cfg.watch {
         sources.push(tokio::spawn(ingest::watch_dir(
@@ -336,6 +340,7 @@ pub async fn run(
             stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
+            None,
         )));
     }
     if let Some((l, _)) = tcp_ingest {
@@ -346,6 +351,7 @@ pub async fn run(
             stats.clone(),
             raw_tx.clone(),
             stop_rx.clone(),
+            receipts_done.clone(),
         )));
     }
     drop(raw_tx);
@@ -368,7 +374,7 @@ pub async fn run(
     let gate = admit.clone();
     let numbering = tokio::spawn(async move {
         let mut seq = 0u64;
-        while let Some(raw) = raw_rx.recv().await {
+        while let Some(mut raw) = raw_rx.recv().await {
             // Given back by the mux when it takes this frame out of the reordering (closed
             // when the mux stops).
             match gate.acquire().await {
@@ -381,7 +387,13 @@ pub async fn run(
                 std::sync::atomic::Ordering::Relaxed,
             );
             tracing::info!(seq, name = %raw.name, bytes = raw.bytes.len(), "frame in");
-            let meta = Meta { seq, name: raw.name.clone(), arrived: raw.arrived, file: raw.file.clone() };
+            let meta = Meta {
+                seq,
+                name: raw.name.clone(),
+                arrived: raw.arrived,
+                file: raw.file.clone(),
+                receipt: raw.receipt.take(),
+            };
             seq += 1;
             if parse_tx.send((meta, Ok(raw))).await.is_err() {
                 return;
@@ -438,13 +450,15 @@ pub async fn run(
         pending.insert(meta.seq, (meta, out));
         stats.queue_mux.store(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
         stats.queue_mux_max.fetch_max(pending.len() as u64, std::sync::atomic::Ordering::Relaxed);
-        while let Some((meta, out)) = pending.remove(&next) {
+        while let Some((mut meta, out)) = pending.remove(&next) {
             next += 1;
             admit.add_permits(1);
             match out {
                 Ok((parts, bytes)) => {
                     let t = Instant::now();
-                    if let Err(e) = tokio::task::block_in_place(|| segments.write(index, &parts, meta.file.clone())) {
+                    if let Err(e) = tokio::task::block_in_place(|| {
+                        segments.write(index, &parts, meta.file.take(), meta.receipt.take())
+                    }) {
                         tracing::error!(error = %e, "segment write failed; stopping");
                         first_error.get_or_insert(e);
                         break;
@@ -462,6 +476,9 @@ pub async fn run(
                     tracing::warn!(name = %meta.name, reason = %reason, "malformed frame skipped");
                     if let Some(file) = meta.file {
                         tokio::task::block_in_place(|| segments.finished_without_frame(file));
+                    }
+                    if let Some(r) = meta.receipt {
+                        r.rejected(&reason);
                     }
                 }
             }
@@ -487,6 +504,13 @@ pub async fn run(
     let _ = remesh.await;
     let _ = wavelet.await;
     let _ = zt.await;
+    // The drained frames' receipts (sent as the last segment closed) go out before the
+    // process ends, within the same grace as the relay's: a client that reads none of them
+    // does not hold the shutdown.
+    drop(receipts_done);
+    if tokio::time::timeout(RELAY_SHUTDOWN_GRACE, receipts_written.recv()).await.is_err() {
+        tracing::warn!("ingest: receipts still unwritten after the grace period");
+    }
     drop(live_tx);
     let _ = server_stop_tx.send(true);
     // Live streams end now and idle connections close, but a response stuck writing to a

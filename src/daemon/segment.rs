@@ -11,6 +11,7 @@
 //! truncates what a crash left. With a [`Journal`], the watched files whose frames a segment
 //! holds are journaled once it is closed, so a restarted watcher does not take them again.
 
+use super::ingest::Receipt;
 use super::journal::{FileId, Journal};
 use crate::bitstream::FrameParts;
 use crate::container::ztm::ZtmMuxer;
@@ -38,6 +39,8 @@ struct Open {
     opened: Instant,
     /// The watched files of its frames, journaled when it closes.
     files: Vec<FileId>,
+    /// Its frames' receipts with their stream indices, sent when it closes.
+    receipts: Vec<(Receipt, u32)>,
 }
 
 /// Writes frames into rolling segments.
@@ -84,8 +87,15 @@ impl SegmentWriter {
     }
 
     /// Appends a frame, opening a segment if none is open and closing it when full or old.
-    /// `file` is the watched file it came from, if any, to journal when the segment closes.
-    pub fn write(&mut self, index: u32, frame: &FrameParts, file: Option<FileId>) -> Result<()> {
+    /// `file` is the watched file it came from, if any, to journal when the segment closes, and
+    /// `receipt` its sender's receipt, sent then.
+    pub fn write(
+        &mut self,
+        index: u32,
+        frame: &FrameParts,
+        file: Option<FileId>,
+        receipt: Option<Receipt>,
+    ) -> Result<()> {
         self.close_if_old()?;
         if self.open.is_none() {
             let name = format!("segment_{:06}.ztm", self.next);
@@ -94,12 +104,21 @@ impl SegmentWriter {
             let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
             let mux = ZtmMuxer::new(BufWriter::new(file), &self.seq, true)?;
             let path = self.dir.join(name);
-            self.open = Some(Open { mux, tmp, path, frames: 0, opened: Instant::now(), files: Vec::new() });
+            self.open = Some(Open {
+                mux,
+                tmp,
+                path,
+                frames: 0,
+                opened: Instant::now(),
+                files: Vec::new(),
+                receipts: Vec::new(),
+            });
         }
         let o = self.open.as_mut().expect("opened above");
         o.mux.write_frame(index, frame)?;
         o.frames += 1;
         o.files.extend(file);
+        o.receipts.extend(receipt.map(|r| (r, index)));
         if o.frames >= self.policy.frames {
             self.close()?;
         }
@@ -133,6 +152,11 @@ impl SegmentWriter {
         }
         self.closed.push(o.path.clone());
         self.journal_files(&o.files);
+        // Only now is every frame of it safe: its senders may let go of them.
+        let name = o.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        for (r, index) in o.receipts {
+            r.stored(&name, index);
+        }
         Ok(Some(o.path))
     }
 }

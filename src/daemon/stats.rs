@@ -22,6 +22,8 @@ pub struct Stats {
     /// `--max-ingest-connections` were open.
     pub ingest_connections: AtomicU64,
     pub ingest_refused: AtomicU64,
+    /// Receipts a TCP ingest client asked for but never got: it read too few of them.
+    pub receipts_dropped: AtomicU64,
     /// Relay HTTP connections open, those closed for sending no request in time, and those
     /// closed because their client took none of a response in that time.
     pub http_connections: AtomicU64,
@@ -138,6 +140,12 @@ impl Stats {
             self.http_stalls.load(Relaxed),
         );
         gauge(&mut s, "ingest_connections", "Open TCP ingest connections.", self.ingest_connections.load(Relaxed));
+        counter(
+            &mut s,
+            "ingest_receipts_dropped_total",
+            "Receipts not delivered to TCP ingest clients that did not read them.",
+            self.receipts_dropped.load(Relaxed),
+        );
         counter(
             &mut s,
             "ingest_connections_refused_total",
