@@ -137,6 +137,18 @@ enum Command {
     Plot(cli::eval::PlotArgs),
     /// Render a decoded frame after several pass counts, plus a contact sheet (headless).
     Render(cli::eval::RenderArgs),
+    /// Send frame files to a daemon's TCP ingest (`serve --tcp`), each kept until the daemon
+    /// says it is stored in a closed segment or rejected; after a broken connection the ones
+    /// with no receipt are sent again. Exits non-zero unless every frame is stored
+    Send {
+        /// The daemon's TCP ingest address (HOST:PORT).
+        addr: String,
+        /// A directory of numbered frames, a printf pattern (frame_%04d.ply) or one mesh file.
+        input: PathBuf,
+        /// Give up after this many seconds with no progress (no connection, no receipt).
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=86400))]
+        wait_secs: u64,
+    },
     /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
     Serve {
         /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
@@ -543,6 +555,45 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 eprintln!("warning: {l}");
             }
             eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
+        }
+        Command::Send { addr, input, wait_secs } => {
+            use ztmesh::daemon::send::{Outcome, send_frames};
+            let files = frames::expand_inputs(&input)?;
+            let r = send_frames(&addr, &files, std::time::Duration::from_secs(wait_secs), |i, o| match o {
+                Outcome::Stored { segment, index } => {
+                    out!("{}: stored, frame {index} of {segment}", files[i].display())
+                }
+                Outcome::Rejected { reason } => out!("{}: REJECTED: {reason}", files[i].display()),
+            })?;
+            for (i, o) in r.outcomes.iter().enumerate() {
+                if o.is_none() {
+                    out!("{}: unconfirmed", files[i].display());
+                }
+            }
+            out!(
+                "{} frames: {} stored, {} rejected, {} unconfirmed ({} connections)",
+                files.len(),
+                r.stored(),
+                r.rejected(),
+                r.unconfirmed(),
+                r.connections
+            );
+            if r.unconfirmed() > 0 {
+                // Not lost, perhaps: in a segment still open, or the daemon out of reach.
+                eprintln!(
+                    "ztmesh send: {} frames have no receipt after {wait_secs} s without progress: their segment is still open (the daemon closes it after --segment-frames frames, --segment-seconds or at shutdown), or the daemon is out of reach; send them again to be sure",
+                    r.unconfirmed()
+                );
+            }
+            if r.stored() < files.len() {
+                return Err(Error::Config(format!(
+                    "send: {} of {} frames not stored ({} rejected, {} unconfirmed)",
+                    files.len() - r.stored(),
+                    files.len(),
+                    r.rejected(),
+                    r.unconfirmed()
+                )));
+            }
         }
         Command::Verify { input } => {
             let bytes = read(&input)?;

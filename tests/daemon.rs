@@ -391,6 +391,93 @@ fn tcp_ingest_receipts_say_what_is_stored_and_what_is_rejected() {
     assert!(back.is_empty(), "nothing is written back unasked: {back:?}");
 }
 
+/// Runs `ztmesh send ADDR DIR --wait-secs 30` in the background.
+fn spawn_send(addr: std::net::SocketAddr, dir: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["send", &addr.to_string(), dir.to_str().unwrap(), "--wait-secs", "30"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// `ztmesh send`'s stdout and exit status, once it ends.
+fn send_result(mut child: Child) -> (String, std::process::ExitStatus) {
+    let status = wait_exit(&mut child, "ztmesh send did not end");
+    let mut text = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+    (text, status)
+}
+
+/// `ztmesh send` reports every frame: stored with its segment and index, or rejected with the
+/// reason, and fails unless all are stored; a frame still in the open segment is confirmed by
+/// SIGTERM's drain.
+#[test]
+fn send_reports_each_frame_stored_or_rejected() {
+    let (watch, out) = dirs("send");
+    let frames = watch.parent().unwrap().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..5u32 {
+        std::fs::write(frames.join(format!("f_{i:04}.ply")), blob_ply(3, i)).unwrap();
+    }
+    std::fs::write(frames.join("f_0002.ply"), b"junk").unwrap();
+    let (mut d, _) = start_tcp(&watch, &out, &[]);
+    let send = spawn_send(d.ingest.unwrap(), &frames);
+    // Four good frames: one segment of four, closed, and no frame waiting.
+    let (text, status) = send_result(send);
+    assert!(!status.success(), "a rejected frame fails the send:\n{text}");
+    for (i, want) in [(0, "stored, frame 0 of segment_000000.ztm"), (1, "stored, frame 1 of segment_000000.ztm")] {
+        assert!(text.contains(&format!("f_{i:04}.ply: {want}")), "{text}");
+    }
+    assert!(text.contains("f_0002.ply: REJECTED: "), "{text}");
+    assert!(text.contains("f_0004.ply: stored, frame 3 of segment_000000.ztm"), "{text}");
+    assert!(text.contains("5 frames: 4 stored, 1 rejected, 0 unconfirmed (1 connections)"), "{text}");
+    // One more frame waits in the open segment until SIGTERM stores it.
+    std::fs::remove_file(frames.join("f_0002.ply")).unwrap();
+    for i in [0, 1, 3] {
+        std::fs::remove_file(frames.join(format!("f_{i:04}.ply"))).unwrap();
+    }
+    let send = spawn_send(d.ingest.unwrap(), &frames);
+    let addr = d.addr.clone();
+    wait_for("the frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 5);
+    sigterm(&mut d);
+    let (text, status) = send_result(send);
+    assert!(status.success(), "{text}");
+    assert!(text.contains("f_0004.ply: stored, frame 4 of segment_000001.ztm"), "{text}");
+}
+
+/// Nothing is lost when the daemon crashes: the frames it had not stored get no receipt, so
+/// `ztmesh send` sends them again to the daemon that takes its place on the same port, which
+/// stores them.
+#[test]
+fn send_resends_what_a_crashed_daemon_did_not_store() {
+    let (watch, out) = dirs("send-crash");
+    let frames = watch.parent().unwrap().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..6u32 {
+        std::fs::write(frames.join(format!("f_{i:04}.ply")), blob_ply(3, i)).unwrap();
+    }
+    let (mut a, _) = start_tcp(&watch, &out, &[]);
+    let port = a.ingest.unwrap();
+    let send = spawn_send(port, &frames);
+    let addr = a.addr.clone();
+    // Frames 0–3 are in a closed segment; 4 and 5 are coded into the open one when it crashes.
+    wait_for("six frames coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 6);
+    a.child.kill().unwrap();
+    a.child.wait().unwrap();
+    let mut b = start(&watch, &out, &["--tcp", &port.to_string(), "--base-faces", "100", "--segment-seconds", "1"]);
+    let (text, status) = send_result(send);
+    assert!(status.success(), "{text}");
+    for i in 0..4 {
+        assert!(text.contains(&format!("f_{i:04}.ply: stored, frame {i} of segment_000000.ztm")), "{text}");
+    }
+    // The second daemon numbers its segment after the crashed one's .partial (segment 1).
+    assert!(text.contains("f_0004.ply: stored, frame 0 of segment_000002.ztm"), "{text}");
+    assert!(text.contains("f_0005.ply: stored, frame 1 of segment_000002.ztm"), "{text}");
+    assert!(text.contains("6 frames: 6 stored, 0 rejected, 0 unconfirmed (2 connections)"), "{text}");
+    sigterm(&mut b);
+}
+
 /// `--stdin` alone: length-prefixed frames are coded, a garbage one is reported by its name,
 /// and at the end of stdin the daemon drains and exits 0 with every frame in its segment.
 #[test]

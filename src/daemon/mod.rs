@@ -23,6 +23,7 @@ pub mod ingest;
 pub mod journal;
 pub mod relay;
 pub mod segment;
+pub mod send;
 pub mod stats;
 
 use crate::bitstream::FrameParts;
