@@ -74,8 +74,8 @@ pub fn entropy_round_trip(data: &[u8]) {
     let _ = rlgr::decode(&mut BitReader::new(data), data.len() * 2, 1 << 24);
 }
 
-/// The container demuxers (.ztm, resumed mid-stream, GLB), and the frame decoder on whatever
-/// frames come out. Under `cfg(fuzzing)` chunk CRCs are not checked, so mutations reach the
+/// The container demuxers (.ztm, resumed mid-stream, GLB, and the GLB preview check of
+/// `verify`), and the frame decoder on whatever frames come out. Under `cfg(fuzzing)` chunk CRCs are not checked, so mutations reach the
 /// code behind them.
 pub fn demux(data: &[u8]) {
     use crate::container::{self, Demuxer, ztm::ZtmDemuxer};
@@ -93,4 +93,5 @@ pub fn demux(data: &[u8]) {
         drain(d.as_mut());
     }
     drain(&mut ZtmDemuxer::resume(std::io::Cursor::new(data)));
+    let _ = container::glb::preview_issues(data);
 }

@@ -380,6 +380,44 @@ fn glb_view_at(bytes: &[u8], node: usize, kind: &str) -> usize {
     bin + doc["bufferViews"][view as usize]["byteOffset"].as_u64().unwrap() as usize
 }
 
+/// `verify` also checks a GLB's preview geometry (the base mesh plain viewers show, which no
+/// decoder reads and no CRC covers) against the coded base mesh: a flipped bit in a frame's
+/// POSITION or indices view, or a vertex count edited in its accessor, is reported for that
+/// frame, which still decodes; an intact GLB has no such issue.
+#[test]
+fn verify_finds_damage_in_a_glb_preview() {
+    let frames = generated_frames(2);
+    let clean = mux(&frames, ContainerFormat::Glb);
+    let v = sequence::verify(clean.clone()).unwrap();
+    assert!(v.is_clean(), "{:?}", v.frames.iter().map(|f| &f.issues).collect::<Vec<_>>());
+    let (doc, bin) = glb_json(&clean);
+    let view_of = |accessor: &serde_json::Value| {
+        let view = doc["accessors"][accessor.as_u64().unwrap() as usize]["bufferView"].as_u64().unwrap() as usize;
+        bin + doc["bufferViews"][view]["byteOffset"].as_u64().unwrap() as usize
+    };
+    let prim = &doc["meshes"][1]["primitives"][0];
+    for (what, at) in
+        [("positions", view_of(&prim["attributes"]["POSITION"]) + 5), ("indices", view_of(&prim["indices"]))]
+    {
+        let mut bytes = clean.clone();
+        bytes[at] ^= 0x01;
+        let v = sequence::verify(bytes).unwrap();
+        assert!(!v.is_clean(), "{what}");
+        assert!(v.frames[0].issues.is_empty(), "{what}: frame 0 is intact");
+        let issue = format!(
+            "the preview geometry (the base mesh plain viewers show) is not the coded base mesh: its {what} differ"
+        );
+        assert!(v.frames[1].issues.iter().any(|i| i.contains(&issue)), "{what}: {:?}", v.frames[1].issues);
+        assert!(v.frames[1].decodes, "{what}: decoders never read the preview");
+    }
+    let mut edited = doc.clone();
+    let n = edited["accessors"][0]["count"].as_u64().unwrap();
+    edited["accessors"][0]["count"] = serde_json::json!(n - 1);
+    let bytes = ztmesh::mesh::gltf::glb_container(edited.to_string().into_bytes(), clean[bin..].to_vec());
+    let v = sequence::verify(bytes).unwrap();
+    assert!(v.frames[0].issues.iter().any(|i| i.contains("its positions differ")), "{:?}", v.frames[0].issues);
+}
+
 /// Version 2 of the GLB carriage (spec §12) checks every unit's view against its CRC-32, as
 /// `.ztm` checks its chunks: a flipped bit in a pass drops that pass and the later ones (the
 /// frame still decodes from the earlier), one in the header or the base mesh loses the frame,

@@ -129,10 +129,18 @@ pub fn decode_demuxed(f: &DemuxedFrame, opts: &DecodeOptions) -> Result<Option<c
 /// Checks every CRC of a container and decodes every frame (on one thread per core: frames
 /// are independent).
 pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
+    // A GLB's preview geometry is outside what decoders read: checked against the coded base
+    // mesh here, so that damage a plain viewer would show is found too.
+    let previews = if bytes.starts_with(b"glTF") {
+        container::glb::preview_issues(&bytes).unwrap_or_default()
+    } else {
+        Vec::new()
+    };
     let (sequence, frames, stream_issues) = container::read_all(bytes)?;
     let mut out = Vec::with_capacity(frames.len());
     let check = |f: &DemuxedFrame| {
         let mut issues = f.issues.clone();
+        issues.extend(previews.iter().filter(|(i, _)| *i == f.index).map(|(_, what)| what.clone()));
         let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
         let (passes, total_passes, decodes) = match decode_demuxed(f, &DecodeOptions::default()) {
             Ok(Some(d)) => (d.passes, Some(d.total_passes), true),

@@ -32,6 +32,36 @@ pub const EXTENSION: &str = "ZTMESH_zerotree";
 /// The extension's version: 2 adds `crc32` to each frame's node.
 pub const VERSION: u32 = 2;
 
+/// A frame's preview geometry: its decoded base mesh as glTF POSITION (f32, output units) and
+/// indices (u32) bytes, the positions' bounds, and the counts.
+struct Preview {
+    positions: Vec<u8>,
+    indices: Vec<u8>,
+    lo: [f32; 3],
+    hi: [f32; 3],
+    vertices: usize,
+    faces: usize,
+}
+
+impl Preview {
+    fn of(parts: &FrameParts) -> Result<Preview> {
+        let header = parts.parse_header()?;
+        let base = BaseMesh::read(&parts.base, header.bitdepth)?;
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        let mut positions = Vec::with_capacity(base.positions.len() * 12);
+        for p in &base.positions {
+            for k in 0..3 {
+                let v = (p[k] as f64 / header.scale + header.origin[k]) as f32;
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+                positions.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let indices: Vec<u8> = base.faces.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        Ok(Preview { positions, indices, lo, hi, vertices: base.positions.len(), faces: base.faces.len() })
+    }
+}
+
 /// Collects frames and writes the GLB at [`Muxer::finish`] (GLB needs its total size first).
 pub struct GlbMuxer<W: Write> {
     out: Option<W>,
@@ -63,19 +93,7 @@ pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>
     };
     let (mut accessors, mut meshes, mut nodes, mut scenes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (i, (index, parts)) in frames.iter().enumerate() {
-        let header = parts.parse_header()?;
-        let base = BaseMesh::read(&parts.base, header.bitdepth)?;
-        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-        let mut pos = Vec::with_capacity(base.positions.len() * 12);
-        for p in &base.positions {
-            for k in 0..3 {
-                let v = (p[k] as f64 / header.scale + header.origin[k]) as f32;
-                lo[k] = lo[k].min(v);
-                hi[k] = hi[k].max(v);
-                pos.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        let idx: Vec<u8> = base.faces.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let Preview { positions: pos, indices: idx, lo, hi, vertices, faces } = Preview::of(parts)?;
         let pv = view(&mut bin, &pos, Some(34962));
         let iv = view(&mut bin, &idx, Some(34963));
         let hv = view(&mut bin, &parts.header, None);
@@ -83,9 +101,10 @@ pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>
         let passes: Vec<usize> = parts.passes.iter().map(|p| view(&mut bin, p, None)).collect();
         let crcs: Vec<u32> =
             [&parts.header, &parts.base].into_iter().chain(&parts.passes).map(|v| crc32fast::hash(v)).collect();
-        accessors.push(json!({"bufferView": pv, "componentType": 5126, "count": base.positions.len(), "type": "VEC3", "min": lo, "max": hi}));
-        accessors
-            .push(json!({"bufferView": iv, "componentType": 5125, "count": base.faces.len() * 3, "type": "SCALAR"}));
+        accessors.push(
+            json!({"bufferView": pv, "componentType": 5126, "count": vertices, "type": "VEC3", "min": lo, "max": hi}),
+        );
+        accessors.push(json!({"bufferView": iv, "componentType": 5125, "count": faces * 3, "type": "SCALAR"}));
         meshes.push(json!({"name": format!("frame {index} base mesh"), "primitives": [{"attributes": {"POSITION": 2 * i}, "indices": 2 * i + 1, "mode": 4}]}));
         nodes.push(json!({"name": format!("frame {index}"), "mesh": i,
             "extensions": {EXTENSION: {"frame": index, "header": hv, "base": bv, "passes": passes, "crc32": crcs}}}));
@@ -149,15 +168,8 @@ impl GlbDemuxer {
                 .and_then(Value::as_array)
                 .map_or(Vec::new(), |a| a.iter().take(3).map(|q| q.as_u64().unwrap_or(0).min(255) as u8).collect()),
         };
-        let views = doc.get("bufferViews").and_then(Value::as_array).cloned().unwrap_or_default();
-        let slice = |i: &Value| -> std::result::Result<Vec<u8>, String> {
-            let i = i.as_u64().ok_or("buffer view index is not a number")? as usize;
-            let v = views.get(i).ok_or(format!("buffer view {i} missing"))?;
-            let off = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
-            let len = v.get("byteLength").and_then(Value::as_u64).ok_or("buffer view without byteLength")? as usize;
-            let end = off.checked_add(len).ok_or("buffer view overflows")?;
-            bin.get(off..end).map(|s| s.to_vec()).ok_or(format!("buffer view {i} outside the BIN chunk"))
-        };
+        let views = Views::of(&doc, bin);
+        let slice = |i: &Value| views.get(i);
         let mut frames = VecDeque::new();
         for (n, node) in doc.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
             let Some(e) = node.pointer(&format!("/extensions/{EXTENSION}")) else { continue };
@@ -200,6 +212,83 @@ impl GlbDemuxer {
         }
         Ok(GlbDemuxer { seq: Some(seq), frames })
     }
+}
+
+/// A GLB document's buffer views, read out of its BIN chunk.
+struct Views<'a> {
+    views: Vec<Value>,
+    bin: &'a [u8],
+}
+
+impl<'a> Views<'a> {
+    fn of(doc: &Value, bin: &'a [u8]) -> Views<'a> {
+        Views { views: doc.get("bufferViews").and_then(Value::as_array).cloned().unwrap_or_default(), bin }
+    }
+
+    /// The bytes of view `i` (a JSON number).
+    fn get(&self, i: &Value) -> std::result::Result<Vec<u8>, String> {
+        let i = i.as_u64().ok_or("buffer view index is not a number")? as usize;
+        let v = self.views.get(i).ok_or(format!("buffer view {i} missing"))?;
+        let off = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
+        let len = v.get("byteLength").and_then(Value::as_u64).ok_or("buffer view without byteLength")? as usize;
+        let end = off.checked_add(len).ok_or("buffer view overflows")?;
+        self.bin.get(off..end).map(|s| s.to_vec()).ok_or(format!("buffer view {i} outside the BIN chunk"))
+    }
+}
+
+/// What is wrong with each frame's preview geometry: the base mesh that plain glTF viewers
+/// show (spec §12). Decoders never read it, so no CRC covers it; instead it must be exactly
+/// what [`build`] writes for the frame's header and base views, which this recomputes (so it
+/// also finds a preview that was edited to show something the stream does not hold). Frames
+/// whose header or base mesh cannot be read are left to the demuxer, which reports them.
+pub fn preview_issues(bytes: &[u8]) -> Result<Vec<(u32, String)>> {
+    let (json, bin) = crate::mesh::gltf::split_glb(bytes).map_err(|e| Error::Decode(e.what))?;
+    let doc: Value = serde_json::from_slice(json).map_err(|e| Error::Decode(format!("glb: {e}")))?;
+    let views = Views::of(&doc, bin.unwrap_or(&[]));
+    let mut out = Vec::new();
+    for node in doc.get("nodes").and_then(Value::as_array).into_iter().flatten() {
+        let Some(e) = node.pointer(&format!("/extensions/{EXTENSION}")) else { continue };
+        let index = e.get("frame").and_then(Value::as_u64).unwrap_or(0).min(u32::MAX as u64) as u32;
+        let coded = (|| {
+            let header = views.get(e.get("header")?).ok()?;
+            let base = views.get(e.get("base")?).ok()?;
+            Preview::of(&FrameParts { header, base, passes: Vec::new() }).ok()
+        })();
+        let Some(want) = coded else { continue };
+        let accessor = |path: &str| -> std::result::Result<(Vec<u8>, u64, u64), String> {
+            let mesh = node.get("mesh").ok_or("the node has no mesh")?;
+            let m = doc.pointer(&format!("/meshes/{}", mesh.as_u64().ok_or("mesh index is not a number")?));
+            let a = m.and_then(|m| m.pointer(&format!("/primitives/0/{path}"))).ok_or(format!("no {path}"))?;
+            let a = doc.pointer(&format!("/accessors/{}", a.as_u64().ok_or("accessor index is not a number")?));
+            let a = a.ok_or("accessor missing")?;
+            if a.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) != 0 {
+                return Err("an accessor byteOffset".into());
+            }
+            let bytes = views.get(a.get("bufferView").ok_or("accessor without a buffer view")?)?;
+            let field = |k: &str| a.get(k).and_then(Value::as_u64).unwrap_or(u64::MAX);
+            Ok((bytes, field("count"), field("componentType")))
+        };
+        let checks = [
+            ("attributes/POSITION", "positions", want.positions, want.vertices as u64, 5126),
+            ("indices", "indices", want.indices, want.faces as u64 * 3, 5125),
+        ];
+        for (path, what, bytes, count, component) in checks {
+            let problem = match accessor(path) {
+                Err(e) => Some(e),
+                Ok(got) if got != (bytes, count, component) => Some(format!("its {what} differ")),
+                Ok(_) => None,
+            };
+            if let Some(p) = problem {
+                out.push((
+                    index,
+                    format!(
+                        "frame {index}: the preview geometry (the base mesh plain viewers show) is not the coded base mesh: {p}"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// A node's `crc32` list: `len` numbers, each a u32.
