@@ -72,7 +72,9 @@ impl Receipt {
     }
 
     fn send(&self, line: String) {
-        if let Err(mpsc::error::TrySendError::Full(_)) = self.tx.try_send(line) {
+        // Full: the client reads too few; closed: its writer gave up on it. Either way the
+        // line is not delivered.
+        if self.tx.try_send(line).is_err() {
             self.stats.receipts_dropped.fetch_add(1, Relaxed);
         }
     }
