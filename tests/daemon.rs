@@ -892,6 +892,36 @@ fn ingest_connections_beyond_the_limit_are_closed() {
     assert!(d.stderr.lock().unwrap().contains("ingest connection refused"));
 }
 
+/// A connection that asked for receipts keeps its ingest slot until its last receipt is out,
+/// and then gives it back: under `--max-ingest-connections 1`, while the first sender waits for
+/// its frame's segment to close (its side half closed), a second connection is refused; once
+/// the receipt has come, a third one is taken.
+#[test]
+fn a_receipts_connection_holds_its_slot_until_its_receipts_are_out() {
+    let (watch, out) = dirs("receipt-slot");
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--max-ingest-connections", "1", "--segment-seconds", "3"]);
+    let addr = d.addr.clone();
+    s.write_all(&ztmesh::daemon::ingest::RECEIPTS_MAGIC).unwrap();
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, 0));
+    s.shutdown(std::net::Shutdown::Write).unwrap();
+    wait_for("the frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    let port = s.peer_addr().unwrap();
+    let second = TcpStream::connect(port).unwrap();
+    assert_closed_by_daemon(&second, Duration::from_secs(20), "the slot is still the first sender's");
+    assert_eq!(metric(&addr, "ingest_connections_refused_total"), 1);
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    let mut back = String::new();
+    s.read_to_string(&mut back).unwrap();
+    assert_eq!(back, "stored 0 segment_000000.ztm 0\n", "its receipt, then the end");
+    wait_for("the slot given back", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 0);
+    let mut third = TcpStream::connect(port).unwrap();
+    send_frame(&mut third, &ztmesh::mesh::synth::remeshed_blob(2, 1));
+    wait_for("the third connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
+    drop(third);
+    sigterm(&mut d);
+    assert_eq!(segment_frames(&out).len(), 2);
+}
+
 /// Out of file descriptors, TCP ingest's accepts fail; once connections close it accepts
 /// again. (Before, the first failed accept ended TCP ingest for the rest of the run: this
 /// test's last frame never came.)
