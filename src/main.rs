@@ -557,13 +557,23 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
         }
         Command::Send { addr, input, wait_secs } => {
-            use ztmesh::daemon::send::{Outcome, send_frames};
+            use ztmesh::daemon::send::{Outcome, Progress, send_frames};
             let files = frames::expand_inputs(&input)?;
-            let r = send_frames(&addr, &files, std::time::Duration::from_secs(wait_secs), |i, o| match o {
-                Outcome::Stored { segment, index } => {
+            let r = send_frames(&addr, &files, std::time::Duration::from_secs(wait_secs), |p| match p {
+                Progress::Connected { n, pending } if n > 1 => {
+                    eprintln!("ztmesh send: connected again ({n}), sending the {pending} frames with no receipt")
+                }
+                Progress::Connected { .. } => {}
+                Progress::Sent { waiting } if waiting > 0 => eprintln!(
+                    "ztmesh send: all sent; waiting for {waiting} receipts (a frame's comes when its segment closes)"
+                ),
+                Progress::Sent { .. } => {}
+                Progress::Outcome(i, Outcome::Stored { segment, index }) => {
                     out!("{}: stored, frame {index} of {segment}", files[i].display())
                 }
-                Outcome::Rejected { reason } => out!("{}: REJECTED: {reason}", files[i].display()),
+                Progress::Outcome(i, Outcome::Rejected { reason }) => {
+                    out!("{}: REJECTED: {reason}", files[i].display())
+                }
             })?;
             for (i, o) in r.outcomes.iter().enumerate() {
                 if o.is_none() {

@@ -401,11 +401,12 @@ fn spawn_send(addr: std::net::SocketAddr, dir: &Path) -> Child {
         .unwrap()
 }
 
-/// `ztmesh send`'s stdout and exit status, once it ends.
+/// `ztmesh send`'s stdout, then its stderr, and its exit status, once it ends.
 fn send_result(mut child: Child) -> (String, std::process::ExitStatus) {
     let status = wait_exit(&mut child, "ztmesh send did not end");
     let mut text = String::new();
     child.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+    child.stderr.take().unwrap().read_to_string(&mut text).unwrap();
     (text, status)
 }
 
@@ -444,6 +445,7 @@ fn send_reports_each_frame_stored_or_rejected() {
     let (text, status) = send_result(send);
     assert!(status.success(), "{text}");
     assert!(text.contains("f_0004.ply: stored, frame 4 of segment_000001.ztm"), "{text}");
+    assert!(text.contains("all sent; waiting for 1 receipts"), "it says what it waits for: {text}");
 }
 
 /// Nothing is lost when the daemon crashes: the frames it had not stored get no receipt, so
@@ -475,6 +477,7 @@ fn send_resends_what_a_crashed_daemon_did_not_store() {
     assert!(text.contains("f_0004.ply: stored, frame 0 of segment_000002.ztm"), "{text}");
     assert!(text.contains("f_0005.ply: stored, frame 1 of segment_000002.ztm"), "{text}");
     assert!(text.contains("6 frames: 6 stored, 0 rejected, 0 unconfirmed (2 connections)"), "{text}");
+    assert!(text.contains("connected again (2), sending the 2 frames with no receipt"), "{text}");
     sigterm(&mut b);
 }
 

@@ -75,29 +75,37 @@ enum Event {
     Closed,
 }
 
+/// What [`send_frames`] reports as it goes.
+#[derive(Debug)]
+pub enum Progress<'a> {
+    /// Connection `n` (from 1; more after a break) is open, to send `pending` frames.
+    Connected { n: usize, pending: usize },
+    /// Every frame is sent on this connection; `waiting` of them have no receipt yet.
+    Sent { waiting: usize },
+    /// File `i`'s receipt (or the sender's own rejection of a file it cannot send).
+    Outcome(usize, &'a Outcome),
+}
+
+/// Records file `i`'s outcome, the first one only.
+fn settle(report: &mut SendReport, on: &mut impl FnMut(Progress), i: usize, o: Outcome, last: &mut Instant) {
+    if report.outcomes[i].is_none() {
+        on(Progress::Outcome(i, &o));
+        report.outcomes[i] = Some(o);
+        *last = Instant::now();
+    }
+}
+
 /// Sends `files` to the daemon's TCP ingest at `addr` and collects their receipts (see the
-/// module docs). `on_outcome(file, outcome)` is called as each receipt arrives. An error only
-/// for what is wrong on this side (an address that does not resolve); a file that cannot be
-/// read is reported as rejected by the sender, and a daemon out of reach leaves files
-/// unconfirmed.
-pub fn send_frames(
-    addr: &str,
-    files: &[PathBuf],
-    wait: Duration,
-    mut on_outcome: impl FnMut(usize, &Outcome),
-) -> Result<SendReport> {
+/// module docs), telling `on` what happens ([`Progress`]). An error only for what is wrong on
+/// this side (an address that does not resolve); a file that cannot be read is reported as
+/// rejected by the sender, and a daemon out of reach leaves files unconfirmed.
+pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl FnMut(Progress)) -> Result<SendReport> {
     let mut report = SendReport { outcomes: vec![None; files.len()], connections: 0 };
     let mut last_progress = Instant::now();
-    let mut settle = |report: &mut SendReport, i: usize, o: Outcome, last: &mut Instant| {
-        if report.outcomes[i].is_none() {
-            on_outcome(i, &o);
-            report.outcomes[i] = Some(o);
-            *last = Instant::now();
-        }
-    };
     while report.unconfirmed() > 0 && last_progress.elapsed() < wait {
         let Some(stream) = connect(addr, wait.saturating_sub(last_progress.elapsed()))? else { break };
         report.connections += 1;
+        on(Progress::Connected { n: report.connections, pending: report.unconfirmed() });
         let (tx, rx) = mpsc::channel();
         let reader = stream.try_clone().map_err(|e| Error::io(format!("send {addr}"), e))?;
         std::thread::spawn(move || read_receipts(reader, tx));
@@ -117,12 +125,12 @@ pub fn send_frames(
                 Ok(b) if u32::try_from(b.len()).is_ok() => b,
                 Ok(b) => {
                     let reason = format!("{} bytes: too large for a frame", b.len());
-                    settle(&mut report, i, Outcome::Rejected { reason }, &mut last_progress);
+                    settle(&mut report, &mut on, i, Outcome::Rejected { reason }, &mut last_progress);
                     continue;
                 }
                 Err(e) => {
                     let reason = format!("cannot read it: {e}");
-                    settle(&mut report, i, Outcome::Rejected { reason }, &mut last_progress);
+                    settle(&mut report, &mut on, i, Outcome::Rejected { reason }, &mut last_progress);
                     continue;
                 }
             };
@@ -133,7 +141,7 @@ pub fn send_frames(
                 match ev {
                     Event::Line(l) => {
                         if let Some((i, o)) = receipt_for(&l, &sent) {
-                            settle(&mut report, i, o, &mut last_progress);
+                            settle(&mut report, &mut on, i, o, &mut last_progress);
                         }
                     }
                     Event::Closed => closed = true,
@@ -143,13 +151,16 @@ pub fn send_frames(
         }
         broken |= w.flush().is_err();
         drop(w);
+        if !broken {
+            on(Progress::Sent { waiting: sent.iter().filter(|&&i| report.outcomes[i].is_none()).count() });
+        }
         // The rest of this connection's receipts, while they keep coming.
         while !closed && sent.iter().any(|&i| report.outcomes[i].is_none()) {
             let left = wait.saturating_sub(last_progress.elapsed());
             match rx.recv_timeout(left) {
                 Ok(Event::Line(l)) => {
                     if let Some((i, o)) = receipt_for(&l, &sent) {
-                        settle(&mut report, i, o, &mut last_progress);
+                        settle(&mut report, &mut on, i, o, &mut last_progress);
                     }
                 }
                 Ok(Event::Closed) | Err(mpsc::RecvTimeoutError::Disconnected) => closed = true,
