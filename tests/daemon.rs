@@ -401,6 +401,16 @@ fn spawn_send(addr: std::net::SocketAddr, dir: &Path) -> Child {
         .unwrap()
 }
 
+/// A `frames` directory beside `watch` with `n` generated frames, `f_0000.ply` on.
+fn frame_files(watch: &Path, n: u32) -> PathBuf {
+    let frames = watch.parent().unwrap().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..n {
+        std::fs::write(frames.join(format!("f_{i:04}.ply")), blob_ply(3, i)).unwrap();
+    }
+    frames
+}
+
 /// `ztmesh send`'s stdout, then its stderr, and its exit status, once it ends.
 fn send_result(mut child: Child) -> (String, std::process::ExitStatus) {
     let status = wait_exit(&mut child, "ztmesh send did not end");
@@ -416,11 +426,7 @@ fn send_result(mut child: Child) -> (String, std::process::ExitStatus) {
 #[test]
 fn send_reports_each_frame_stored_or_rejected() {
     let (watch, out) = dirs("send");
-    let frames = watch.parent().unwrap().join("frames");
-    std::fs::create_dir_all(&frames).unwrap();
-    for i in 0..5u32 {
-        std::fs::write(frames.join(format!("f_{i:04}.ply")), blob_ply(3, i)).unwrap();
-    }
+    let frames = frame_files(&watch, 5);
     std::fs::write(frames.join("f_0002.ply"), b"junk").unwrap();
     let (mut d, _) = start_tcp(&watch, &out, &[]);
     let send = spawn_send(d.ingest.unwrap(), &frames);
@@ -454,11 +460,7 @@ fn send_reports_each_frame_stored_or_rejected() {
 #[test]
 fn send_resends_what_a_crashed_daemon_did_not_store() {
     let (watch, out) = dirs("send-crash");
-    let frames = watch.parent().unwrap().join("frames");
-    std::fs::create_dir_all(&frames).unwrap();
-    for i in 0..6u32 {
-        std::fs::write(frames.join(format!("f_{i:04}.ply")), blob_ply(3, i)).unwrap();
-    }
+    let frames = frame_files(&watch, 6);
     let (mut a, _) = start_tcp(&watch, &out, &[]);
     let port = a.ingest.unwrap();
     let send = spawn_send(port, &frames);
