@@ -14,10 +14,10 @@
 //! pool, each with [`ServeConfig::in_flight`] frames at once. Frames carry a sequence number
 //! and the mux puts them back in order. A malformed frame is logged with its name and the
 //! reason, counted, and skipped. A TCP sender that asks for receipts ([`ingest::Receipt`]) is
-//! told when each frame is in a closed segment, or why it was rejected. On shutdown (SIGINT or SIGTERM in the CLI) ingest stops, the
-//! frames in flight drain, the open segment closes, and [`run`] returns, waiting for no peer:
-//! a frame still arriving is dropped (it was never taken) and relay responses get
-//! [`RELAY_SHUTDOWN_GRACE`].
+//! told when each frame is in a closed segment, or why it was rejected. On shutdown (SIGINT or
+//! SIGTERM in the CLI) ingest stops, the frames in flight drain, the open segment closes, and
+//! [`run`] returns, waiting for no peer: a frame still arriving is dropped (it was never taken)
+//! and relay responses get [`RELAY_SHUTDOWN_GRACE`].
 
 pub mod ingest;
 pub mod journal;

@@ -86,13 +86,15 @@ pub enum Progress<'a> {
     Outcome(usize, &'a Outcome),
 }
 
-/// Records file `i`'s outcome, the first one only.
-fn settle(report: &mut SendReport, on: &mut impl FnMut(Progress), i: usize, o: Outcome, last: &mut Instant) {
-    if report.outcomes[i].is_none() {
-        on(Progress::Outcome(i, &o));
-        report.outcomes[i] = Some(o);
-        *last = Instant::now();
+/// Records file `i`'s outcome, the first one only; whether it was the first.
+fn settle(report: &mut SendReport, on: &mut impl FnMut(Progress), i: usize, o: Outcome, last: &mut Instant) -> bool {
+    if report.outcomes[i].is_some() {
+        return false;
     }
+    on(Progress::Outcome(i, &o));
+    report.outcomes[i] = Some(o);
+    *last = Instant::now();
+    true
 }
 
 /// Sends `files` to the daemon's TCP ingest at `addr` and collects their receipts (see the
@@ -111,6 +113,8 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
         std::thread::spawn(move || read_receipts(reader, tx));
         // This connection's frame n is file sent[n].
         let mut sent: Vec<usize> = Vec::new();
+        // How many of `sent` have no receipt yet (kept as a count: a send may be long).
+        let mut waiting = 0usize;
         let mut w = std::io::BufWriter::new(&stream);
         let mut broken = w.write_all(&RECEIPTS_MAGIC).is_err();
         let mut closed = false;
@@ -135,13 +139,14 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
                 }
             };
             sent.push(i);
+            waiting += 1;
             broken = w.write_all(&(bytes.len() as u32).to_be_bytes()).and_then(|()| w.write_all(&bytes)).is_err();
             // Receipts read so far; the frames keep going out meanwhile.
             while let Ok(ev) = rx.try_recv() {
                 match ev {
                     Event::Line(l) => {
                         if let Some((i, o)) = receipt_for(&l, &sent) {
-                            settle(&mut report, &mut on, i, o, &mut last_progress);
+                            waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
                         }
                     }
                     Event::Closed => closed = true,
@@ -152,15 +157,15 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
         broken |= w.flush().is_err();
         drop(w);
         if !broken {
-            on(Progress::Sent { waiting: sent.iter().filter(|&&i| report.outcomes[i].is_none()).count() });
+            on(Progress::Sent { waiting });
         }
         // The rest of this connection's receipts, while they keep coming.
-        while !closed && sent.iter().any(|&i| report.outcomes[i].is_none()) {
+        while !closed && waiting > 0 {
             let left = wait.saturating_sub(last_progress.elapsed());
             match rx.recv_timeout(left) {
                 Ok(Event::Line(l)) => {
                     if let Some((i, o)) = receipt_for(&l, &sent) {
-                        settle(&mut report, &mut on, i, o, &mut last_progress);
+                        waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
                     }
                 }
                 Ok(Event::Closed) | Err(mpsc::RecvTimeoutError::Disconnected) => closed = true,
