@@ -888,13 +888,20 @@ fn ingest_connections_beyond_the_limit_are_closed() {
     wait_for("the first connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
     drop(s);
     wait_for("the first connection's end", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 0);
+    a_third_connection_is_taken(&mut d, port, &out);
+    assert!(d.stderr.lock().unwrap().contains("ingest connection refused"));
+}
+
+/// Once the one ingest slot is free again: a third connection's frame is coded, and after
+/// SIGTERM both frames (the first connection's and this one) are in the segments.
+fn a_third_connection_is_taken(d: &mut Daemon, port: std::net::SocketAddr, out: &Path) {
     let mut third = TcpStream::connect(port).unwrap();
     send_frame(&mut third, &ztmesh::mesh::synth::remeshed_blob(2, 1));
+    let addr = d.addr.clone();
     wait_for("the third connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
     drop(third);
-    sigterm(&mut d);
-    assert_eq!(segment_frames(&out).len(), 2);
-    assert!(d.stderr.lock().unwrap().contains("ingest connection refused"));
+    sigterm(d);
+    assert_eq!(segment_frames(out).len(), 2);
 }
 
 /// A connection that asked for receipts keeps its ingest slot until its last receipt is out,
@@ -919,12 +926,7 @@ fn a_receipts_connection_holds_its_slot_until_its_receipts_are_out() {
     s.read_to_string(&mut back).unwrap();
     assert_eq!(back, "stored 0 segment_000000.ztm 0\n", "its receipt, then the end");
     wait_for("the slot given back", Duration::from_secs(30), || metric(&addr, "ingest_connections") == 0);
-    let mut third = TcpStream::connect(port).unwrap();
-    send_frame(&mut third, &ztmesh::mesh::synth::remeshed_blob(2, 1));
-    wait_for("the third connection's frame", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 2);
-    drop(third);
-    sigterm(&mut d);
-    assert_eq!(segment_frames(&out).len(), 2);
+    a_third_connection_is_taken(&mut d, port, &out);
 }
 
 /// Out of file descriptors, TCP ingest's accepts fail; once connections close it accepts
