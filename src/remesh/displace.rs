@@ -5,6 +5,7 @@
 //! frame by the caller ([`super::bvh`]) and shared with base-mesh fitting.
 
 use super::bvh::Bvh;
+use super::morton::morton_order;
 use glam::DVec3;
 
 /// How a subdivided vertex finds its point on the input surface. Encoder-side only: the decoder
@@ -47,8 +48,11 @@ pub struct DisplaceStats {
 /// thread's start costs about what a few hundred queries do.
 pub const MIN_POINTS_PER_WORKER: usize = 4096;
 
-/// [`displacements`] on up to `workers` threads, each taking one contiguous run of the points.
-/// The result is the same, bit for bit, for any `workers`: a point's only link to the one
+/// [`displacements`] on up to `workers` threads.
+///
+/// The queries run in Z-order ([`morton_order`]), which keeps each one's cells and triangles
+/// in cache for the next, and each worker takes one contiguous run of that order. The result
+/// is the same, bit for bit, for any `workers` and any order: a point's only link to the one
 /// before is the hint, that point's closest triangle, and a closest-point answer does not
 /// depend on its own hint ([`Bvh::closest_hinted`]). So each run starts from the closest
 /// triangle of the point before it, found by one extra query, and every query then runs as it
@@ -60,30 +64,34 @@ pub fn displacements_with(
     method: DisplacementMethod,
     workers: usize,
 ) -> (Vec<DVec3>, DisplaceStats) {
+    let order = morton_order(points);
     let workers = workers.clamp(1, (points.len() / MIN_POINTS_PER_WORKER).max(1));
-    if workers == 1 {
-        return displacements(surface, points, normals, method);
-    }
-    let run = points.len().div_ceil(workers);
-    let parts: Vec<(Vec<DVec3>, DisplaceStats)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..workers)
-            .map(|w| {
-                let range = (w * run).min(points.len())..((w + 1) * run).min(points.len());
-                let normals = normals.map(|ns| &ns[range.clone()]);
-                let hint = match range.start {
-                    0 => None,
-                    k => surface.closest(points[k - 1]).map(|c| c.triangle),
-                };
-                let points = &points[range];
-                scope.spawn(move || displacements_from(surface, points, normals, method, hint))
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().expect("a displacement worker panicked")).collect()
-    });
-    let mut out = Vec::with_capacity(points.len());
+    let run = order.len().div_ceil(workers).max(1);
+    let query = |run: &[u32], hint: Option<u32>| displacements_in(surface, points, normals, method, run, hint);
+    let parts: Vec<(Vec<DVec3>, DisplaceStats)> = if workers == 1 {
+        vec![query(&order, None)]
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = order
+                .chunks(run)
+                .enumerate()
+                .map(|(w, part)| {
+                    let hint = match w * run {
+                        0 => None,
+                        k => surface.closest(points[order[k - 1] as usize]).map(|c| c.triangle),
+                    };
+                    scope.spawn(move || query(part, hint))
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("a displacement worker panicked")).collect()
+        })
+    };
+    let mut out = vec![DVec3::ZERO; points.len()];
     let mut stats = DisplaceStats::default();
-    for (d, s) in parts {
-        out.extend(d);
+    for ((d, s), part) in parts.into_iter().zip(order.chunks(run)) {
+        for (&v, d) in part.iter().zip(d) {
+            out[v as usize] = d;
+        }
         stats.along_normal += s.along_normal;
         stats.closest += s.closest;
     }
@@ -98,25 +106,27 @@ pub fn displacements(
     normals: Option<&[DVec3]>,
     method: DisplacementMethod,
 ) -> (Vec<DVec3>, DisplaceStats) {
-    displacements_from(surface, points, normals, method, None)
+    displacements_with(surface, points, normals, method, 1)
 }
 
-/// [`displacements`], the first point's query hinted with triangle `hint`.
-fn displacements_from(
+/// The displacements of the points `run` lists (indices into `points`), in that order, the
+/// first point's query hinted with triangle `hint`.
+fn displacements_in(
     surface: &Bvh,
     points: &[DVec3],
     normals: Option<&[DVec3]>,
     method: DisplacementMethod,
+    run: &[u32],
     mut hint: Option<u32>,
 ) -> (Vec<DVec3>, DisplaceStats) {
     let mut stats = DisplaceStats::default();
-    // Consecutive points are neighbours (the hierarchy inserts a vertex's edge midpoints in
-    // turn), so the previous answer is a close first guess that prunes most of the search.
+    // Consecutive points of the run are neighbours, so the previous answer is a close first
+    // guess that prunes most of the search.
     let mut scratch = super::bvh::QueryScratch::default();
-    let out = points
+    let out = run
         .iter()
-        .enumerate()
-        .map(|(v, &p)| {
+        .map(|&v| {
+            let (v, p) = (v as usize, points[v as usize]);
             let n = match (method, normals) {
                 (DisplacementMethod::Normal, Some(ns)) => ns[v].normalize_or_zero(),
                 _ => DVec3::ZERO,
@@ -164,6 +174,29 @@ mod tests {
                 assert_eq!(many.1, one.1, "{method:?}, {workers} workers");
                 assert!(many.0 == one.0, "{method:?}, {workers} workers: the vectors differ");
             }
+        }
+    }
+
+    /// The Z-order and its hints change no answer: each vector is what a query for that point
+    /// alone, with no hint, gives.
+    #[test]
+    fn verify_each_vector_is_its_own_unhinted_query() {
+        let surface = Bvh::build(&blob(5, 0.0));
+        let points = remeshed_blob(5, 3).positions;
+        let normals: Vec<DVec3> =
+            points.iter().enumerate().map(|(i, p)| if i % 89 == 0 { DVec3::ZERO } else { *p }).collect();
+        for method in [DisplacementMethod::Normal, DisplacementMethod::Closest] {
+            let (got, stats) = displacements(&surface, &points, Some(&normals), method);
+            let mut along = 0;
+            for (v, &p) in points.iter().enumerate() {
+                let n = if method == DisplacementMethod::Normal { normals[v].normalize_or_zero() } else { DVec3::ZERO };
+                let (c, hit) = surface.closest_and_line(p, None, n, NORMAL_REACH).expect("a surface");
+                along += hit.is_some() as usize;
+                let want = hit.map_or(c.point - p, |h| n * h.t);
+                assert!(got[v] == want, "{method:?}, point {v}: {} against {want}", got[v]);
+            }
+            assert_eq!(stats.along_normal, along, "{method:?}");
+            assert_eq!(stats.closest, points.len() - along, "{method:?}");
         }
     }
 }

@@ -16,6 +16,7 @@ pub mod decimate;
 pub mod displace;
 pub mod fit;
 pub mod grid;
+pub mod morton;
 pub mod radix_heap;
 pub mod simplify;
 pub mod subdivide;
