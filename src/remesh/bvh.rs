@@ -562,7 +562,7 @@ struct BuildInput {
 
 /// `x` as an integer that orders as [`f64::total_cmp`] orders the floats: the transform it
 /// makes on every comparison, made once per key.
-fn total_order_key(x: f64) -> i64 {
+pub(crate) fn total_order_key(x: f64) -> i64 {
     let bits = x.to_bits() as i64;
     bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
