@@ -65,16 +65,10 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
     let mut remap: Vec<u32> = (0..mesh.positions.len() as u32).collect();
     if weld {
         // +0.0 and -0.0 are the same point.
-        let mut order: Vec<([u64; 3], u32)> = (mesh.positions.iter().enumerate())
-            .map(|(i, p)| ((*p + glam::DVec3::ZERO).to_array().map(f64::to_bits), i as u32))
-            .collect();
-        order.sort_unstable();
-        for w in 1..order.len() {
-            if order[w - 1].0 == order[w].0 {
-                remap[order[w].1 as usize] = remap[order[w - 1].1 as usize];
-                report.welded += 1;
-            }
-        }
+        let keys: Vec<[u64; 3]> =
+            mesh.positions.iter().map(|p| (*p + glam::DVec3::ZERO).to_array().map(f64::to_bits)).collect();
+        remap = first_copies(&keys);
+        report.welded = remap.iter().enumerate().filter(|&(i, &f)| f as usize != i).count();
     }
     // 3. Degenerate and duplicate faces (the first of equal vertex sets is kept).
     let mut candidates: Vec<([u32; 3], u32)> = Vec::with_capacity(mesh.faces.len());
@@ -142,6 +136,51 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
 }
 
 /// The undirected edge `{a, b}` as one sortable key.
+/// For each key, the index of the first key equal to it: its own index for a first copy. The
+/// weld (on positions with −0 made +0) and the metrics' grid samples (bit for bit) both drop
+/// repeated points with it.
+///
+/// Keys are sorted by a 64-bit hash, with their index below it, as one `u128` each: integers
+/// sort faster than the keys themselves, and far faster than indices compared through the
+/// keys, which loads two keys from anywhere per comparison (that sort was a quarter of
+/// `ztmesh metrics` on a capture frame). Equal keys have equal hashes, so a run of one hash
+/// holds every copy of its keys, in index order; in a run, a key is compared with the distinct
+/// keys found before it (one for a run of copies, however long; more only where different
+/// keys share a 64-bit hash).
+pub(crate) fn first_copies(keys: &[[u64; 3]]) -> Vec<u32> {
+    first_copies_with(keys, hash)
+}
+
+/// [`first_copies`] with the hash given (the tests force collisions with a poor one).
+fn first_copies_with(keys: &[[u64; 3]], hash: fn([u64; 3]) -> u64) -> Vec<u32> {
+    assert!(keys.len() <= u32::MAX as usize, "more keys than u32 indices");
+    let mut order: Vec<u128> = keys.iter().enumerate().map(|(i, k)| (u128::from(hash(*k)) << 32) | i as u128).collect();
+    order.sort_unstable();
+    let mut first: Vec<u32> = (0..keys.len() as u32).collect();
+    let mut found: Vec<([u64; 3], u32)> = Vec::new();
+    for (k, &e) in order.iter().enumerate() {
+        if k == 0 || order[k - 1] >> 32 != e >> 32 {
+            found.clear();
+        }
+        let i = e as u32;
+        match found.iter().find(|f| f.0 == keys[i as usize]) {
+            Some(f) => first[i as usize] = f.1,
+            None => found.push((keys[i as usize], i)),
+        }
+    }
+    first
+}
+
+/// A 64-bit mix of three words (splitmix64's finaliser, chained).
+fn hash(k: [u64; 3]) -> u64 {
+    let mix = |mut z: u64| {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    mix(k[2] ^ mix(k[1] ^ mix(k[0])))
+}
+
 fn edge_key(a: u32, b: u32) -> u64 {
     let (lo, hi) = if a < b { (a, b) } else { (b, a) };
     (lo as u64) << 32 | hi as u64
@@ -251,6 +290,34 @@ fn split_fans(positions: &mut Vec<glam::DVec3>, faces: &mut [[u32; 3]]) -> (usiz
 mod tests {
     use super::*;
     use glam::DVec3;
+
+    /// Each key maps to its first copy, exactly as a plain search of the earlier keys finds
+    /// it, with real hashes and with hashes that collide.
+    #[test]
+    fn first_copies_are_what_a_plain_search_finds() {
+        let mut s = 7u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        // Few distinct values per axis, so that copies are common; -0.0 and 0.0 differ in bits.
+        let values = [0.0, -0.0, 1.5, 2.25, 1e-300, 7.0];
+        let keys: Vec<[u64; 3]> = (0..3000)
+            .map(|_| [values[next() as usize % 6], values[next() as usize % 6], values[next() as usize % 3]])
+            .map(|p| p.map(f64::to_bits))
+            .collect();
+        let plain: Vec<u32> =
+            (0..keys.len()).map(|i| keys[..i].iter().position(|k| *k == keys[i]).unwrap_or(i) as u32).collect();
+        assert!(
+            plain.iter().enumerate().filter(|&(i, &f)| f as usize != i).count() > 2000,
+            "the test must have copies"
+        );
+        assert_eq!(first_copies(&keys), plain);
+        assert_eq!(first_copies_with(&keys, |k| k[0] & 1), plain, "with colliding hashes");
+        assert_eq!(first_copies_with(&keys, |_| 0), plain, "with one hash for all");
+    }
 
     #[test]
     fn verify_weld_degenerate_duplicate() {

@@ -78,9 +78,9 @@ impl KdTree {
     ///
     /// The plane alone, as this tested before, prunes almost nothing for a query far from the
     /// cloud: a mesh compared with a misplaced one (bunny_3k against stanford_bunny_36k, which
-    /// is ten times smaller and inside it) took 260 s, and takes 2.7 s with the box. The plane
+    /// is ten times smaller and inside it) took 260 s, and takes 5.0 s with the box. The plane
     /// comes first because it needs no memory, and for a query near the cloud it prunes as
-    /// well: with the box alone, capture-frame queries were 13% slower. Either distance is
+    /// well: with the box alone, the pair took 2.7 s but capture-frame queries 13% longer. Either distance is
     /// summed as `length_squared` sums a point's, from per-axis gaps no larger than that
     /// point's, so a child is pruned only where none of its points can be strictly nearer: the
     /// answer, ties included, is what the plane test alone found.
