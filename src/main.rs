@@ -118,6 +118,10 @@ enum Command {
         /// PSNR peak (default: the reference's largest bounding-box side).
         #[arg(long, value_parser = cli::positive_finite)]
         peak: Option<f64>,
+        /// Threads: 2 or more measure the two directions at once (the same numbers; more than
+        /// 2 are not used). Default: one per core.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+        threads: Option<u16>,
         #[arg(long)]
         json: bool,
     },
@@ -663,13 +667,14 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             write(&output, &ztmesh::io::npz::write(&arrays))?;
             eprintln!("{}: {} arrays", output.display(), arrays.len());
         }
-        Command::Metrics { reference, distorted, grid, vertices, exact, peak, json } => {
+        Command::Metrics { reference, distorted, grid, vertices, exact, peak, threads, json } => {
             let cfg = metrics::MetricsConfig {
                 sampling: if vertices { metrics::Sampling::Vertices } else { metrics::Sampling::Grid(grid) },
                 target: if exact { metrics::Target::Surface } else { metrics::Target::NearestSample },
                 peak,
             };
-            let r = metrics::compare(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg)?;
+            let threads = threads.map_or_else(|| ztmesh::parallel::default_workers(2), usize::from);
+            let r = metrics::compare_with(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg, threads)?;
             let v = serde_json::json!({
                 "d1_psnr": r.d1_psnr, "d2_psnr": r.d2_psnr, "d1_mse": r.d1_mse, "d2_mse": r.d2_mse,
                 "hausdorff": r.hausdorff, "peak": r.peak,

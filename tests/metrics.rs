@@ -4,7 +4,7 @@
 use glam::DVec3;
 use ztmesh::Mesh;
 use ztmesh::mesh::synth;
-use ztmesh::metrics::{MetricsConfig, PSNR_CLIP, Sampling, Target, compare, psnr};
+use ztmesh::metrics::{MetricsConfig, PSNR_CLIP, Sampling, Target, compare, compare_with, psnr};
 
 /// A square grid of `n × n` quads over [0, 1]² at height z.
 fn plane(n: u32, z: f64) -> Mesh {
@@ -126,4 +126,35 @@ fn meaningless_comparisons_are_errors() {
     let r = compare(&point, &a, &MetricsConfig { peak: Some(1.0), sampling: Sampling::Vertices, ..cfg }).unwrap();
     assert!((r.b_to_a.d1_mse - 0.5).abs() < 1e-12 && (r.hausdorff - 0.75f64.sqrt()).abs() < 1e-12, "{r:?}");
     assert!((r.d1_psnr - psnr(0.5, 1.0)).abs() < 1e-9, "{r:?}");
+}
+
+/// The two-thread comparison is the one-thread comparison, bit for bit, in every mode: each
+/// direction's numbers stay with their direction (the two meshes differ, and so do their
+/// directions), and its errors are the same errors.
+#[test]
+fn threaded_compare_is_the_serial_one() {
+    // A blob against the same blob shrunk by 1% and moved a little (a distorted copy), and
+    // sampled more coarsely than the default (the test's time).
+    let a = synth::blob(3, 0.4);
+    let mut b = a.clone();
+    for p in &mut b.positions {
+        *p = *p * 0.99 + DVec3::new(0.002, -0.001, 0.003);
+    }
+    let coarse = |cfg: MetricsConfig| match cfg.sampling {
+        Sampling::Grid(_) => MetricsConfig { sampling: Sampling::Grid(256), ..cfg },
+        Sampling::Vertices => cfg,
+    };
+    for cfg in configs().map(coarse) {
+        let one = compare_with(&a, &b, &cfg, 1).expect("metrics");
+        let two = compare_with(&a, &b, &cfg, 2).expect("metrics");
+        assert_eq!(one, two, "{cfg:?}");
+        assert_eq!(one, compare(&a, &b, &cfg).expect("metrics"));
+        assert_ne!(one.a_to_b, one.b_to_a, "{cfg:?}: the directions should differ");
+    }
+    let mut point = a.clone();
+    point.positions.iter_mut().for_each(|p| *p = DVec3::splat(0.1));
+    let cfg = MetricsConfig::default();
+    let (e1, e2) = (compare_with(&a, &point, &cfg, 1).unwrap_err(), compare_with(&a, &point, &cfg, 2).unwrap_err());
+    assert_eq!(e1.to_string(), e2.to_string());
+    assert!(e2.to_string().contains("distorted"), "{e2}");
 }

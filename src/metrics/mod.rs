@@ -172,6 +172,15 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
     d
 }
 
+/// `f()` on a second thread and `g()` on this one.
+fn both<F: Send, G>(f: impl FnOnce() -> F + Send, g: impl FnOnce() -> G) -> (F, G) {
+    std::thread::scope(|scope| {
+        let other = scope.spawn(f);
+        let here = g();
+        (other.join().expect("a metrics worker panicked"), here)
+    })
+}
+
 /// Compares `b` (distorted) with `a` (reference), symmetrically.
 ///
 /// Where the answer would mean nothing it is an error, never a perfect score: a mesh with no
@@ -180,6 +189,14 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
 /// reference that is a single point needs a given peak), or more than
 /// [`sample::MAX_GRID_SAMPLES`] samples.
 pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Result<Metrics> {
+    compare_with(a, b, cfg, 1)
+}
+
+/// [`compare`] on up to `workers` threads, with the same result bit for bit: at 2 or more the
+/// two meshes are sampled at once, and then the two directions are measured at once (each
+/// direction is one thread's work, in sample order, so every sum and tie is as in [`compare`]).
+/// The two directions' search structures are then held at once.
+pub fn compare_with(a: &Mesh, b: &Mesh, cfg: &MetricsConfig, workers: usize) -> Result<Metrics> {
     let (alo, ahi) = checked_bounds(a, "reference")?;
     let (blo, bhi) = checked_bounds(b, "distorted")?;
     let (lo, hi) = (alo.min(blo), ahi.max(bhi));
@@ -199,10 +216,17 @@ pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Result<Metrics> {
         Sampling::Vertices => 1024,
     };
     let step = range / (grid - 1) as f64;
-    let sa = samples(a, "reference", cfg, lo, step)?;
-    let sb = samples(b, "distorted", cfg, lo, step)?;
-    let a_to_b = direction(&sa, &sb, b, cfg.target);
-    let b_to_a = direction(&sb, &sa, a, cfg.target);
+    let (sa, sb, a_to_b, b_to_a);
+    if workers >= 2 {
+        let (ra, rb) = both(|| samples(a, "reference", cfg, lo, step), || samples(b, "distorted", cfg, lo, step));
+        (sa, sb) = (ra?, rb?);
+        (a_to_b, b_to_a) = both(|| direction(&sa, &sb, b, cfg.target), || direction(&sb, &sa, a, cfg.target));
+    } else {
+        sa = samples(a, "reference", cfg, lo, step)?;
+        sb = samples(b, "distorted", cfg, lo, step)?;
+        a_to_b = direction(&sa, &sb, b, cfg.target);
+        b_to_a = direction(&sb, &sa, a, cfg.target);
+    }
     let d1_mse = a_to_b.d1_mse.max(b_to_a.d1_mse);
     let d2_mse = a_to_b.d2_mse.max(b_to_a.d2_mse);
     Ok(Metrics {
