@@ -279,7 +279,8 @@ struct CodecArgs {
     /// closest point), or the closest point.
     #[arg(long, value_enum, default_value = "normal")]
     displace: DisplaceArg,
-    /// Threads for one frame's surface queries (the output is the same for any number).
+    /// Threads for one frame's surface queries, and for rate control's D1 measurements (the
+    /// output is the same for any number).
     /// Default: `encode` gives each frame the cores left over when its frames are coded one
     /// per core (a lone mesh gets them all); elsewhere 1.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]

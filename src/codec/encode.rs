@@ -43,7 +43,8 @@ pub struct EncoderConfig {
     pub displacement: DisplacementMethod,
     /// Threads that one frame's surface queries (fitting and displacements) may use
     /// ([`crate::remesh::displace::displacements_with`]); 0 is taken as 1. With more than one,
-    /// the input's BVH is also built beside the decimation. The output is the
+    /// the input's BVH is also built beside the decimation, and rate control measures D1's two
+    /// directions at once ([`crate::metrics::compare_with`]). The output is the
     /// same for any number. Default: 1, as the speed goals are measured and as frames coded in
     /// parallel want it; the CLI's `encode` gives a lone mesh every core.
     pub frame_threads: usize,

@@ -125,7 +125,7 @@ pub fn encode_to_target(
     if let RateTarget::D1Psnr(_) = target {
         let finest = *cands.iter().min_by(|a, b| a.estimate.total_cmp(&b.estimate)).expect("QP 0..51 ran");
         let enc = encode(&finest)?;
-        let d1 = metrics::compare(mesh, &enc.reconstruction(), metrics_cfg)?.d1_psnr;
+        let d1 = metrics::compare_with(mesh, &enc.reconstruction(), metrics_cfg, cfg.frame_threads)?.d1_psnr;
         front_mse = (3.0 * peak * peak / 10f64.powf(d1 / 10.0) - finest.estimate).max(0.0);
         ceiling = Some((finest, enc, d1));
     }
@@ -188,7 +188,7 @@ pub fn encode_to_target(
             let smaller = order[start..].iter().filter(|c| c.estimate >= p - 0.5 && c.bytes < finest.bytes);
             for c in smaller.take(MAX_CHECKS - 1) {
                 let enc = encode(c)?;
-                let d1 = metrics::compare(mesh, &enc.reconstruction(), metrics_cfg)?.d1_psnr;
+                let d1 = metrics::compare_with(mesh, &enc.reconstruction(), metrics_cfg, cfg.frame_threads)?.d1_psnr;
                 if d1 >= p {
                     return Ok((enc, note(c, d1, true)));
                 }
