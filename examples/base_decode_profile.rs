@@ -5,7 +5,11 @@ use ztmesh::remesh::GridTransform;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let m = ztmesh::mesh::load(std::path::Path::new(&args[1])).expect("load");
+    let Some(path) = args.get(1) else {
+        eprintln!("usage: base_decode_profile MESH [BITDEPTH (12)] [REPS (20)]");
+        std::process::exit(2);
+    };
+    let m = ztmesh::mesh::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{path}: {e}"));
     let (m, _) = ztmesh::mesh::clean(&m, true).expect("clean");
     let bd: u8 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(12);
     let reps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);

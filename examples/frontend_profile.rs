@@ -19,7 +19,11 @@ fn best<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let m = ztmesh::mesh::load(std::path::Path::new(&args[1])).expect("load");
+    let Some(path) = args.get(1) else {
+        eprintln!("usage: frontend_profile MESH [RUNS (5)]");
+        std::process::exit(2);
+    };
+    let m = ztmesh::mesh::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{path}: {e}"));
     let n: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(5);
     let cfg = EncoderConfig::default();
     let (t_clean, (clean, _)) = best(n, || ztmesh::mesh::clean(&m, true).expect("clean"));

@@ -6,7 +6,11 @@ use ztmesh::{EncoderConfig, mesh};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let m = mesh::load(std::path::Path::new(&args[1])).expect("load");
+    let Some(path) = args.get(1) else {
+        eprintln!("usage: zerotree_decode_profile MESH [LEVELS (3)] [REPS (50)]");
+        std::process::exit(2);
+    };
+    let m = mesh::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{path}: {e}"));
     let levels: u8 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(3);
     let reps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(50);
     let cfg = EncoderConfig { levels, ..Default::default() };
