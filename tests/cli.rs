@@ -224,7 +224,7 @@ fn tangent_delay_is_honoured_and_checked() {
 
 /// Numbers that would make every figure meaningless, or the work unbounded, are refused by
 /// name before anything runs: a frame rate of 0, a metric grid of 10^5 (about 6·10^10
-/// samples), a PSNR peak of 0 or −1, an eval frame rate of infinity, a truncation rate of NaN
+/// samples), a PSNR peak of 0 or −1, 0 metric threads, an eval frame rate of infinity, a truncation rate of NaN
 /// or −5 kbit/s or at 0 frames/s.
 #[test]
 fn meaningless_or_unbounded_numbers_are_refused() {
@@ -236,6 +236,7 @@ fn meaningless_or_unbounded_numbers_are_refused() {
         (vec!["metrics", &f, &f, "--grid", "1"], "--grid"),
         (vec!["metrics", &f, &f, "--peak", "0"], "--peak"),
         (vec!["metrics", &f, &f, "--peak=-1"], "--peak"),
+        (vec!["metrics", &f, &f, "--threads", "0"], "--threads"),
         (vec!["eval", &f, "-o", "unused", "--fps", "inf"], "--fps"),
         (vec!["eval", &f, "-o", "unused", "--grid", "5000"], "--grid"),
         // truncate's rate: NaN kbps was reported as "needs --kbps with --fps > 0".
