@@ -135,7 +135,6 @@ pub fn clean(mesh: &Mesh, weld: bool) -> Result<(Mesh, CleanReport)> {
     Ok((Mesh::new(out_pos, faces), report))
 }
 
-/// The undirected edge `{a, b}` as one sortable key.
 /// For each key, the index of the first key equal to it: its own index for a first copy. The
 /// weld (on positions with −0 made +0) and the metrics' grid samples (bit for bit) both drop
 /// repeated points with it.
@@ -181,6 +180,7 @@ fn hash(k: [u64; 3]) -> u64 {
     mix(k[2] ^ mix(k[1] ^ mix(k[0])))
 }
 
+/// The undirected edge `{a, b}` as one sortable key.
 fn edge_key(a: u32, b: u32) -> u64 {
     let (lo, hi) = if a < b { (a, b) } else { (b, a) };
     (lo as u64) << 32 | hi as u64

@@ -172,8 +172,11 @@ fn direction(from: &Samples, to: &Samples, to_mesh: &Mesh, target: Target) -> Di
     d
 }
 
-/// `f()` on a second thread and `g()` on this one.
-fn both<F: Send, G>(f: impl FnOnce() -> F + Send, g: impl FnOnce() -> G) -> (F, G) {
+/// `(f(), g())`: with 2 or more `workers`, `f` on a second thread while `g` runs on this one.
+fn both<F: Send, G>(workers: usize, f: impl FnOnce() -> F + Send, g: impl FnOnce() -> G) -> (F, G) {
+    if workers < 2 {
+        return (f(), g());
+    }
     std::thread::scope(|scope| {
         let other = scope.spawn(f);
         let here = g();
@@ -216,17 +219,9 @@ pub fn compare_with(a: &Mesh, b: &Mesh, cfg: &MetricsConfig, workers: usize) -> 
         Sampling::Vertices => 1024,
     };
     let step = range / (grid - 1) as f64;
-    let (sa, sb, a_to_b, b_to_a);
-    if workers >= 2 {
-        let (ra, rb) = both(|| samples(a, "reference", cfg, lo, step), || samples(b, "distorted", cfg, lo, step));
-        (sa, sb) = (ra?, rb?);
-        (a_to_b, b_to_a) = both(|| direction(&sa, &sb, b, cfg.target), || direction(&sb, &sa, a, cfg.target));
-    } else {
-        sa = samples(a, "reference", cfg, lo, step)?;
-        sb = samples(b, "distorted", cfg, lo, step)?;
-        a_to_b = direction(&sa, &sb, b, cfg.target);
-        b_to_a = direction(&sb, &sa, a, cfg.target);
-    }
+    let (sa, sb) = both(workers, || samples(a, "reference", cfg, lo, step), || samples(b, "distorted", cfg, lo, step));
+    let (sa, sb) = (sa?, sb?);
+    let (a_to_b, b_to_a) = both(workers, || direction(&sa, &sb, b, cfg.target), || direction(&sb, &sa, a, cfg.target));
     let d1_mse = a_to_b.d1_mse.max(b_to_a.d1_mse);
     let d2_mse = a_to_b.d2_mse.max(b_to_a.d2_mse);
     Ok(Metrics {
