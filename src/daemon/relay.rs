@@ -543,4 +543,52 @@ mod tests {
         assert!(parse_budget(Some("kbps=800")).is_err());
         assert!(parse_budget(Some("bogus=1")).is_err());
     }
+
+    /// RFC 9110's single byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`, against a length:
+    /// the model the parser is checked against.
+    fn model_range(a: Option<u64>, b: Option<u64>, len: u64) -> Option<(u64, u64)> {
+        match (a, b) {
+            (None, Some(n)) => (n > 0 && len > 0).then(|| (len - n.min(len), len - 1)),
+            (Some(a), None) => (a < len).then(|| (a, len - 1)),
+            (Some(a), Some(b)) => (a < len && a <= b).then(|| (a, b.min(len - 1))),
+            (None, None) => None,
+        }
+    }
+
+    proptest::proptest! {
+        /// Any header, any length: never a panic, and a range that is returned lies in the body.
+        #[test]
+        fn any_range_header_is_refused_or_in_bounds(
+            h in "(bytes=|items=)? ?[0-9]{0,4} ?-? ?[0-9]{0,4} ?(,[-0-9]{0,4})?|\\PC{0,40}",
+            len in 0u64..2000,
+        ) {
+            if let Some((s, e)) = parse_range(&h, len) {
+                proptest::prop_assert!(s <= e && e < len, "{h:?} against {len}: {s}..={e}");
+            }
+        }
+
+        /// Well-formed ranges, at and around the body's ends: what RFC 9110 says.
+        #[test]
+        fn well_formed_ranges_follow_the_rfc(
+            a in proptest::option::of(0u64..300),
+            b in proptest::option::of(0u64..300),
+            len in 0u64..200,
+            pad in proptest::bool::ANY,
+        ) {
+            let sp = if pad { " " } else { "" };
+            let h = format!("bytes={sp}{}-{}{sp}", a.map_or(String::new(), |x| x.to_string()), b.map_or(String::new(), |x| x.to_string()));
+            proptest::prop_assert_eq!(parse_range(&h, len), model_range(a, b, len), "{:?} against {}", h, len);
+            // A second range is ignored.
+            let two = format!("{h},0-0");
+            proptest::prop_assert_eq!(parse_range(&two, len), model_range(a, b, len), "{:?}", two);
+        }
+
+        /// Any query string: a budget or an error naming the parameter, never a panic.
+        #[test]
+        fn any_query_gives_a_budget_or_an_error(q in "[a-z=&0-9.eE+-]{0,40}|\\PC{0,40}") {
+            if let Err(e) = parse_budget(Some(&q)) {
+                proptest::prop_assert!(!e.is_empty());
+            }
+        }
+    }
 }

@@ -250,4 +250,27 @@ mod tests {
             assert_eq!(parse_receipt(other), None, "{other:?}");
         }
     }
+
+    proptest::proptest! {
+        /// Any line parses or is ignored, never a panic; receipts as the daemon writes them
+        /// (`ingest::Receipt`) read back as they were written.
+        #[test]
+        fn receipts_round_trip_and_other_lines_never_panic(
+            junk in "\\PC{0,60}",
+            n in proptest::num::u64::ANY,
+            segment in "[a-z0-9_.]{1,24}",
+            index in proptest::num::u32::ANY,
+            reason in "[ -~]{0,40}",
+        ) {
+            let _ = parse_receipt(&junk);
+            proptest::prop_assert_eq!(
+                parse_receipt(&format!("stored {n} {segment} {index}\n")),
+                Some((n, Outcome::Stored { segment: segment.clone(), index }))
+            );
+            proptest::prop_assert_eq!(
+                parse_receipt(&format!("rejected {n} {reason}\n")),
+                Some((n, Outcome::Rejected { reason: reason.clone() }))
+            );
+        }
+    }
 }
