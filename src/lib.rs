@@ -45,6 +45,7 @@
 pub mod bitstream;
 pub mod codec;
 pub mod container;
+#[cfg(feature = "daemon")]
 pub mod daemon;
 pub mod demo;
 pub mod entropy;

@@ -9,8 +9,10 @@
 //! fonts.
 
 pub mod hevc;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod rate_points;
+#[cfg(feature = "plots")]
 pub mod render;
 
 pub use rate_points::RatePoint;

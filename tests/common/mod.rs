@@ -32,7 +32,9 @@ pub fn anchors() -> Option<PathBuf> {
     shared_data().map(|d| d.join("../anchors/vdmc-tm-v4"))
 }
 
-/// Runs the `ztmesh` binary: (exit status success, stdout then stderr).
+/// Runs the `ztmesh` binary: (exit status success, stdout then stderr). The binary is built with
+/// the `cli` feature (a default one); the suites that call this require it in Cargo.toml.
+#[cfg(feature = "cli")]
 pub fn ztmesh(args: &[&str]) -> (bool, String) {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().expect("run ztmesh");
     (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
