@@ -19,8 +19,16 @@
 //! | codec | [`codec`] | whole-frame encode and decode |
 //! | container | [`container`] | `.ztm` chunks and the GLB carriage (spec §11–12) |
 //!
-//! Around the pipeline: [`daemon`] (`ztmesh serve`), [`metrics`] (D1/D2 PSNR, BD-rate) and
+//! Around the pipeline: `daemon` (`ztmesh serve`), [`metrics`] (D1/D2 PSNR, BD-rate) and
 //! [`eval`] (rate-distortion runs, plots, renders), all calling the same stage functions.
+//!
+//! # Features
+//!
+//! All on by default. Without them (`default-features = false`) the crate is the codec alone,
+//! every module above but `daemon`, and builds 27 crates instead of 127.
+//! - `daemon`: the `daemon` module (tokio, axum);
+//! - `plots`: `eval::plot` and `eval::render` (plotters, png);
+//! - `cli`: the `ztmesh` binary; implies both.
 //!
 //! The bitstream is specified in `spec/bitstream.md`; section numbers (§) in the code refer to it.
 //!

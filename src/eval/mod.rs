@@ -5,8 +5,8 @@
 //! pass, decodes it and measures D1/D2 PSNR against the input frame. The result is one
 //! [`Row`] per (rate point, pass): bits split into base mesh, displacements and container,
 //! the mean of the per-frame PSNRs (as the MPEG CTC averages), and the encode and decode times.
-//! [`plot`] draws the curves and [`render`] draws decoded meshes; neither needs a GPU or system
-//! fonts.
+//! With the `plots` feature, `plot` draws the curves and `render` draws decoded meshes; neither
+//! needs a GPU or system fonts.
 
 pub mod hevc;
 #[cfg(feature = "plots")]
