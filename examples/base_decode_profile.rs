@@ -1,5 +1,6 @@
 //! Decodes one cut-border base mesh repeatedly, for profiling: `perf record` on this.
-//! `cargo run --release --example base_decode_profile -- MESH.ply [BITDEPTH] [REPS]`
+//! `cargo run --release --example base_decode_profile -- MESH.ply [BITDEPTH] [REPS] [one|two]`:
+//! the decoder on one thread and with its position order on a second, alternating.
 use ztmesh::bitstream::base::{BaseMesh, cutborder};
 use ztmesh::remesh::GridTransform;
 
@@ -13,20 +14,36 @@ fn main() {
     let (m, _) = ztmesh::mesh::clean(&m, true).expect("clean");
     let bd: u8 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(12);
     let reps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);
+    // `one` or `two` times only that way (for callgrind); both by default.
+    let ways: &[bool] = match args.get(4).map(String::as_str) {
+        Some("one") => &[false],
+        Some("two") => &[true],
+        _ => &[false, true],
+    };
     let grid = GridTransform::fit(&m, bd).expect("grid");
     let base = BaseMesh { positions: m.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: m.faces.clone() };
     let body = cutborder::encode(&base, bd).expect("cut-border");
-    // Best of `reps`: the least disturbed run on a shared machine.
-    let mut s = f64::INFINITY;
+    // Best of `reps` for each way, alternating: the least disturbed run on a shared machine.
+    let mut best = [f64::INFINITY; 2];
     for _ in 0..reps {
-        let t = std::time::Instant::now();
-        std::hint::black_box(cutborder::decode(&body, base.positions.len(), base.faces.len(), bd).unwrap());
-        s = s.min(t.elapsed().as_secs_f64());
+        for &pipeline in ways {
+            let k = pipeline as usize;
+            let t = std::time::Instant::now();
+            std::hint::black_box(
+                cutborder::decode_with(&body, base.positions.len(), base.faces.len(), bd, pipeline).unwrap(),
+            );
+            best[k] = best[k].min(t.elapsed().as_secs_f64());
+        }
     }
-    println!(
-        "{} vertices, {:.2} ms per decode (best of the runs), {:.2} Mv/s",
-        base.positions.len(),
-        s * 1e3,
-        base.positions.len() as f64 / s / 1e6
-    );
+    let nv = base.positions.len();
+    for (name, s) in [("one thread", best[0]), ("order on a second thread", best[1])] {
+        if s.is_infinite() {
+            continue;
+        }
+        println!(
+            "{nv} vertices, {name}: {:.2} ms per decode (best of the runs), {:.2} Mv/s",
+            s * 1e3,
+            nv as f64 / s / 1e6
+        );
+    }
 }

@@ -74,6 +74,8 @@ struct Row {
     worst_ratio: f64,
     enc_s: f64,
     dec_s: f64,
+    /// With the position order on a second thread ([`cutborder::decode_with`]).
+    dec2_s: f64,
     draco_dec_s: f64,
     fallbacks: usize,
 }
@@ -91,6 +93,7 @@ impl Row {
         self.worst_ratio = self.worst_ratio.max(o.worst_ratio);
         self.enc_s += o.enc_s;
         self.dec_s += o.dec_s;
+        self.dec2_s += o.dec2_s;
         self.draco_dec_s += o.draco_dec_s;
         self.fallbacks += o.fallbacks;
     }
@@ -99,7 +102,7 @@ impl Row {
         let n = self.meshes.max(1);
         let bpv = |b: f64| b / self.v.max(1) as f64;
         println!(
-            "| {name} | {setting} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {:.1} | {:.1} |{}",
+            "| {name} | {setting} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.2} | {:.1} | {:.1} | {:.1} |{}",
             self.v / n,
             self.f / n,
             bpv(self.conn_bits),
@@ -111,6 +114,7 @@ impl Row {
             self.worst_ratio,
             self.enc_s * 1e3 / n as f64,
             self.v as f64 / self.dec_s / 1e6,
+            self.v as f64 / self.dec2_s / 1e6,
             self.v as f64 / self.draco_dec_s / 1e6,
             if self.fallbacks > 0 { format!(" {} raw fallbacks", self.fallbacks) } else { String::new() }
         );
@@ -128,13 +132,16 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
     let enc_s = t.elapsed().as_secs_f64();
     let reps = (200_000 / nv.max(1)).clamp(1, 50);
     // Both decoders are timed as the best of their runs: the least disturbed one on a shared
-    // machine.
-    let mut dec_s = f64::INFINITY;
+    // machine. Ours runs on one thread and with its position order on a second, alternating.
+    let mut dec = [f64::INFINITY; 2];
     for _ in 0..reps {
-        let t = Instant::now();
-        std::hint::black_box(cutborder::decode(&body, nv, nf, bitdepth).expect("decodes"));
-        dec_s = dec_s.min(t.elapsed().as_secs_f64());
+        for (k, pipeline) in [false, true].into_iter().enumerate() {
+            let t = Instant::now();
+            std::hint::black_box(cutborder::decode_with(&body, nv, nf, bitdepth, pipeline).expect("decodes"));
+            dec[k] = dec[k].min(t.elapsed().as_secs_f64());
+        }
     }
+    let [dec_s, dec2_s] = dec;
     let (dbytes, dspeed) = draco(base, bitdepth).unwrap_or((0, 0.0));
     // The unit: counts and the coding byte, then the body.
     let mut unit = Vec::new();
@@ -153,6 +160,7 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
         worst_ratio: unit_bits / draco_bits,
         enc_s,
         dec_s,
+        dec2_s,
         draco_dec_s: nv as f64 / dspeed / 1e6,
         fallbacks: 0,
     }
@@ -163,9 +171,9 @@ fn main() {
     let frames: usize =
         std::env::args().skip_while(|a| a != "--frames").nth(1).and_then(|v| v.parse().ok()).unwrap_or(10);
     println!(
-        "| mesh | setting | V | F | conn bpv | geom bpv | total bpv | raw bpv | Draco bpv | × Draco | worst × Draco | encode ms | decode Mv/s | Draco decode Mv/s |"
+        "| mesh | setting | V | F | conn bpv | geom bpv | total bpv | raw bpv | Draco bpv | × Draco | worst × Draco | encode ms | decode Mv/s | 2-thread decode Mv/s | Draco decode Mv/s |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut statics: Vec<_> =
         std::fs::read_dir(data.join("static")).expect("../shared/data/static").flatten().map(|e| e.path()).collect();
     statics.sort();

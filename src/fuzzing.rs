@@ -5,7 +5,10 @@
 //! when a parser succeeds, its output is internally consistent.
 
 use crate::bitstream::BaseMesh;
+use crate::bitstream::base::cutborder;
+use crate::bitstream::reader::ByteReader;
 use crate::entropy::{AdaptiveModel, BitReader, RangeDecoder, RangeEncoder, SymbolWriter, rlgr};
+use crate::limits::{MAX_BASE_FACES, MAX_BASE_VERTICES};
 use crate::mesh::{self, MeshFormat};
 use crate::{DecodeOptions, decode_frame};
 
@@ -28,15 +31,31 @@ pub fn decode_frame_bytes(data: &[u8]) {
     }
 }
 
-/// The base-mesh unit parser; the first byte picks the bit depth.
+/// The base-mesh unit parser; the first byte picks the bit depth. When its high bit is set, a
+/// cut-border unit is also decoded with its position order on a second thread (which `read`
+/// does only for large meshes), and must give the same mesh or the same error. Only half the
+/// inputs do so, because under the fuzzer's AddressSanitizer a thread start costs more than
+/// the rest of an input's work.
 pub fn base_mesh_unit(data: &[u8]) {
     let Some((&b, rest)) = data.split_first() else { return };
     let bitdepth = 6 + b % 11;
-    if let Ok(m) = BaseMesh::read(rest, bitdepth) {
+    let read = BaseMesh::read(rest, bitdepth);
+    if let Ok(m) = &read {
         let n = m.positions.len() as u32;
         assert!(m.faces.iter().flatten().all(|&v| v < n));
         assert!(m.positions.iter().flatten().all(|&c| c < 1 << bitdepth));
     }
+    if b < 0x80 {
+        return;
+    }
+    let mut r = ByteReader::new(rest);
+    let (Ok(nv), Ok(nf), Ok(1)) = (r.uv(""), r.uv(""), r.u8("")) else { return };
+    if nv as u64 > MAX_BASE_VERTICES || nf as u64 > MAX_BASE_FACES || (nf > 0 && nv < 3) {
+        return;
+    }
+    let body = &rest[rest.len() - r.remaining()..];
+    let two = cutborder::decode_with(body, nv as usize, nf as usize, bitdepth, true);
+    assert_eq!(read.map_err(|e| e.to_string()), two.map_err(|e| e.to_string()));
 }
 
 /// The mesh readers; the first byte picks the format. Parsed meshes must be cleanable.

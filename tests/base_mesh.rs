@@ -113,7 +113,11 @@ proptest! {
         if coding == BaseCoding::CutBorder {
             // The decoded order is canonical: coding it again gives the same mesh.
             let body = cutborder::encode(&d, bitdepth).unwrap();
-            prop_assert_eq!(cutborder::decode(&body, d.positions.len(), d.faces.len(), bitdepth).unwrap(), d);
+            let (nv, nf) = (d.positions.len(), d.faces.len());
+            prop_assert_eq!(cutborder::decode(&body, nv, nf, bitdepth).unwrap(), d.clone());
+            // The position order on a second thread decodes the same mesh (the mesh here is
+            // below the size where `decode` starts one by itself).
+            prop_assert_eq!(cutborder::decode_with(&body, nv, nf, bitdepth, true).unwrap(), d);
         }
     }
 
@@ -123,7 +127,10 @@ proptest! {
         nv in 0usize..5000,
         nf in 0usize..10000,
     ) {
-        let _ = cutborder::decode(&bytes, nv, nf, 12);
+        let one = cutborder::decode_with(&bytes, nv, nf, 12, false);
+        let two = cutborder::decode_with(&bytes, nv, nf, 12, true);
+        // The same mesh or the same error, whichever thread finds it.
+        prop_assert_eq!(one.map_err(|e| e.to_string()), two.map_err(|e| e.to_string()));
     }
 
     #[test]
@@ -205,4 +212,30 @@ fn cut_border_units_are_byte_for_byte_pinned() {
     let pinned =
         [(170, 14_885_195_981_123_350_063), (186, 6_187_181_527_921_292_701), (143, 10_777_867_935_469_325_881)];
     assert_eq!(got, pinned, "the cut-border unit's bytes changed: a format change needs the spec and these updated");
+}
+
+/// A mesh above the size where `decode` computes the position order on a second thread: the
+/// same mesh as on one thread, and a body cut short in its positions gives the same error either way
+/// (the consumer stops while the producer is still running).
+#[test]
+fn large_meshes_decode_the_same_with_the_order_on_a_second_thread() {
+    let z: Vec<u32> = (0..211u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 20) % 900).collect();
+    let (p, f) = grid(140, 130, false, false, &[(20, 30), (70, 71), (71, 71)], &z);
+    let m = compact(&p, &f);
+    let (nv, nf) = (m.positions.len(), m.faces.len());
+    assert!(nv >= 16_384, "{nv} vertices");
+    let body = cutborder::encode(&m, 14).expect("cut-border");
+    let one = cutborder::decode_with(&body, nv, nf, 14, false).unwrap();
+    assert_eq!(cutborder::decode(&body, nv, nf, 14).unwrap(), one);
+    assert_eq!(cutborder::decode_with(&body, nv, nf, 14, true).unwrap(), one);
+    assert_eq!(canonical(&one), canonical(&m));
+    // (The grid is wider than 12 bits.) The connectivity comes first in the body; its last
+    // quarter is positions.
+    for cut in [body.len() * 3 / 4, body.len() * 9 / 10] {
+        let bad = &body[..cut];
+        let a = cutborder::decode_with(bad, nv, nf, 14, false).map_err(|e| e.to_string());
+        let b = cutborder::decode_with(bad, nv, nf, 14, true).map_err(|e| e.to_string());
+        assert!(a.is_err(), "cut at {cut} of {} bytes", body.len());
+        assert_eq!(a, b);
+    }
 }

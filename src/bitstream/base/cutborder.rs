@@ -30,6 +30,11 @@
 //! context (prediction kind, axis, the previous class), then the sign and the bits below the
 //! leading one, the first of them modelled and the rest bypass coded.
 //!
+//! The order depends on the connectivity alone: steps 1 and 4 of §9.10.3 never read a
+//! position. So the decoder of a large mesh computes it on a second thread
+//! (`prediction_order`) while the first decodes the positions in it (`code_in_order`);
+//! the two take about the same time, and overlap. The output is the same on one thread.
+//!
 //! The decoder's work is linear in the unit: borders are linked lists, so every operation is
 //! O(1) except the walks of `S`, `M` and `B`, whose total is bounded by spec §9.10.2
 //! ([`work_limit`]); the encoder falls back to raw coding for a mesh that would exceed it.
@@ -44,6 +49,7 @@ use super::BaseMesh;
 use crate::entropy::{AdaptiveModel, RangeDecoder, RangeEncoder, SymbolWriter};
 use crate::error::{Result, decode_error};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicUsize, Ordering};
 
 /// The operations, in symbol order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -588,35 +594,128 @@ impl Rows {
     }
 }
 
+/// The corner table both halves of the position traversal read: each corner's vertex, its
+/// opposite corner, and each vertex's corners in face order.
+struct CornerTable<'a> {
+    flat: &'a [u32],
+    opposite: &'a [u32],
+    rows: Rows,
+}
+
+impl CornerTable<'_> {
+    fn new<'a>(nv: usize, faces: &'a [[u32; 3]], opposite: &'a [u32]) -> CornerTable<'a> {
+        let flat = faces.as_flattened();
+        let rows = Rows::new(nv, flat.iter().enumerate().map(|(c, &v)| (v, c as u32)));
+        CornerTable { flat, opposite, rows }
+    }
+
+    #[inline]
+    fn vertex(&self, c: u32) -> usize {
+        self.flat[c as usize] as usize
+    }
+
+    #[inline]
+    fn next(c: u32) -> u32 {
+        if c % 3 == 2 { c - 2 } else { c + 1 }
+    }
+
+    #[inline]
+    fn prev(c: u32) -> u32 {
+        if c.is_multiple_of(3) { c + 2 } else { c - 1 }
+    }
+}
+
+/// Below this many vertices the positions are decoded on one thread: a second one costs more
+/// to start than it saves.
+pub const PIPELINE_MIN_VERTICES: usize = 16_384;
+
 /// Codes (or decodes) every position in *prediction-degree order* (§9.10.3): next is always a
 /// vertex with the most parallelograms whose three other vertices are known, so most vertices
-/// are predicted from several. `code(v, kind, prediction)` returns v's position.
+/// are predicted from several. `code(v, kind, prediction, parallelograms)` returns v's position.
 ///
-/// The parallelogram of corner c (vertex v, with x and y the other corners of its face) is
-/// `P_x + P_y − P_u`, u the vertex of the opposite corner. Kind: 3 for two or more
-/// parallelograms, 2 for one, 1 for the mean of known vertices sharing a face with v, 0 for a
-/// vertex with no known neighbour (the previous position, or the grid centre).
+/// The order (steps 1 and 4) depends on the connectivity alone, so [`prediction_order`] can
+/// run ahead of [`code_in_order`] (steps 2 and 3). With `pipeline` it does, on a second thread,
+/// and the two overlap; the result is the same either way.
 fn traverse_positions(
     nv: usize,
     faces: &[[u32; 3]],
     opposite: &[u32],
     max: u32,
-    mut code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
+    pipeline: bool,
+    code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
 ) -> Result<Vec<[u32; 3]>> {
-    let flat = faces.as_flattened();
-    let corner = |c: u32| flat[c as usize];
-    let next = |c: u32| if c % 3 == 2 { c - 2 } else { c + 1 };
-    let prev = |c: u32| if c.is_multiple_of(3) { c + 2 } else { c - 1 };
-    let corners = Rows::new(nv, flat.iter().enumerate().map(|(c, &v)| (v, c as u32)));
-    let mut pos = vec![[0u32; 3]; nv];
+    let table = CornerTable::new(nv, faces, opposite);
+    if !pipeline {
+        let mut order = Vec::with_capacity(nv);
+        prediction_order(&table, nv, |v| {
+            order.push(v);
+            true
+        });
+        return code_in_order(&table, nv, max, |i| Ok(order[i] as usize), code);
+    }
+    let slots: Vec<AtomicU32> = (0..nv).map(|_| AtomicU32::new(0)).collect();
+    let ready = AtomicUsize::new(0);
+    let (stop, producer_done) = (AtomicBool::new(false), AtomicBool::new(false));
+    std::thread::scope(|scope| {
+        let producer = scope.spawn(|| {
+            // Set however the thread ends, so that the consumer never waits on a dead producer.
+            struct Done<'a>(&'a AtomicBool);
+            impl Drop for Done<'_> {
+                fn drop(&mut self) {
+                    self.0.store(true, Ordering::Release);
+                }
+            }
+            let _done = Done(&producer_done);
+            let mut n = 0;
+            prediction_order(&table, nv, |v| {
+                slots[n].store(v, Ordering::Relaxed);
+                n += 1;
+                ready.store(n, Ordering::Release);
+                !(n.is_multiple_of(1024) && stop.load(Ordering::Relaxed))
+            });
+        });
+        let mut seen = 0;
+        let order = |i: usize| {
+            let mut spins = 0u32;
+            while seen <= i {
+                seen = ready.load(Ordering::Acquire);
+                if seen > i {
+                    break;
+                }
+                if producer_done.load(Ordering::Acquire) && ready.load(Ordering::Acquire) <= i {
+                    return decode_error("base: the position order ended early");
+                }
+                spins += 1;
+                if spins < 256 {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+            Ok(slots[i].load(Ordering::Relaxed) as usize)
+        };
+        let out = code_in_order(&table, nv, max, order, code);
+        stop.store(true, Ordering::Relaxed);
+        // Joined by hand, not by the scope: the scope returns once the closure is done, before
+        // the thread has exited, and LeakSanitizer (in the fuzz builds) then reports the
+        // thread's own exit bookkeeping as a leak.
+        if let Err(panic) = producer.join() {
+            std::panic::resume_unwind(panic);
+        }
+        out
+    })
+}
+
+/// §9.10.3 steps 1 and 4: hands `emit` the vertices in prediction-degree order, until it
+/// returns false. It reads only the connectivity.
+fn prediction_order(t: &CornerTable<'_>, nv: usize, mut emit: impl FnMut(u32) -> bool) {
     let mut known = vec![false; nv];
     let mut touched = vec![false; nv];
     let mut avail = vec![0u32; nv];
     // Per corner with a parallelogram, how many of its three other vertices are still unknown.
-    let mut missing: Vec<u8> = opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect();
+    let mut missing: Vec<u8> = t.opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect();
     let mut buckets: [Vec<u32>; 4] = Default::default();
     let mut next_seed = 0usize;
-    let mut last = [max.div_ceil(2); 3];
     for _ in 0..nv {
         // The highest non-empty bucket's most recent entry that is still current; else a seed.
         let mut pick = None;
@@ -637,48 +736,19 @@ fn traverse_positions(
                 next_seed
             }
         };
-        let (mut sum, mut n) = ([0i64; 3], 0i64);
-        let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
-        let mut nq = 0;
-        let kind = if avail[v] > 0 {
-            for &c in corners.row(v) {
-                if missing[c as usize] == 0 && nq < MAX_PARALLELOGRAMS {
-                    let x = pos[corner(next(c)) as usize];
-                    let y = pos[corner(prev(c)) as usize];
-                    let u = pos[corner(opposite[c as usize]) as usize];
-                    quads[nq] = [0, 1, 2].map(|ax| x[ax] as i64 + y[ax] as i64 - u[ax] as i64);
-                    nq += 1;
-                }
-            }
-            if nq >= 2 { 3 } else { 2 }
-        } else if touched[v] {
-            for &c in corners.row(v) {
-                for u in [corner(next(c)), corner(prev(c))] {
-                    if known[u as usize] {
-                        for ax in 0..3 {
-                            sum[ax] += pos[u as usize][ax] as i64;
-                        }
-                        n += 1;
-                    }
-                }
-            }
-            1
-        } else {
-            0
-        };
-        let pred = if kind == 0 { last } else { rounded_mean(sum, n, max) };
-        pos[v] = code(v, kind, pred, &quads[..nq])?;
-        last = pos[v];
         known[v] = true;
+        if !emit(v as u32) {
+            return;
+        }
         // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
         // of their x, y) and of the corners opposite v's (v is their u).
-        for &c in corners.row(v) {
-            let o = opposite[c as usize];
-            for k in [next(c), prev(c), o] {
+        for &c in t.rows.row(v) {
+            let o = t.opposite[c as usize];
+            for k in [CornerTable::next(c), CornerTable::prev(c), o] {
                 if k == NONE {
                     continue;
                 }
-                let w = corner(k) as usize;
+                let w = t.vertex(k);
                 if known[w] {
                     continue;
                 }
@@ -696,6 +766,64 @@ fn traverse_positions(
                 }
             }
         }
+    }
+}
+
+/// §9.10.3 steps 2 and 3 for the vertices `order(0), order(1), …`: the prediction from the
+/// positions already known, then `code`. Kind: 3 for two or more complete parallelograms, 2
+/// for one, 1 for the mean of known vertices sharing a face with v, 0 for a vertex with no
+/// known neighbour (the previous position, or the grid centre).
+///
+/// The parallelogram of corner c (vertex v, with x and y the other corners of its face) is
+/// `P_x + P_y − P_u`, u the vertex of the opposite corner.
+fn code_in_order(
+    t: &CornerTable<'_>,
+    nv: usize,
+    max: u32,
+    mut order: impl FnMut(usize) -> Result<usize>,
+    mut code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
+) -> Result<Vec<[u32; 3]>> {
+    let mut pos = vec![[0u32; 3]; nv];
+    let mut known = vec![false; nv];
+    let mut last = [max.div_ceil(2); 3];
+    for i in 0..nv {
+        let v = order(i)?;
+        let (mut sum, mut n) = ([0i64; 3], 0i64);
+        let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
+        let mut nq = 0;
+        for &c in t.rows.row(v) {
+            let o = t.opposite[c as usize];
+            let (x, y) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)));
+            if o != NONE && nq < MAX_PARALLELOGRAMS && known[x] && known[y] && known[t.vertex(o)] {
+                let (px, py, pu) = (pos[x], pos[y], pos[t.vertex(o)]);
+                quads[nq] = [0, 1, 2].map(|ax| px[ax] as i64 + py[ax] as i64 - pu[ax] as i64);
+                nq += 1;
+            }
+            if nq == 0 {
+                for u in [x, y] {
+                    if known[u] {
+                        for ax in 0..3 {
+                            sum[ax] += pos[u][ax] as i64;
+                        }
+                        n += 1;
+                    }
+                }
+            }
+        }
+        let kind = match (nq, n) {
+            (2.., _) => 3,
+            (1, _) => 2,
+            (0, 1..) => 1,
+            _ => 0,
+        };
+        let pred = match kind {
+            0 => last,
+            1 => rounded_mean(sum, n, max),
+            _ => [0; 3], // unused: the parallelograms predict
+        };
+        pos[v] = code(v, kind, pred, &quads[..nq])?;
+        last = pos[v];
+        known[v] = true;
     }
     Ok(pos)
 }
@@ -928,7 +1056,7 @@ pub fn encode_with_stats(m: &BaseMesh, bitdepth: u8) -> Option<(Vec<u8>, Stats)>
         positions: order.iter().map(|&v| m.positions[v as usize]).collect(),
         faces: mach.faces.iter().map(|f| f.map(renumber)).collect(),
     };
-    traverse_positions(nv, &expect.faces, &mach.opposite, max, |v, kind, pred, quads| {
+    traverse_positions(nv, &expect.faces, &mach.opposite, max, false, |v, kind, pred, quads| {
         let target = expect.positions[v];
         let spread = spread_buckets(quads);
         let pred = match quads.len() {
@@ -992,7 +1120,20 @@ fn find_below(mach: &Machine, t: u32) -> Option<(u64, u64)> {
 }
 
 /// Decodes a cut-border body into a mesh of `nv` vertices and `nf` faces, in canonical order.
+///
+/// A mesh of [`PIPELINE_MIN_VERTICES`] or more, on a machine with more than one core, has its
+/// position order computed on a second thread while this one decodes the positions.
 pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMesh> {
+    decode_with(data, nv, nf, bitdepth, nv >= PIPELINE_MIN_VERTICES && cores() > 1)
+}
+
+fn cores() -> usize {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// [`decode`], with the second thread or without it.
+pub fn decode_with(data: &[u8], nv: usize, nf: usize, bitdepth: u8, pipeline: bool) -> Result<BaseMesh> {
     let max = (1u32 << bitdepth) - 1;
     if nf as u64 > face_limit(data.len()) {
         return decode_error(format!("base: {nf} faces from {} bytes of cut-border data", data.len()));
@@ -1054,7 +1195,7 @@ pub fn decode(data: &[u8], nv: usize, nf: usize, bitdepth: u8) -> Result<BaseMes
     if vertices != nv {
         return decode_error(format!("base: decoded {vertices} vertices, {nv} declared"));
     }
-    let positions = traverse_positions(nv, &mach.faces, &mach.opposite, max, |_, kind, pred, quads| {
+    let positions = traverse_positions(nv, &mach.faces, &mach.opposite, max, pipeline, |_, kind, pred, quads| {
         let spread = spread_buckets(quads);
         let pred = match quads.len() {
             0 => pred,
