@@ -645,19 +645,22 @@ fn traverse_positions(
     code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
 ) -> Result<Vec<[u32; 3]>> {
     let table = CornerTable::new(nv, faces, opposite);
-    if !pipeline {
+    let one_thread = |code| {
         let mut order = Vec::with_capacity(nv);
         prediction_order(&table, nv, |v| {
             order.push(v);
             true
         });
-        return code_in_order(&table, nv, max, |i| Ok(order[i] as usize), code);
+        code_in_order(&table, nv, max, |i| Ok(order[i] as usize), code)
+    };
+    if !pipeline {
+        return one_thread(code);
     }
     let slots: Vec<AtomicU32> = (0..nv).map(|_| AtomicU32::new(0)).collect();
     let ready = AtomicUsize::new(0);
     let (stop, producer_done) = (AtomicBool::new(false), AtomicBool::new(false));
     std::thread::scope(|scope| {
-        let producer = scope.spawn(|| {
+        let producer = std::thread::Builder::new().name("ztmesh-base-order".into()).spawn_scoped(scope, || {
             // Set however the thread ends, so that the consumer never waits on a dead producer.
             struct Done<'a>(&'a AtomicBool);
             impl Drop for Done<'_> {
@@ -674,6 +677,8 @@ fn traverse_positions(
                 !(n.is_multiple_of(1024) && stop.load(Ordering::Relaxed))
             });
         });
+        // No thread to be had (a process at its thread limit): the same work on this one.
+        let Ok(producer) = producer else { return one_thread(code) };
         let mut seen = 0;
         let order = |i: usize| {
             let mut spins = 0u32;
