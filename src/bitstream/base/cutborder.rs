@@ -701,9 +701,10 @@ fn traverse_positions(
         };
         let out = code_in_order(&table, nv, max, order, code);
         stop.store(true, Ordering::Relaxed);
-        // Joined by hand, not by the scope: the scope returns once the closure is done, before
-        // the thread has exited, and LeakSanitizer (in the fuzz builds) then reports the
-        // thread's own exit bookkeeping as a leak.
+        // Joined by hand, not by the scope: the scope's implicit join returns once the closure
+        // is done, before the thread's thread-local destructors have run (rust-lang/rust#116179;
+        // an explicit join waits for them), and LeakSanitizer in the fuzz builds then reported
+        // the thread's exit bookkeeping as a leak.
         if let Err(panic) = producer.join() {
             std::panic::resume_unwind(panic);
         }
