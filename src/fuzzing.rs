@@ -34,8 +34,7 @@ pub fn decode_frame_bytes(data: &[u8]) {
 /// The base-mesh unit parser; the first byte picks the bit depth. When its high bit is set, a
 /// cut-border unit is also decoded with its position order on a second thread (which `read`
 /// does only for large meshes), and must give the same mesh or the same error. Only half the
-/// inputs do so, because under the fuzzer's AddressSanitizer a thread start costs more than
-/// the rest of an input's work.
+/// inputs do so: a thread start per input is costly under the fuzzer's AddressSanitizer.
 pub fn base_mesh_unit(data: &[u8]) {
     let Some((&b, rest)) = data.split_first() else { return };
     let bitdepth = 6 + b % 11;
