@@ -187,6 +187,16 @@ impl FaceLists {
         self.len[v as usize] = 0;
     }
 
+    /// Takes face `t` out of `v`'s list, keeping the order of the rest.
+    fn remove(&mut self, v: u32, t: u32) {
+        let (s, n) = (self.start[v as usize] as usize, self.len[v as usize] as usize);
+        let list = &mut self.items[s..s + n];
+        if let Some(k) = list.iter().position(|&x| x == t) {
+            list.copy_within(k + 1.., k);
+            self.len[v as usize] -= 1;
+        }
+    }
+
     /// Replaces `v`'s list.
     fn set(&mut self, v: u32, list: &[u32]) {
         let v = v as usize;
@@ -205,7 +215,7 @@ struct Collapser {
     pos: Vec<DVec3>,
     faces: Vec<[u32; 3]>,
     alive: Vec<bool>,
-    /// Faces around each vertex; may hold dead faces, filtered on use.
+    /// Faces around each vertex, live ones only (see [`Collapser::live_around`]).
     around: FaceLists,
     quadric: Vec<Quadric>,
     /// Bumped when a vertex moves; `u32::MAX` once it is collapsed away.
@@ -299,8 +309,10 @@ impl Collapser {
         (c, edges)
     }
 
+    /// The faces around `v`: every list holds live faces only ([`Collapser::apply`] takes a
+    /// removed face out of its third corner's list), so no list needs filtering on use.
     fn live_around(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
-        self.around.of(v).iter().copied().filter(|&t| self.alive[t as usize])
+        self.around.of(v).iter().copied()
     }
 
     /// Up to three live faces on edge `{a, b}` (a third means non-manifold), without allocating.
@@ -312,7 +324,8 @@ impl Collapser {
         let mut n = 0;
         for t in self.live_around(a) {
             out[n.min(3)] = t;
-            n += self.faces[t as usize].contains(&b) as usize;
+            let f = &self.faces[t as usize];
+            n += ((f[0] == b) | (f[1] == b) | (f[2] == b)) as usize;
         }
         ([out[0], out[1], out[2]], n.min(3))
     }
@@ -502,6 +515,9 @@ impl Collapser {
         for &t in &p.shared[..p.ns] {
             self.alive[t as usize] = false;
             self.live_faces -= 1;
+            // The face's third corner keeps the other lists free of dead faces.
+            let f = self.faces[t as usize];
+            self.around.remove(f[0] ^ f[1] ^ f[2] ^ from ^ into, t);
         }
         // `into`'s faces afterwards: its own live ones, then `from`'s live ones, renamed.
         let mut merged = std::mem::take(&mut self.merged);
@@ -659,7 +675,7 @@ mod tests {
     /// Neighbour lists and edge faces as plain searches give them, in the same order.
     fn plain_neighbours(c: &Collapser, v: u32) -> Neighbours {
         let mut out: Neighbours = Vec::new();
-        for t in c.live_around(v) {
+        for t in plain_live_around(c, v) {
             for &w in c.faces[t as usize].iter().filter(|&&w| w != v) {
                 match out.iter_mut().find(|e| e.0 == w) {
                     Some(e) => e.1 += 1,
@@ -670,9 +686,14 @@ mod tests {
         out
     }
 
+    /// The live faces around `v`, by filtering its list (which should hold no dead face).
+    fn plain_live_around(c: &Collapser, v: u32) -> Vec<u32> {
+        c.around.of(v).iter().copied().filter(|&t| c.alive[t as usize]).collect()
+    }
+
     /// The branch-free neighbour lists, edge faces and link test agree with plain searches
-    /// while a mesh with a boundary is collapsed (dead faces left in the lists included), and
-    /// across the wrap of the mark counter.
+    /// while a mesh with a boundary is collapsed, every list holds live faces only, and all
+    /// of it across the wrap of the mark counter.
     #[test]
     fn verify_neighbour_lists_match_plain_searches() {
         let mut m = icosphere(3);
@@ -686,6 +707,9 @@ mod tests {
             if c.version[v as usize] == u32::MAX {
                 continue;
             }
+            for u in (0..c.pos.len() as u32).filter(|&u| c.version[u as usize] != u32::MAX) {
+                assert_eq!(c.around.of(u), plain_live_around(&c, u), "vertex {u}'s faces, step {step}");
+            }
             let mark = c.neighbours_into(v, &mut nb);
             assert_eq!(nb, plain_neighbours(&c, v), "vertex {v}, step {step}");
             let marks = c.marks.borrow();
@@ -695,7 +719,8 @@ mod tests {
             drop(marks);
             for &(w, n) in &nb {
                 let (faces, k) = c.edge_faces(v, w);
-                let plain: Vec<u32> = c.live_around(v).filter(|&t| c.faces[t as usize].contains(&w)).collect();
+                let plain: Vec<u32> =
+                    plain_live_around(&c, v).into_iter().filter(|&t| c.faces[t as usize].contains(&w)).collect();
                 assert_eq!((&faces[..k], k), (&plain[..plain.len().min(3)], n as usize));
                 // The link condition by plain searches: an edge whose end points share a
                 // neighbour that is not opposite it on a shared face is never collapsed.
