@@ -490,22 +490,37 @@ impl Collapser {
         }
         let order = &mut order[..n];
         order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-        order.iter().find(|&&(_, k)| Self::keeps_faces(ring, cands[k].2)).map(|&(cost, k)| {
+        // A face that turns over for one candidate usually does for the next too (a fan that
+        // folds whichever way the edge goes), so it is checked first: a refused collapse then
+        // costs one pass over the ring, not one per candidate. Same answer: the check is pure.
+        let mut first = 0;
+        order.iter().find(|&&(_, k)| Self::keeps_faces(ring, cands[k].2, &mut first)).map(|&(cost, k)| {
             let (from, into, to) = cands[k];
             Plan { from, into, to, cost, shared: [shared_arr[0], shared_arr[1]], ns }
         })
     }
 
     /// Whether moving the edge's end points to `to` keeps every other face around them (`ring`)
-    /// facing the same way and of non-zero area.
-    fn keeps_faces(ring: &[RingFace], to: DVec3) -> bool {
-        ring.iter().all(|r| {
+    /// facing the same way and of non-zero area. Face `first` is checked first; where one
+    /// fails, `first` is left pointing at it.
+    fn keeps_faces(ring: &[RingFace], to: DVec3, first: &mut usize) -> bool {
+        let keeps = |r: &RingFace| {
             let mut q = r.corners;
             q[r.moving] = to;
             let n1 = (q[1] - q[0]).cross(q[2] - q[0]);
             let (l0, l1) = (r.length, n1.length());
             !(l1 <= 1e-3 * l0 || r.normal.dot(n1) < MIN_NORMAL_COS * l0 * l1)
-        })
+        };
+        if ring.get(*first).is_some_and(|r| !keeps(r)) {
+            return false;
+        }
+        match ring.iter().position(|r| !keeps(r)) {
+            Some(k) => {
+                *first = k;
+                false
+            }
+            None => true,
+        }
     }
 
     /// Collapses `p.from` into `p.into` and puts `p.into`'s neighbours afterwards into `around`
