@@ -1059,6 +1059,8 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()> + Send + 's
 }
 
 fn main() -> ExitCode {
+    // Before any thread starts: freed frame buffers stay in the heap for the next frame.
+    cli::memory::keep_freed_memory();
     let matches = <Cli as clap::CommandFactory>::command().get_matches();
     let cli = match <Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
         Ok(c) => c,

@@ -24,6 +24,7 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
 }
 
 pub mod eval;
+pub mod memory;
 
 /// A flag value that must be a positive, finite number (a PSNR peak, a frame rate): 0, a
 /// negative value, NaN or infinity would make every figure computed from it meaningless.
