@@ -501,8 +501,8 @@ impl Collapser {
     }
 
     /// Whether moving the edge's end points to `to` keeps every other face around them (`ring`)
-    /// facing the same way and of non-zero area. Face `first` is checked first; where one
-    /// fails, `first` is left pointing at it.
+    /// facing the same way and of non-zero area. The faces are checked from `first` on (it must
+    /// be a ring index, or 0); where one fails, `first` is left pointing at it.
     fn keeps_faces(ring: &[RingFace], to: DVec3, first: &mut usize) -> bool {
         let keeps = |r: &RingFace| {
             let mut q = r.corners;
@@ -511,12 +511,11 @@ impl Collapser {
             let (l0, l1) = (r.length, n1.length());
             !(l1 <= 1e-3 * l0 || r.normal.dot(n1) < MIN_NORMAL_COS * l0 * l1)
         };
-        if ring.get(*first).is_some_and(|r| !keeps(r)) {
-            return false;
-        }
-        match ring.iter().position(|r| !keeps(r)) {
+        // One pass over the ring, starting at `first` and wrapping round: each face once.
+        let (head, tail) = ring.split_at(*first);
+        match tail.iter().chain(head).position(|r| !keeps(r)) {
             Some(k) => {
-                *first = k;
+                *first = (*first + k) % ring.len();
                 false
             }
             None => true,
