@@ -520,6 +520,8 @@ fn triangle_box(t: &[DVec3; 3]) -> [DVec3; 2] {
 
 /// Line–triangle intersection (Möller–Trumbore, two-sided): the parameter `t` with
 /// `o + t·dir` on the triangle, or `None` if the line misses it or lies in its plane.
+// Forced inline, as `closest_on_triangle` is: see there.
+#[inline(always)]
 pub fn line_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
     let (e1, e2) = (b - a, c - a);
     let pv = dir.cross(e2);
@@ -607,6 +609,11 @@ fn build_node(input: &BuildInput, ids: &mut [u32], offset: usize, nodes: &mut Ve
 }
 
 /// Closest point to `p` on triangle `abc` (Ericson §5.1.5). Degenerate triangles work too.
+// Forced inline: LLVM kept it out of line, called through the GOT from another codegen unit,
+// and every call spilled the query's live floats (every xmm register is caller-saved).
+// Inlined, the remesh stage of a basketball_player frame runs 1.3% fewer instructions and
+// 2–4% faster (same streams); plain `#[inline]` was not enough to make LLVM inline it.
+#[inline(always)]
 pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     let ab = b - a;
     let ac = c - a;
