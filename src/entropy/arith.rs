@@ -48,16 +48,25 @@ impl<const N: usize> AdaptiveModel<N> {
         (cum, self.freq[s])
     }
 
-    #[inline]
+    // Every coded symbol runs this, so the common path is forced inline (LLVM had kept the
+    // whole function out of line in the base-mesh decoder: a call per symbol), and the
+    // halving, at most once per 1,024 symbols of a model, is the call instead.
+    #[inline(always)]
     fn update(&mut self, s: usize) {
         self.freq[s] += Self::INCREMENT;
         self.total += Self::INCREMENT;
         if self.total > Self::LIMIT {
-            self.total = 0;
-            for f in &mut self.freq {
-                *f = f.div_ceil(2);
-                self.total += *f;
-            }
+            self.halve();
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn halve(&mut self) {
+        self.total = 0;
+        for f in &mut self.freq {
+            *f = f.div_ceil(2);
+            self.total += *f;
         }
     }
 
