@@ -455,7 +455,9 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             // Frames are independent: decoded and written on one thread per core, reported in
             // order. A frame that does not decode is reported and the others are still written;
             // the command then fails, naming how many. Writing a file that fails stops the run.
-            let (mut result, mut failed) = (Ok(()), 0usize);
+            // A stream in which no frame decodes at all (cut before its first base mesh, say)
+            // fails too: a run that writes nothing is not a success.
+            let (mut result, mut failed, mut written) = (Ok(()), 0usize, 0usize);
             ztmesh::parallel::run_jobs_in_order(
                 frames.len(),
                 ztmesh::parallel::default_workers(frames.len()),
@@ -483,7 +485,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         eprintln!("warning: {issue}");
                     }
                     match r {
-                        Ok(FrameOutcome::Written(line)) => eprintln!("{line}"),
+                        Ok(FrameOutcome::Written(line)) => {
+                            eprintln!("{line}");
+                            written += 1;
+                        }
                         Ok(FrameOutcome::Lost) => {}
                         Ok(FrameOutcome::Failed(why)) => {
                             eprintln!("error: {why}");
@@ -504,6 +509,19 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                     input.display(),
                     frames.len()
                 )));
+            }
+            if written == 0 {
+                return Err(Error::Decode(match frames.len() {
+                    0 => format!("{}: the stream holds no frame", input.display()),
+                    1 => format!(
+                        "{}: its one frame cannot be decoded (it lost its base mesh or header: see the warnings)",
+                        input.display()
+                    ),
+                    n => format!(
+                        "{}: none of its {n} frames can be decoded (each lost its base mesh or header: see the warnings)",
+                        input.display()
+                    ),
+                }));
             }
         }
         Command::Info { input, frame, json } => {

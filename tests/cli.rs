@@ -58,6 +58,23 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(!ok && log.contains("CRC mismatch"), "{log}");
     let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("bad_%02d.ply")]);
     assert!(ok && log.contains("warning"), "a damaged stream still decodes what it can: {log}");
+    // But a decode that can write nothing fails: a stream cut before any frame could decode
+    // (the longest such prefix), and one that is only the signature.
+    let whole = std::fs::read(p("s.ztm")).unwrap();
+    let decodable = |n: usize| {
+        ztmesh::container::read_all(whole[..n].to_vec())
+            .is_ok_and(|(_, f, _)| f.iter().any(|f| f.bitstream().is_some()))
+    };
+    let cut = (8..whole.len()).take_while(|&n| !decodable(n)).last().unwrap();
+    assert!(decodable(cut + 1) && cut > 100, "frame 0 decodes from byte {}", cut + 1);
+    for (name, bytes, why) in
+        [("cut.ztm", &whole[..cut], "cannot be decoded"), ("sig.ztm", &whole[..8], "holds no frame")]
+    {
+        std::fs::write(p(name), bytes).unwrap();
+        let (ok, log) = ztmesh(&["decode", &p(name), "-o", &p("cut_%02d.ply")]);
+        assert!(!ok && log.contains(why), "{name}: {log}");
+    }
+    assert!(!d.join("cut_00.ply").exists());
     let (ok, log) = ztmesh(&["encode", &p("in/missing.ply"), "-o", &p("x.ztm")]);
     assert!(!ok && log.contains("missing.ply"), "{log}");
     // A frame that parses but has nothing to code fails the encode, naming that frame.
