@@ -92,12 +92,14 @@ enum Command {
     Verify { input: PathBuf },
     /// Write one frame's quantized coefficients, parent edges and base faces as NumPy .npz.
     DumpCoeffs {
-        /// A stream (its frame --frame is decoded), or a mesh (run through the encoder's front end).
+        /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front end).
         input: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+        /// Which frame of a stream (its index, as `info` lists them). Not `--frame`, which is
+        /// the encoder's displacement coordinates here as in `encode`.
         #[arg(long, default_value_t = 0)]
-        frame: u32,
+        index: u32,
         #[command(flatten)]
         codec: CodecArgs,
     },
@@ -655,15 +657,14 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 return Err(Error::Decode(format!("{}: damaged", input.display())));
             }
         }
-        Command::DumpCoeffs { input, output, frame, codec } => {
+        Command::DumpCoeffs { input, output, index: frame, codec } => {
             let is_stream = ContainerFormat::from_path(&input).is_some()
                 || read(&input)?.starts_with(&ztmesh::bitstream::header::MAGIC);
             let arrays = if is_stream {
                 let (_, frames, _) = frames_of(&input)?;
-                let f = frames
-                    .iter()
-                    .find(|f| f.index == frame)
-                    .ok_or_else(|| Error::Config(format!("no frame {frame}")))?;
+                let f = frames.iter().find(|f| f.index == frame).ok_or_else(|| {
+                    Error::Config(format!("{}: no frame {frame} ({} in the stream)", input.display(), frames.len()))
+                })?;
                 let dec = sequence::decode_demuxed(f, &DecodeOptions::default())?
                     .ok_or_else(|| Error::Decode(format!("frame {frame} cannot be decoded")))?;
                 if dec.passes < dec.total_passes {
@@ -1090,5 +1091,16 @@ fn main() -> ExitCode {
             eprintln!("ztmesh: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// clap's own consistency checks over every subcommand: two arguments with one id or one
+    /// flag (as `dump-coeffs` had, its frame index and the encoder's `--frame` both named
+    /// `frame`, which made every `dump-coeffs` run fail), a bad default, and so on.
+    #[test]
+    fn command_line_definition_is_consistent() {
+        <super::Cli as clap::CommandFactory>::command().debug_assert();
     }
 }

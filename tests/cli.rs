@@ -272,3 +272,52 @@ fn meaningless_or_unbounded_numbers_are_refused() {
         assert!(!ok && log.contains(what) && !log.contains("f.ply"), "{extra:?}: {log}");
     }
 }
+
+/// `dump-coeffs` from a stream (a chosen frame) and from a mesh (through the encoder's front
+/// end, with its flags, the displacement coordinates `--frame` among them): the arrays the
+/// README lists. A lossless stream's frame gives exactly what the front end gives for its
+/// input. (Until the command-line check in `main.rs` came, every `dump-coeffs` run failed:
+/// its frame index and the encoder's `--frame` shared one argument id.)
+#[test]
+fn dump_coeffs_from_a_stream_and_from_a_mesh() {
+    use ztmesh::io::npz::{self, Array};
+    let d = common::fresh_dir("cli_dump");
+    std::fs::create_dir_all(d.join("in")).unwrap();
+    for i in 0..2u32 {
+        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
+    }
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2"]);
+    assert!(ok, "{log}");
+    let dump = |input: &str, out: &str, extra: &[&str]| -> Vec<Array> {
+        let mut args = vec!["dump-coeffs", input, "-o", out];
+        args.extend_from_slice(extra);
+        let (ok, log) = ztmesh(&args);
+        assert!(ok, "{args:?}: {log}");
+        npz::read(&std::fs::read(out).unwrap()).unwrap()
+    };
+    let shape = |a: &[Array], key: &str| a.iter().find(|x| x.name == key).map(|x| x.shape.clone());
+    for index in ["0", "1"] {
+        let a = dump(&p("s.ztm"), &p(&format!("s{index}.npz")), &["--index", index]);
+        let n0 = shape(&a, "base_positions").unwrap()[0];
+        assert_eq!(shape(&a, "lod0"), Some(vec![n0, 3]));
+        assert_eq!(shape(&a, "qp"), Some(vec![3]));
+        for k in 1..=2 {
+            let n = shape(&a, &format!("level{k}")).unwrap();
+            assert!(n[0] > 0 && n[1] == 3, "level {k}: {n:?}");
+            assert_eq!(shape(&a, &format!("level{k}_parents")), Some(vec![n[0], 2]));
+        }
+        assert_eq!(shape(&a, "level3"), None);
+    }
+    let (s0, s1) = (std::fs::read(p("s0.npz")).unwrap(), std::fs::read(p("s1.npz")).unwrap());
+    assert_ne!(s0, s1, "--index picks the frame");
+    let m = dump(&p("in/f_0.ply"), &p("m0.npz"), &["--levels", "2"]);
+    assert_eq!(m, npz::read(&s0).unwrap(), "the lossless stream's frame 0 is the front end's output");
+    // The encoder's flags apply to a mesh input: normal mode has one component.
+    let n = dump(&p("in/f_0.ply"), &p("n0.npz"), &["--levels", "2", "--frame", "normal"]);
+    assert_eq!(shape(&n, "qp"), Some(vec![1]));
+    assert_eq!(shape(&n, "lod0").map(|s| s.len()), Some(1));
+    let (ok, log) = ztmesh(&["dump-coeffs", &p("s.ztm"), "-o", &p("x.npz"), "--index", "5"]);
+    assert!(!ok && log.contains("no frame 5 (2 in the stream)"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
