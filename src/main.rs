@@ -64,9 +64,10 @@ enum Command {
     /// Print a stream's sequence header, its frames, and one frame's per-pass statistics.
     Info {
         input: PathBuf,
-        /// The frame whose passes to detail.
-        #[arg(long, default_value_t = 0)]
-        frame: u32,
+        /// The frame whose passes to detail (default: the first); one the stream does not
+        /// hold is an error.
+        #[arg(long)]
+        frame: Option<u32>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -537,10 +538,26 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                         "rate_control": f.rate.as_ref().map(ztmesh::eval::rate_json)})
                 })
                 .collect();
+            if let Some(n) = frame
+                && !frames.iter().any(|f| f.index == n)
+            {
+                return Err(Error::Config(format!(
+                    "{}: no frame {n} ({} in the stream)",
+                    input.display(),
+                    frames.len()
+                )));
+            }
+            let frame = frame.unwrap_or(0);
             let chosen = frames.iter().find(|f| f.index == frame);
-            let detail = match chosen.and_then(|f| f.bitstream()) {
-                Some(b) => Some(info::describe(&decode_frame(&b, &DecodeOptions::default())?, b.len())),
-                None => None,
+            // The chosen frame's pass detail; where it has none (its base mesh lost, or a unit
+            // that does not decode), why, so that the listing above still comes out.
+            let (detail, no_detail) = match chosen.map(|f| f.bitstream()) {
+                Some(Some(b)) => match decode_frame(&b, &DecodeOptions::default()) {
+                    Ok(d) => (Some(info::describe(&d, b.len())), None),
+                    Err(e) => (None, Some(format!("frame {frame} does not decode: {e}"))),
+                },
+                Some(None) => (None, Some(format!("frame {frame} cannot be decoded (see its issues)"))),
+                None => (None, None),
             };
             let v = serde_json::json!({
                 "sequence": seq.as_ref().map(|s| serde_json::json!({"frame_count": s.frame_count, "fps": [s.fps_num, s.fps_den],
@@ -548,6 +565,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 "frames": list,
                 "stream_issues": stream_issues,
                 "frame_detail": detail,
+                "frame_detail_missing": no_detail,
             });
             if json {
                 out!("{}", serde_json::to_string_pretty(&v).expect("json"));
@@ -968,6 +986,9 @@ fn print_info(v: &serde_json::Value) {
     if !v["frame_detail"].is_null() {
         out!();
         print_frame(&v["frame_detail"]);
+    } else if let Some(why) = v["frame_detail_missing"].as_str() {
+        out!();
+        out!("no pass detail: {why}");
     }
 }
 

@@ -120,6 +120,12 @@ fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
     assert!(!ok, "{log}");
     assert!(log.contains("frame 1:") && log.contains("1 of 3 frames did not decode"), "{log}");
     assert!(d.join("o_0.ply").exists() && d.join("o_2.ply").exists() && !d.join("o_1.ply").exists(), "{log}");
+    // `info` still lists every frame, and says why the one asked about has no pass detail; a
+    // frame the stream does not hold is an error.
+    let (ok, log) = ztmesh(&["info", &p("bad.ztm"), "--frame", "1"]);
+    assert!(ok && log.contains("3 frames") && log.contains("no pass detail: frame 1 does not decode"), "{log}");
+    let (ok, log) = ztmesh(&["info", &p("bad.ztm"), "--frame", "9"]);
+    assert!(!ok && log.contains("no frame 9 (3 in the stream)"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
 
