@@ -605,6 +605,29 @@ fn oversized_and_unreadable_frame_files_are_counted_and_skipped() {
     assert_eq!(segment_frames(&out).len(), 2);
 }
 
+/// A watched directory that does not exist yet is reported once (a mistyped `--watch` used to
+/// leave a daemon that took nothing and said nothing), and its frames are taken once it is
+/// created.
+#[test]
+fn a_missing_watch_directory_is_reported_and_watched_until_it_appears() {
+    let (watch, out) = dirs("late-dir");
+    std::fs::remove_dir(&watch).unwrap();
+    let mut d = start(&watch, &out, &["--base-faces", "100"]);
+    let log = d.stderr.clone();
+    wait_for("the missing directory reported", Duration::from_secs(30), || {
+        log.lock().unwrap().contains("watched directory cannot be listed")
+    });
+    std::fs::create_dir(&watch).unwrap();
+    std::fs::write(watch.join("frame_0000.ply"), blob_ply(2, 0)).unwrap();
+    let addr = d.addr.clone();
+    wait_for("the frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert_eq!(log.matches("cannot be listed").count(), 1, "reported once, not at every scan:\n{log}");
+    assert!(log.contains("can be listed again"), "{log}");
+    assert_eq!(segment_frames(&out).len(), 1);
+}
+
 /// SIGTERM with a backlog of settled files in the watched directory drains only the frames
 /// already taken; the rest stay untaken (the watcher used to go on sending its whole scan, so
 /// the daemon coded all 60 before it exited).

@@ -280,6 +280,10 @@ pub async fn watch_dir(
     tx: mpsc::Sender<RawFrame>,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
+    // Why the directory could not be listed at the last scan, if it could not: logged when that
+    // starts (a mistyped --watch would otherwise leave a daemon that silently takes nothing)
+    // and when it ends, not at every scan.
+    let mut unlisted: Option<std::io::ErrorKind> = None;
     loop {
         if *stop.borrow() {
             return;
@@ -288,7 +292,19 @@ pub async fn watch_dir(
         // at the next scan, and what was known about it is kept.
         let scan_started = Instant::now();
         let mut listed_in = Duration::ZERO;
-        if let Ok(mut rd) = tokio::fs::read_dir(&dir).await {
+        let listed = tokio::fs::read_dir(&dir).await;
+        match (&listed, unlisted) {
+            (Err(e), last) if last != Some(e.kind()) => {
+                tracing::warn!(dir = %dir.display(), error = %e, "watched directory cannot be listed; trying again at every scan");
+                unlisted = Some(e.kind());
+            }
+            (Ok(_), Some(_)) => {
+                tracing::info!(dir = %dir.display(), "watched directory can be listed again");
+                unlisted = None;
+            }
+            _ => {}
+        }
+        if let Ok(mut rd) = listed {
             let mut listing = Vec::new();
             while let Ok(Some(e)) = rd.next_entry().await {
                 let path = e.path();
