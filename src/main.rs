@@ -443,7 +443,19 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             eprintln!("{}: {n} frames, {total} bytes of frame data", output.display());
         }
         Command::Decode { input, output, passes, level } => {
-            let (_, frames, stream_issues) = frames_of(&input)?;
+            let (seq, frames, stream_issues) = frames_of(&input)?;
+            // A level the stream does not have is the command's mistake, not the frames': said
+            // once, before anything is decoded (each frame would otherwise "not decode").
+            if let (Some(j), Some(seq)) = (level, &seq)
+                && j > seq.levels
+            {
+                return Err(Error::Config(format!(
+                    "--level {j}: {} has {} subdivision levels (0..={})",
+                    input.display(),
+                    seq.levels,
+                    seq.levels
+                )));
+            }
             if frames.len() > 1 && !frames::is_pattern(&output) {
                 return Err(Error::Config(format!(
                     "{} holds {} frames: give an output pattern such as out_%04d.ply",

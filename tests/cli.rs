@@ -50,6 +50,12 @@ fn sequence_encode_verify_truncate_decode() {
     // A sequence cannot go to one output file; a damaged stream fails verify.
     let (ok, log) = ztmesh(&["decode", &p("s.ztm"), "-o", &p("one.ply")]);
     assert!(!ok && log.contains("pattern"), "{log}");
+    // A level the stream does not have is refused once, by name, before any frame is decoded.
+    let (ok, log) = ztmesh(&["decode", &p("s.ztm"), "-o", &p("lv_%02d.ply"), "--level", "3"]);
+    assert!(!ok && log.contains("--level 3") && log.contains("has 2 subdivision levels"), "{log}");
+    assert!(!log.contains("did not decode") && !d.join("lv_00.ply").exists(), "{log}");
+    let (ok, log) = ztmesh(&["decode", &p("s.ztm"), "-o", &p("lv_%02d.ply"), "--level", "1"]);
+    assert!(ok && d.join("lv_02.ply").exists(), "{log}");
     let mut bytes = std::fs::read(p("s.ztm")).unwrap();
     let n = bytes.len();
     bytes[n / 2] ^= 0x40;
