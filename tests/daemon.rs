@@ -801,9 +801,11 @@ fn segments_are_served_whole_and_by_range() {
     }
     let addr = d.addr.clone();
     wait_for("two segments", Duration::from_secs(60), || metric(&addr, "segments_written_total") == 2);
-    let (status, _, list) = http_raw(&addr, "/segments", "");
-    assert_eq!(status, 200);
-    assert_eq!(String::from_utf8(list).unwrap(), "segment_000000.ztm\nsegment_000001.ztm");
+    for path in ["/segments", "/segments/"] {
+        let (status, _, list) = http_raw(&addr, path, "");
+        assert_eq!(status, 200, "{path}");
+        assert_eq!(String::from_utf8(list).unwrap(), "segment_000000.ztm\nsegment_000001.ztm");
+    }
     let file = std::fs::read(out.join("segment_000001.ztm")).unwrap();
     let len = file.len();
     let (status, head, body) = http_raw(&addr, "/segments/segment_000001.ztm", "");

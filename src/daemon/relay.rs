@@ -303,6 +303,8 @@ pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Re
         .route("/metrics", get(metrics))
         .route("/health", get(health))
         .route("/segments", get(list_segments))
+        // As a directory is usually asked for, too.
+        .route("/segments/", get(list_segments))
         .route("/segments/{name}", get(segment))
         .with_state(AppState { relay, stop: stop.clone() });
     let mut s = stop;
