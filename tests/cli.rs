@@ -268,6 +268,9 @@ fn meaningless_or_unbounded_numbers_are_refused() {
         (vec!["metrics", &f, &f, "--threads", "0"], "--threads"),
         (vec!["eval", &f, "-o", "unused", "--fps", "inf"], "--fps"),
         (vec!["eval", &f, "-o", "unused", "--grid", "5000"], "--grid"),
+        // Both were taken as 1 before.
+        (vec!["eval", &f, "-o", "unused", "--frames", "0"], "--frames"),
+        (vec!["eval", &f, "-o", "unused", "--threads", "0"], "--threads"),
         // truncate's rate: NaN kbps was reported as "needs --kbps with --fps > 0".
         (vec!["truncate", &f, "-o", "unused", "--kbps", "nan", "--fps", "30"], "--kbps"),
         (vec!["truncate", &f, "-o", "unused", "--kbps=-5", "--fps", "30"], "--kbps"),

@@ -26,9 +26,9 @@ pub struct EvalArgs {
     /// Where rd.csv, rd.json, rd.svg and rd.png go.
     #[arg(short, long)]
     output: PathBuf,
-    /// Use only the first N frames.
-    #[arg(long)]
-    frames: Option<usize>,
+    /// Use only the first N frames (N ≥ 1).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    frames: Option<u32>,
     /// Metric grid steps over the largest bounding-box side (2..=4096).
     #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(super::GRID_SIZES))]
     grid: u32,
@@ -51,9 +51,9 @@ pub struct EvalArgs {
     /// bytes.
     #[arg(long)]
     target_psnr: Option<f64>,
-    /// Worker threads (default: one per core).
-    #[arg(long)]
-    threads: Option<usize>,
+    /// Worker threads, 1..=256 (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: Option<u16>,
     /// Lifting update weight in [0, 1].
     #[arg(long, default_value_t = 0.125)]
     update_weight: f32,
@@ -159,7 +159,7 @@ fn write_plot(curves: &[plot::Curve], title: &str, rate_label: &str, output: &Pa
 pub fn run_eval(a: EvalArgs) -> Result<()> {
     let mut files = frames::expand_inputs(&a.sequence)?;
     if let Some(n) = a.frames {
-        files.truncate(n.max(1));
+        files.truncate(n as usize);
     }
     let seq_name = a.sequence.file_name().map_or(String::new(), |s| s.to_string_lossy().into_owned());
     let points = match rate_points::preset(&a.rate_points, &a.sequence.to_string_lossy()) {
@@ -190,7 +190,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     cfg.encoder.update_weight = a.update_weight;
     cfg.metrics = MetricsConfig { sampling: Sampling::Grid(a.grid), peak: a.peak, ..MetricsConfig::default() };
     cfg.fps = a.fps;
-    cfg.workers = a.threads;
+    cfg.workers = a.threads.map(usize::from);
     cfg.target = match (a.target_bytes, a.target_psnr) {
         (Some(n), _) => Some(ztmesh::container::RateTarget::Bytes(n)),
         (_, Some(p)) => Some(ztmesh::container::RateTarget::D1Psnr(p)),
