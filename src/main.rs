@@ -643,6 +643,12 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 r.unconfirmed(),
                 r.connections
             );
+            if r.connections == 0 {
+                let why = r.connect_error.as_deref().unwrap_or("no address to try");
+                return Err(Error::Config(format!(
+                    "send: no connection to {addr} in {wait_secs} s ({why}): nothing was sent"
+                )));
+            }
             if r.unconfirmed() > 0 {
                 // Not lost, perhaps: in a segment still open, or the daemon out of reach.
                 eprintln!(

@@ -420,6 +420,24 @@ fn send_result(mut child: Child) -> (String, std::process::ExitStatus) {
     (text, status)
 }
 
+/// `ztmesh send` with no daemon to reach says so, with the connection's error, instead of
+/// blaming a segment still open (which it did, as for frames sent and not yet confirmed).
+#[test]
+fn send_with_no_daemon_says_it_could_not_connect() {
+    let (watch, _) = dirs("send-nowhere");
+    let files = frame_files(&watch, 1);
+    // A port that was free a moment ago, so almost surely closed now.
+    let addr = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["send", &addr.to_string(), files.to_str().unwrap(), "--wait-secs", "1"])
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{log}");
+    assert!(log.contains(&format!("no connection to {addr}")) && log.contains("nothing was sent"), "{log}");
+    assert!(!log.contains("segment is still open"), "{log}");
+}
+
 /// `ztmesh send` reports every frame: stored with its segment and index, or rejected with the
 /// reason, and fails unless all are stored; a frame still in the open segment is confirmed by
 /// SIGTERM's drain.

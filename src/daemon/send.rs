@@ -34,6 +34,9 @@ pub struct SendReport {
     pub outcomes: Vec<Option<Outcome>>,
     /// Connections made (more than one after a daemon restart).
     pub connections: usize,
+    /// Why the last attempt to connect failed, if one did (`connection refused`, say): with
+    /// no connection at all, it is why nothing was sent.
+    pub connect_error: Option<String>,
 }
 
 impl SendReport {
@@ -102,10 +105,13 @@ fn settle(report: &mut SendReport, on: &mut impl FnMut(Progress), i: usize, o: O
 /// this side (an address that does not resolve); a file that cannot be read is reported as
 /// rejected by the sender, and a daemon out of reach leaves files unconfirmed.
 pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl FnMut(Progress)) -> Result<SendReport> {
-    let mut report = SendReport { outcomes: vec![None; files.len()], connections: 0 };
+    let mut report = SendReport { outcomes: vec![None; files.len()], connections: 0, connect_error: None };
     let mut last_progress = Instant::now();
     while report.unconfirmed() > 0 && last_progress.elapsed() < wait {
-        let Some(stream) = connect(addr, wait.saturating_sub(last_progress.elapsed()))? else { break };
+        let Some(stream) = connect(addr, wait.saturating_sub(last_progress.elapsed()), &mut report.connect_error)?
+        else {
+            break;
+        };
         report.connections += 1;
         on(Progress::Connected { n: report.connections, pending: report.unconfirmed() });
         let (tx, rx) = mpsc::channel();
@@ -190,17 +196,20 @@ fn receipt_for(line: &str, sent: &[usize]) -> Option<(usize, Outcome)> {
 }
 
 /// A connection to `addr`, trying again every 200 ms for up to `wait`; `None` if there is
-/// none by then.
-fn connect(addr: &str, wait: Duration) -> Result<Option<TcpStream>> {
+/// none by then. Each failed attempt's error is left in `error`.
+fn connect(addr: &str, wait: Duration, error: &mut Option<String>) -> Result<Option<TcpStream>> {
     use std::net::ToSocketAddrs;
     let addrs: Vec<_> =
         addr.to_socket_addrs().map_err(|e| Error::Config(format!("send: address {addr:?}: {e}")))?.collect();
     let until = Instant::now() + wait;
     loop {
         for a in &addrs {
-            if let Ok(s) = TcpStream::connect_timeout(a, Duration::from_secs(5)) {
-                let _ = s.set_nodelay(true);
-                return Ok(Some(s));
+            match TcpStream::connect_timeout(a, Duration::from_secs(5)) {
+                Ok(s) => {
+                    let _ = s.set_nodelay(true);
+                    return Ok(Some(s));
+                }
+                Err(e) => *error = Some(format!("{a}: {e}")),
             }
         }
         if Instant::now() >= until {
