@@ -336,3 +336,30 @@ fn dump_coeffs_from_a_stream_and_from_a_mesh() {
     assert!(!ok && log.contains("no frame 5 (2 in the stream)"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The README's demo: `ztmesh demo -o DIR` writes the input, the stream and one decode per
+/// pass prefix, says every pass decodes to the encoder's values, and its stream verifies.
+#[test]
+fn demo_writes_its_files_and_its_stream_verifies() {
+    let d = common::fresh_dir("cli_demo");
+    let out = d.join("demo");
+    let (ok, log) = ztmesh(&["demo", "-o", out.to_str().unwrap()]);
+    assert!(ok, "{log}");
+    assert!(log.contains("all passes decode to the encoder's coefficients and reconstruction exactly: yes"), "{log}");
+    let input = mesh::load(&out.join("input.ply")).unwrap();
+    let passes = (0..)
+        .take_while(|k| out.join(format!("decoded_pass{k}.ply")).exists())
+        .map(|k| mesh::load(&out.join(format!("decoded_pass{k}.ply"))).unwrap())
+        .collect::<Vec<_>>();
+    assert!(passes.len() >= 2, "{log}");
+    assert!(passes.iter().all(|m| m.faces.len() == passes[0].faces.len() && m.faces.len() > input.faces.len() / 2));
+    // Every row of the table is a pass prefix that was written.
+    assert_eq!(
+        log.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| passes")).count(),
+        passes.len(),
+        "{log}"
+    );
+    let (ok, log) = ztmesh(&["verify", out.join("blob.ztm").to_str().unwrap()]);
+    assert!(ok && log.contains("1 frames, 0 with damage"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
