@@ -1,7 +1,8 @@
 //! Wavefront OBJ: `v` and `f` records; everything else (vt, vn, groups, materials) is ignored.
 //!
 //! Faces may use `v`, `v/vt`, `v//vn` or `v/vt/vn` references and negative (relative) indices.
-//! Polygons with more than three corners are split into a triangle fan.
+//! Polygons with more than three corners are split into a triangle fan. A line ending in a
+//! backslash continues on the next, as the format allows (errors name the record's first line).
 
 use super::{Mesh, ParseError};
 use glam::DVec3;
@@ -14,9 +15,27 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
     })?;
     let mut mesh = Mesh::default();
     let mut corners: Vec<u32> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
+    // A record continued over several lines (`\` at the end of each but the last), joined;
+    // empty unless one is being read, so other records are parsed in place.
+    let (mut joined, mut first) = (String::new(), 0usize);
+    let mut lines = text.lines().enumerate().peekable();
+    while let Some((n, raw)) = lines.next() {
+        let own = raw.split('#').next().unwrap_or("");
+        if let Some(head) = own.trim_end().strip_suffix('\\') {
+            if joined.is_empty() {
+                first = n;
+            }
+            joined.push_str(head);
+            joined.push(' ');
+            if lines.peek().is_some() {
+                continue;
+            }
+        } else if !joined.is_empty() {
+            joined.push_str(own);
+        }
+        let (i, line) = if joined.is_empty() { (n, own) } else { (first, joined.as_str()) };
         let at = || format!("line {}", i + 1);
-        let line = raw.split('#').next().unwrap_or("").trim();
+        let line = line.trim();
         let mut tok = line.split_ascii_whitespace();
         match tok.next() {
             Some("v") => {
@@ -52,6 +71,7 @@ pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
             }
             _ => {}
         }
+        joined.clear();
     }
     Ok(mesh)
 }
@@ -78,6 +98,19 @@ mod tests {
     fn verify_polygon_fan_and_relative_indices() {
         let m = parse(b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1/1 2//2 3/3/3 -1\n").unwrap();
         assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    /// A backslash at the end of a line continues the record (a long face, say); an error in
+    /// the joined record names its first line.
+    #[test]
+    fn verify_continued_lines_join() {
+        let m = parse(b"v 0 0 0\nv 1 \\\n 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 \\\n3 \\\n  4\nf 1 3 4\n").unwrap();
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.faces, vec![[0, 1, 2], [0, 2, 3], [0, 2, 3]]);
+        let e = parse(b"v 0 0 0\nf 1 \\\n 2 x\n").unwrap_err();
+        assert_eq!(e.at, "line 2", "{e:?}");
+        // A continuation on the last line ends the record there.
+        assert_eq!(parse(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 \\").unwrap().faces, vec![[0, 1, 2]]);
     }
 
     #[test]
