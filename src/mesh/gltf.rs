@@ -1,8 +1,11 @@
 //! glTF 2.0: read `.gltf` (with embedded data URIs or external `.bin` files) and `.glb`; write GLB.
 //!
-//! Every triangle primitive of every mesh in the default scene is read, with its node's world
-//! transform applied, and merged into one [`Mesh`]. Buffer, view and accessor extents are checked
-//! against the bytes actually present before reading, so a lying file gives an error, not a panic.
+//! Every triangle primitive (lists, strips and fans) of every mesh in the default scene is read,
+//! with its node's world transform applied, and merged into one [`Mesh`]; point and line
+//! primitives carry no surface and are passed over. A node whose transform mirrors (negative
+//! determinant) has its triangles' winding reversed, as glTF §3.7.2.1 says, so that they face
+//! out like the rest. Buffer, view and accessor extents are checked against the bytes actually
+//! present before reading, so a lying file gives an error, not a panic.
 
 use super::{Mesh, ParseError};
 use glam::{DMat4, DVec3};
@@ -204,9 +207,12 @@ fn check_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<(), Parse
 }
 
 fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -> Result<(), ParseError> {
+    use gltf::mesh::Mode;
+    let mirrored = world.determinant() < 0.0;
     for prim in m.primitives() {
-        if prim.mode() != gltf::mesh::Mode::Triangles {
-            return Err(err(format!("gltf: primitive mode {:?} is not supported (triangles only)", prim.mode())));
+        let mode = prim.mode();
+        if matches!(mode, Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip) {
+            continue;
         }
         let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| err("gltf: primitive without POSITION"))?;
         check_accessor(&pos_acc, buffers)?;
@@ -229,15 +235,45 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
             Some(ix) => ix.into_u32().collect(),
             None => (0..n).collect(),
         };
-        if !indices.len().is_multiple_of(3) {
-            return Err(err("gltf: index count is not a multiple of 3"));
+        if let Some(&i) = indices.iter().find(|&&i| i >= n) {
+            return Err(err(format!("gltf: index {i} out of range (primitive has {n} vertices)")));
         }
-        for t in indices.chunks_exact(3) {
-            if t.iter().any(|&i| i >= n) {
-                return Err(err(format!("gltf: index out of range (primitive has {n} vertices)")));
+        let before = out.faces.len();
+        triangles(mode, &indices, |t| out.faces.push(t.map(|i| base + i)))?;
+        if mirrored {
+            for f in &mut out.faces[before..] {
+                f.swap(1, 2);
             }
-            out.faces.push([base + t[0], base + t[1], base + t[2]]);
         }
+    }
+    Ok(())
+}
+
+/// The triangles of a triangle-list, -strip or -fan primitive's vertex sequence `v` (glTF
+/// §3.7.2.1): a list's `(v0, v1, v2), (v3, v4, v5), …`; a strip's `(v_i, v_{i+1+i%2},
+/// v_{i+2−i%2})`, every second one flipped so that all wind the same way; a fan's `(v_{i+1},
+/// v_{i+2}, v0)`. A strip's stitching triangles, with a repeated vertex, come out as they
+/// are: cleaning drops them.
+fn triangles(mode: gltf::mesh::Mode, v: &[u32], mut emit: impl FnMut([u32; 3])) -> Result<(), ParseError> {
+    use gltf::mesh::Mode;
+    match mode {
+        Mode::Triangles => {
+            if !v.len().is_multiple_of(3) {
+                return Err(err("gltf: index count is not a multiple of 3"));
+            }
+            v.chunks_exact(3).for_each(|t| emit([t[0], t[1], t[2]]));
+        }
+        Mode::TriangleStrip => {
+            for i in 0..v.len().saturating_sub(2) {
+                emit([v[i], v[i + 1 + i % 2], v[i + 2 - i % 2]]);
+            }
+        }
+        Mode::TriangleFan => {
+            for i in 0..v.len().saturating_sub(2) {
+                emit([v[i + 1], v[i + 2], v[0]]);
+            }
+        }
+        _ => {}
     }
     Ok(())
 }
@@ -395,5 +431,66 @@ mod tests {
         let m = parse(json.to_string().as_bytes(), None).unwrap();
         assert_eq!(m.faces, vec![[0, 1, 2]]);
         assert_eq!(m.positions[1], DVec3::new(11.0, 0.0, 0.0));
+    }
+
+    /// A square as a strip and as a fan, a mirrored node, and a line primitive beside them,
+    /// through the whole loader: strips alternate as the spec says, so both of a quad's
+    /// triangles face the same way; the mirror reverses the winding; the lines add nothing.
+    #[test]
+    fn verify_strips_fans_mirrors_and_lines() {
+        use gltf::mesh::Mode;
+        let mut got = Vec::new();
+        triangles(Mode::TriangleStrip, &[0, 1, 2, 3, 4], |t| got.push(t)).unwrap();
+        assert_eq!(got, vec![[0, 1, 2], [1, 3, 2], [2, 3, 4]]);
+        got.clear();
+        triangles(Mode::TriangleFan, &[0, 1, 2, 3], |t| got.push(t)).unwrap();
+        assert_eq!(got, vec![[1, 2, 0], [2, 3, 0]]);
+        assert!(triangles(Mode::Triangles, &[0, 1], |_| {}).is_err());
+
+        // The unit square (0,0) (1,0) (0,1) (1,1) in z = 0: as a strip, both triangles face +z.
+        let mut bin = Vec::new();
+        for v in [0f32, 0., 0., 1., 0., 0., 0., 1., 0., 1., 1., 0.] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        let glb = |mode: u32, scale: [f64; 3]| {
+            let json = serde_json::json!({
+                "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+                "nodes": [{"mesh": 0, "scale": scale}],
+                "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "mode": mode},
+                                           {"attributes": {"POSITION": 0}, "mode": 1}]}],
+                "buffers": [{"byteLength": 48}],
+                "bufferViews": [{"buffer": 0, "byteLength": 48}],
+                "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+                               "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]}]
+            });
+            let mut j = json.to_string().into_bytes();
+            while !j.len().is_multiple_of(4) {
+                j.push(b' ');
+            }
+            let mut out = Vec::new();
+            out.extend_from_slice(b"glTF");
+            out.extend_from_slice(&2u32.to_le_bytes());
+            out.extend_from_slice(&((12 + 8 + j.len() + 8 + bin.len()) as u32).to_le_bytes());
+            out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+            out.extend_from_slice(b"JSON");
+            out.extend_from_slice(&j);
+            out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+            out.extend_from_slice(b"BIN\0");
+            out.extend_from_slice(&bin);
+            parse(&out, None).unwrap()
+        };
+        let normal_z = |m: &Mesh, f: [u32; 3]| {
+            let [a, b, c] = f.map(|v| m.positions[v as usize]);
+            (b - a).cross(c - a).z
+        };
+        let strip = glb(5, [1.0, 1.0, 1.0]);
+        assert_eq!(strip.faces.len(), 2, "the line primitive adds no face");
+        assert!(strip.faces.iter().all(|&f| normal_z(&strip, f) > 0.0), "{:?}", strip.faces);
+        let fan = glb(6, [1.0, 1.0, 1.0]);
+        assert_eq!(fan.faces.len(), 2);
+        // Mirrored in x: the positions flip, and so does the winding, so the faces still face +z.
+        let mirrored = glb(5, [-1.0, 1.0, 1.0]);
+        assert_eq!(mirrored.positions[1], DVec3::new(-1.0, 0.0, 0.0));
+        assert!(mirrored.faces.iter().all(|&f| normal_z(&mirrored, f) > 0.0), "{:?}", mirrored.faces);
     }
 }
