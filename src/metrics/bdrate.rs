@@ -266,12 +266,19 @@ pub fn read_curve(text: &str) -> Result<Curve, String> {
                 continue;
             }
         }
+        // Named where it is read: a NaN, an infinity or a rate of 0 or below would only be
+        // refused later, by the fit, without saying which row.
         let num = |i: usize| {
-            cells.get(i).and_then(|c| c.parse::<f64>().ok()).ok_or(format!(
+            let v = cells.get(i).and_then(|c| c.parse::<f64>().ok()).ok_or(format!(
                 "bdrate: row {}: bad number in column {}",
                 n + 2,
                 header[i]
-            ))
+            ))?;
+            match (v.is_finite(), i == rate_col && v <= 0.0) {
+                (false, _) => Err(format!("bdrate: row {}: {} is {v}, not a finite number", n + 2, header[i])),
+                (_, true) => Err(format!("bdrate: row {}: {} is {v}; a rate must be positive", n + 2, header[i])),
+                _ => Ok(v),
+            }
         };
         rate.push(num(rate_col)?);
         for (k, &i) in psnr_cols.iter().enumerate() {
@@ -329,6 +336,13 @@ mod tests {
         assert_eq!(c.psnr[1], ("d2_psnr".to_string(), vec![62.0, 65.5]));
         assert!(read_curve("a,b\n1,2\n").is_err());
         assert!(read_curve("bits,psnr\n1,x\n").unwrap_err().contains("row 2"));
+        // Values the fit cannot take are refused where they are read, by row and column.
+        let e = read_curve("bits,d1_psnr\n100,30\n200,nan\n").unwrap_err();
+        assert!(e.contains("row 3") && e.contains("d1_psnr is NaN"), "{e}");
+        let e = read_curve("bits,psnr\n100,30\ninf,31\n").unwrap_err();
+        assert!(e.contains("row 3") && e.contains("bits is inf"), "{e}");
+        let e = read_curve("kbps,psnr\n0,30\n").unwrap_err();
+        assert!(e.contains("row 2") && e.contains("a rate must be positive"), "{e}");
         // rd.csv: only each rate point's last pass counts.
         let rd =
             read_curve("rate_point,pass,last,total_bits,d1_psnr\nr1,1,0,10,40\nr1,2,1,20,50\nr2,1,1,30,55\n").unwrap();
