@@ -609,6 +609,19 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             for l in &report.lost {
                 eprintln!("warning: {l}");
             }
+            // A frame's header and base mesh are kept whatever the budget: say where that alone
+            // was more than asked for, rather than let the sizes above be the only sign.
+            if let Budget::BytesPerFrame(limit) = budget {
+                let over: Vec<String> = report.frames.iter().filter(|f| f.4 > limit).map(|f| f.0.to_string()).collect();
+                if !over.is_empty() {
+                    eprintln!(
+                        "warning: {} of {} frames are over the {limit}-byte budget with no pass: a frame's header and base mesh are always kept (frames {})",
+                        over.len(),
+                        report.frames.len(),
+                        if over.len() > 10 { format!("{}, …", over[..10].join(", ")) } else { over.join(", ") }
+                    );
+                }
+            }
             eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
         }
         Command::Send { addr, input, wait_secs } => {

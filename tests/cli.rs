@@ -25,6 +25,11 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(ok && log.contains("3 frames, 0 with damage"), "{log}");
     let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("t.ztm"), "--passes", "2"]);
     assert!(ok, "{log}");
+    // A byte budget below a frame's header and base mesh keeps them anyway, and says so.
+    let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("tiny.ztm"), "--bytes-per-frame", "10"]);
+    assert!(ok && log.contains("3 of 3 frames are over the 10-byte budget"), "{log}");
+    let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("big.ztm"), "--bytes-per-frame", "100000000"]);
+    assert!(ok && !log.contains("over the"), "{log}");
     let (ok, log) = ztmesh(&["info", &p("t.ztm"), "--json"]);
     assert!(ok, "{log}");
     let v: serde_json::Value = serde_json::from_str(&log).unwrap();
