@@ -181,6 +181,34 @@ fn cli_eval_plot_bdrate_render() {
     assert_ne!(std::fs::read(d.join("r/pass_1.png")).unwrap(), std::fs::read(d.join("r/pass_3.png")).unwrap());
     let (ok, log) = ztmesh(&["render", &p("s.ztm"), "--frame", "7", "-o", &p("r")]);
     assert!(!ok && log.contains("no frame 7"), "{log}");
+    // A count past the frame's passes renders them all, named by what it shows, once.
+    let total = ztmesh::container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap().1[1]
+        .parts
+        .as_ref()
+        .unwrap()
+        .passes
+        .len();
+    let many = (total + 5).to_string();
+    let (ok, log) = ztmesh(&[
+        "render",
+        &p("s.ztm"),
+        "--frame",
+        "1",
+        "--passes",
+        &format!("{many},{total}"),
+        "-o",
+        &p("r2"),
+        "--width",
+        "40",
+        "--height",
+        "30",
+    ]);
+    assert!(ok && log.contains(&format!("--passes {many}: the frame has {total} passes")), "{log}");
+    assert!(
+        d.join(format!("r2/pass_{total}.png")).exists() && !d.join(format!("r2/pass_{many}.png")).exists(),
+        "{log}"
+    );
+    assert!(log.contains("1 renders side by side"), "{log}");
     // Image sides out of 1..=4096 are refused by name (100000 used to be a multi-gigabyte
     // allocation, and a side near 2^32 an overflow).
     for (cmd, flag, v) in [("render", "--width", "100000"), ("render", "--height", "0"), ("plot", "--width", "5000")] {

@@ -334,8 +334,20 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
     let opts = render::RenderOptions { width: a.width, height: a.height, ..Default::default() };
     create_dir(&a.output)?;
     let parts = ztmesh::bitstream::FrameParts::split(&bitstream)?;
-    let mut tiles = Vec::new();
+    // A count past the frame's passes renders all of them, named by what it shows: a file
+    // called pass_9.png with 8 passes in it would lie, and two such counts would be one image.
+    let total = full.total_passes;
+    let mut counts: Vec<u32> = Vec::new();
     for &k in &a.passes {
+        if k > total {
+            eprintln!("warning: --passes {k}: the frame has {total} passes; rendering {total}");
+        }
+        if !counts.contains(&k.min(total)) {
+            counts.push(k.min(total));
+        }
+    }
+    let mut tiles = Vec::new();
+    for k in counts {
         let dec = ztmesh::decode_frame(&bitstream, &DecodeOptions { max_passes: Some(k), ..Default::default() })?;
         let img = render::render(&dec.mesh, &cam, &opts);
         let path = a.output.join(format!("pass_{k}.png"));
