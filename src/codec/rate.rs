@@ -43,7 +43,8 @@ struct Candidate {
     qp: i32,
     passes: usize,
     bytes: u64,
-    /// Estimated PSNR (after [`to_psnr`]; the runs store the quantization MSE here first).
+    /// Estimated PSNR, once the closure `to_psnr` in [`encode_to_target`] has converted it: the runs store
+    /// the quantization MSE here first.
     estimate: f64,
 }
 
