@@ -319,24 +319,38 @@ pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Re
         .await;
 }
 
-/// A client's budget from its query string.
+/// A client's budget from its query string: one of `passes=K` (a whole number, or `all`),
+/// `bytes=B` (a whole number) and `kbps=R&fps=F`. Two budgets at once, a key given twice or an
+/// `fps` with no `kbps` is refused rather than read one way silently (`passes=1&bytes=100`
+/// used to mean `passes=1`, and `passes=2.5` meant 2).
 pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
     let mut passes = None;
     let mut bytes = None;
     let (mut kbps, mut fps) = (None, None);
+    let mut all = false;
+    let mut seen: Vec<&str> = Vec::new();
     for kv in query.unwrap_or("").split('&').filter(|s| !s.is_empty()) {
         let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
-        let num = |v: &str| {
-            v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0).ok_or(format!("bad value for {k}: {v:?}"))
-        };
+        if seen.contains(&k) {
+            return Err(format!("{k} given twice"));
+        }
+        seen.push(k);
+        let bad = || format!("bad value for {k}: {v:?}");
+        let num = |v: &str| v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0).ok_or_else(bad);
         match k {
-            "passes" if v == "all" => {}
-            "passes" => passes = Some(num(v)? as u32),
-            "bytes" => bytes = Some(num(v)? as u64),
+            "passes" if v == "all" => all = true,
+            "passes" => passes = Some(v.parse::<u32>().map_err(|_| bad())?),
+            "bytes" => bytes = Some(v.parse::<u64>().map_err(|_| bad())?),
             "kbps" => kbps = Some(num(v)?),
             "fps" => fps = Some(num(v)?),
             _ => return Err(format!("unknown parameter {k:?}")),
         }
+    }
+    if [passes.is_some() || all, bytes.is_some(), kbps.is_some()].iter().filter(|&&b| b).count() > 1 {
+        return Err("give one budget: passes, bytes, or kbps with fps".into());
+    }
+    if fps.is_some() && kbps.is_none() {
+        return Err("fps goes with kbps".into());
     }
     Ok(match (passes, bytes, kbps) {
         (Some(k), _, _) => Some(Budget::Passes(k)),
@@ -544,6 +558,15 @@ mod tests {
         assert_eq!(parse_budget(Some("kbps=800&fps=10")), Ok(Some(Budget::BytesPerFrame(10000))));
         assert!(parse_budget(Some("kbps=800")).is_err());
         assert!(parse_budget(Some("bogus=1")).is_err());
+        // One budget, each key once, whole numbers where a count is asked for.
+        for q in
+            ["passes=1&bytes=100", "passes=all&kbps=8&fps=1", "bytes=1&kbps=8&fps=1", "passes=1&passes=2", "fps=30"]
+        {
+            assert!(parse_budget(Some(q)).is_err(), "{q}");
+        }
+        for q in ["passes=2.5", "bytes=1e3", "passes=-1", "bytes="] {
+            assert!(parse_budget(Some(q)).unwrap_err().starts_with("bad value"), "{q}");
+        }
     }
 
     /// RFC 9110's single byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`, against a length:
