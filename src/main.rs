@@ -656,6 +656,11 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 r.unconfirmed(),
                 r.connections
             );
+            if let Some(status) = &r.http_answer {
+                return Err(Error::Config(format!(
+                    "send: {addr} answered as an HTTP server ({status:?}): that is the relay's --listen address, not the daemon's TCP ingest (--tcp)"
+                )));
+            }
             if r.connections == 0 {
                 let why = r.connect_error.as_deref().unwrap_or("no address to try");
                 return Err(Error::Config(format!(

@@ -436,6 +436,18 @@ fn send_with_no_daemon_says_it_could_not_connect() {
     assert!(!out.status.success(), "{log}");
     assert!(log.contains(&format!("no connection to {addr}")) && log.contains("nothing was sent"), "{log}");
     assert!(!log.contains("segment is still open"), "{log}");
+    // Sent to the relay's HTTP address instead of TCP ingest: said at once, on one connection
+    // (it used to reconnect and resend until --wait-secs ran out, then blame an open segment).
+    let (watch, out) = dirs("send-to-relay");
+    let mut d = start(&watch, &out, &[]);
+    let out = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["send", &d.addr, files.to_str().unwrap(), "--wait-secs", "10"])
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success() && log.contains("answered as an HTTP server"), "{log}");
+    assert!(log.contains("(1 connections)"), "{log}");
+    sigterm(&mut d);
 }
 
 /// `ztmesh send` reports every frame: stored with its segment and index, or rejected with the

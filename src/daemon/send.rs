@@ -37,6 +37,9 @@ pub struct SendReport {
     /// Why the last attempt to connect failed, if one did (`connection refused`, say): with
     /// no connection at all, it is why nothing was sent.
     pub connect_error: Option<String>,
+    /// The status line of an HTTP server that answered instead of the daemon's TCP ingest
+    /// (the relay's `--listen` address given for `--tcp`'s): sending stops at once.
+    pub http_answer: Option<String>,
 }
 
 impl SendReport {
@@ -105,7 +108,8 @@ fn settle(report: &mut SendReport, on: &mut impl FnMut(Progress), i: usize, o: O
 /// this side (an address that does not resolve); a file that cannot be read is reported as
 /// rejected by the sender, and a daemon out of reach leaves files unconfirmed.
 pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl FnMut(Progress)) -> Result<SendReport> {
-    let mut report = SendReport { outcomes: vec![None; files.len()], connections: 0, connect_error: None };
+    let mut report =
+        SendReport { outcomes: vec![None; files.len()], connections: 0, connect_error: None, http_answer: None };
     let mut last_progress = Instant::now();
     while report.unconfirmed() > 0 && last_progress.elapsed() < wait {
         let Some(stream) = connect(addr, wait.saturating_sub(last_progress.elapsed()), &mut report.connect_error)?
@@ -150,6 +154,10 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
             // Receipts read so far; the frames keep going out meanwhile.
             while let Ok(ev) = rx.try_recv() {
                 match ev {
+                    Event::Line(l) if l.starts_with("HTTP/") => {
+                        report.http_answer = Some(l.trim_end().to_string());
+                        closed = true;
+                    }
                     Event::Line(l) => {
                         if let Some((i, o)) = receipt_for(&l, &sent) {
                             waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
@@ -169,6 +177,10 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
         while !closed && waiting > 0 {
             let left = wait.saturating_sub(last_progress.elapsed());
             match rx.recv_timeout(left) {
+                Ok(Event::Line(l)) if l.starts_with("HTTP/") => {
+                    report.http_answer = Some(l.trim_end().to_string());
+                    closed = true;
+                }
                 Ok(Event::Line(l)) => {
                     if let Some((i, o)) = receipt_for(&l, &sent) {
                         waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
@@ -179,6 +191,10 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
             }
         }
         let _ = stream.shutdown(std::net::Shutdown::Both);
+        if report.http_answer.is_some() {
+            // Not the daemon's ingest: sending again would only be answered the same way.
+            break;
+        }
         if !(broken || closed) {
             // Everything sent and no receipt for `wait`: the rest are in an open segment.
             break;
