@@ -327,6 +327,23 @@ fn tcp_ingest_takes_length_prefixed_frames() {
     assert!(log.contains("above the limit"), "{log}");
 }
 
+/// An HTTP request on the TCP ingest port (curl pointed at the wrong port) is named as such in
+/// the log, counted as a failed frame and its connection closed; the daemon goes on.
+#[test]
+fn an_http_request_on_the_ingest_port_is_named() {
+    let (watch, out) = dirs("tcp-http");
+    let (mut d, mut s) = start_tcp(&watch, &out, &[]);
+    s.write_all(b"GET /live HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let addr = d.addr.clone();
+    wait_for("the request counted as failed", Duration::from_secs(30), || metric(&addr, "frames_failed_total") == 1);
+    let mut s = TcpStream::connect(d.ingest.unwrap()).unwrap();
+    send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(3, 0));
+    wait_for("the next frame coded", Duration::from_secs(60), || metric(&addr, "frames_coded_total") == 1);
+    sigterm(&mut d);
+    let log = d.stderr.lock().unwrap().clone();
+    assert!(log.contains("an HTTP request on the TCP ingest port"), "{log}");
+}
+
 /// A TCP sender that opens with `ZTR1` is told what became of each frame: `rejected` for a bad
 /// one, and `stored` with the segment and the stream index once the segment holding it is closed
 /// (the file is then there under that name, with that frame in it), including the frames that

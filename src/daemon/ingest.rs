@@ -483,6 +483,9 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
         let receipt = receipts.as_ref().filter(|_| asked).map(|tx| Receipt { n, tx: tx.clone(), stats: stats.clone() });
         let name = format!("{source}#{n}");
         n += 1;
+        // An HTTP request's first bytes read as a length far over any limit: say what it is
+        // (a browser or curl pointed at the ingest port instead of the relay's).
+        let http = matches!(&len, b"GET " | b"HEAD" | b"POST" | b"PUT " | b"OPTI");
         let len = u32::from_be_bytes(len);
         let failed = |why: &str, receipt: Option<Receipt>| {
             stats.frames_in.fetch_add(1, Relaxed);
@@ -493,7 +496,14 @@ pub async fn read_framed<R: AsyncRead + Unpin>(
             }
         };
         if len > max_frame {
-            failed("frame length above the limit; closing the connection", receipt);
+            if http {
+                failed(
+                    "an HTTP request on the TCP ingest port, not a frame (the relay serves HTTP on --listen); closing the connection",
+                    receipt,
+                );
+            } else {
+                failed("frame length above the limit; closing the connection", receipt);
+            }
             return;
         }
         // Read as the bytes arrive rather than into a buffer of the announced length: a peer
