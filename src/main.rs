@@ -686,7 +686,11 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
         }
         Command::Verify { input } => {
             let bytes = read(&input)?;
-            let v = sequence::verify(bytes)?;
+            // Named as `frames_of` names the file for the other commands.
+            let v = sequence::verify(bytes).map_err(|e| match e {
+                Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
+                e => e,
+            })?;
             for f in &v.frames {
                 let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
                 let total = f.total_passes.map_or("?".to_string(), |t| t.to_string());

@@ -67,6 +67,12 @@ fn sequence_encode_verify_truncate_decode() {
     std::fs::write(p("bad.ztm"), &bytes).unwrap();
     let (ok, log) = ztmesh(&["verify", &p("bad.ztm")]);
     assert!(!ok && log.contains("CRC mismatch"), "{log}");
+    // A file that is no stream at all is named, by verify as by the others.
+    std::fs::write(p("empty.ztm"), b"").unwrap();
+    for cmd in ["verify", "info"] {
+        let (ok, log) = ztmesh(&[cmd, &p("empty.ztm")]);
+        assert!(!ok && log.contains("empty.ztm: container: not a ztmesh stream"), "{cmd}: {log}");
+    }
     let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("bad_%02d.ply")]);
     assert!(ok && log.contains("warning"), "a damaged stream still decodes what it can: {log}");
     // But a decode that can write nothing fails: a stream cut before any frame could decode

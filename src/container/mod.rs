@@ -194,7 +194,7 @@ pub fn demuxer(bytes: Vec<u8>) -> Result<Box<dyn Demuxer>> {
     match ContainerFormat::probe(&bytes) {
         Some(ContainerFormat::Ztm) => Ok(Box::new(ztm::ZtmDemuxer::new(std::io::Cursor::new(bytes)))),
         Some(ContainerFormat::Glb) => Ok(Box::new(glb::GlbDemuxer::new(&bytes)?)),
-        None => Err(Error::Decode("container: not a ztmesh stream (.ztm signature or GLB) ".into())),
+        None => Err(Error::Decode("container: not a ztmesh stream (.ztm signature or GLB)".into())),
     }
 }
 
