@@ -319,6 +319,14 @@ impl CodecArgs {
             FrameArg::Local => DisplacementFrame::Local,
             FrameArg::Normal => DisplacementFrame::Normal,
         };
+        // Normal mode codes one component: a second and third QP that differ from the first
+        // would be dropped unread.
+        if frame == DisplacementFrame::Normal && qp.iter().any(|&q| q != qp[0]) {
+            return Err(Error::Config(format!(
+                "--qp {}: --frame normal codes the normal component only; give one QP",
+                self.qp.iter().map(|q| q.to_string()).collect::<Vec<_>>().join(",")
+            )));
+        }
         let cfg = EncoderConfig {
             levels: self.levels,
             bitdepth: self.bitdepth,

@@ -292,6 +292,11 @@ fn meaningless_or_unbounded_numbers_are_refused() {
     }
     let (ok, log) = ztmesh(&["metrics", &f, &f, "--grid", "64", "--peak", "2"]);
     assert!(ok, "{log}");
+    // Normal mode codes one component: three different QPs would be two dropped unread.
+    let (ok, log) = e.encode("n.ztm", &["--frame", "normal", "--qp", "16,20,24"]);
+    assert!(!ok && log.contains("--qp 16,20,24") && log.contains("give one QP"), "{log}");
+    let (ok, log) = e.encode("n.ztm", &["--frame", "normal", "--qp", "16,16,16"]);
+    assert!(ok, "{log}");
     // A bad rate target is the command's error, not the first frame's.
     for (extra, what) in [(["--target-psnr", "nan"], "target PSNR"), (["--target-bytes", "0"], "target bytes")] {
         let (ok, log) = e.encode("bad.ztm", &extra);
