@@ -154,14 +154,8 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
             // Receipts read so far; the frames keep going out meanwhile.
             while let Ok(ev) = rx.try_recv() {
                 match ev {
-                    Event::Line(l) if l.starts_with("HTTP/") => {
-                        report.http_answer = Some(l.trim_end().to_string());
-                        closed = true;
-                    }
                     Event::Line(l) => {
-                        if let Some((i, o)) = receipt_for(&l, &sent) {
-                            waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
-                        }
+                        waiting -= take_line(&l, &sent, &mut report, &mut on, &mut last_progress, &mut closed)
                     }
                     Event::Closed => closed = true,
                 }
@@ -177,14 +171,8 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
         while !closed && waiting > 0 {
             let left = wait.saturating_sub(last_progress.elapsed());
             match rx.recv_timeout(left) {
-                Ok(Event::Line(l)) if l.starts_with("HTTP/") => {
-                    report.http_answer = Some(l.trim_end().to_string());
-                    closed = true;
-                }
                 Ok(Event::Line(l)) => {
-                    if let Some((i, o)) = receipt_for(&l, &sent) {
-                        waiting -= settle(&mut report, &mut on, i, o, &mut last_progress) as usize;
-                    }
+                    waiting -= take_line(&l, &sent, &mut report, &mut on, &mut last_progress, &mut closed)
                 }
                 Ok(Event::Closed) | Err(mpsc::RecvTimeoutError::Disconnected) => closed = true,
                 Err(mpsc::RecvTimeoutError::Timeout) => break,
@@ -203,6 +191,29 @@ pub fn send_frames(addr: &str, files: &[PathBuf], wait: Duration, mut on: impl F
         std::thread::sleep(Duration::from_millis(200));
     }
     Ok(report)
+}
+
+/// One line from the other end: a receipt settles its file (1 when that was the file's first
+/// outcome, the count of receipts still awaited going down by it); an HTTP status line says
+/// the address is no ingest at all, and ends the connection (`closed`). Other lines are
+/// ignored.
+fn take_line(
+    line: &str,
+    sent: &[usize],
+    report: &mut SendReport,
+    on: &mut impl FnMut(Progress),
+    last: &mut Instant,
+    closed: &mut bool,
+) -> usize {
+    if line.starts_with("HTTP/") {
+        report.http_answer = Some(line.trim_end().to_string());
+        *closed = true;
+        return 0;
+    }
+    match receipt_for(line, sent) {
+        Some((i, o)) => settle(report, on, i, o, last) as usize,
+        None => 0,
+    }
 }
 
 /// The file a receipt line is about (`sent[n]` for frame n of the connection), with its outcome.
