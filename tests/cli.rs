@@ -103,20 +103,28 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(!d.join("m.ztm").exists(), "a failed encode leaves no output");
 }
 
+/// A fresh directory with `frames` generated frames in `in/f_{i}.ply` and their stream,
+/// `s.ztm`, encoded at L = 2.
+fn blob_stream(tag: &str, frames: u32) -> std::path::PathBuf {
+    let d = common::fresh_dir(tag);
+    std::fs::create_dir_all(d.join("in")).unwrap();
+    for i in 0..frames {
+        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
+    }
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2"]);
+    assert!(ok, "{log}");
+    d
+}
+
 /// A frame whose chunks are intact but whose base mesh does not decode (a crafted or buggy
 /// stream): `decode` reports it by index, still writes the other frames, and fails naming how
 /// many did not decode. (Before, the first such frame stopped the whole decode.)
 #[test]
 fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
     use ztmesh::container::{self, Muxer};
-    let d = common::fresh_dir("cli_badframe");
-    std::fs::create_dir_all(d.join("in")).unwrap();
-    for i in 0..3u32 {
-        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
-    }
+    let d = blob_stream("cli_badframe", 3);
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2"]);
-    assert!(ok, "{log}");
     let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
     let mut out = Vec::new();
     let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
@@ -312,14 +320,8 @@ fn meaningless_or_unbounded_numbers_are_refused() {
 #[test]
 fn dump_coeffs_from_a_stream_and_from_a_mesh() {
     use ztmesh::io::npz::{self, Array};
-    let d = common::fresh_dir("cli_dump");
-    std::fs::create_dir_all(d.join("in")).unwrap();
-    for i in 0..2u32 {
-        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
-    }
+    let d = blob_stream("cli_dump", 2);
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2"]);
-    assert!(ok, "{log}");
     let dump = |input: &str, out: &str, extra: &[&str]| -> Vec<Array> {
         let mut args = vec!["dump-coeffs", input, "-o", out];
         args.extend_from_slice(extra);

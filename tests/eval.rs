@@ -160,20 +160,14 @@ fn cli_eval_plot_bdrate_render() {
     // render: one PNG per pass count and the sheet, all with the same camera.
     let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2", "--qp", "20"]);
     assert!(ok, "{log}");
-    let (ok, log) = ztmesh(&[
-        "render",
-        &p("s.ztm"),
-        "--frame",
-        "1",
-        "--passes",
-        "1,3",
-        "-o",
-        &p("r"),
-        "--width",
-        "80",
-        "--height",
-        "60",
-    ]);
+    // Frame 1 of s.ztm rendered into `dir` at 80 × 60, with `extra` flags.
+    let render = |dir: &str, extra: &[&str]| {
+        let (s, r) = (p("s.ztm"), p(dir));
+        let mut args = vec!["render", &s, "--frame", "1", "-o", &r, "--width", "80", "--height", "60"];
+        args.extend_from_slice(extra);
+        ztmesh(&args)
+    };
+    let (ok, log) = render("r", &["--passes", "1,3"]);
     assert!(ok, "{log}");
     assert_eq!(png_size(&d.join("r/pass_1.png")), (80, 60));
     assert_eq!(png_size(&d.join("r/pass_3.png")), (80, 60));
@@ -189,20 +183,7 @@ fn cli_eval_plot_bdrate_render() {
         .passes
         .len();
     let many = (total + 5).to_string();
-    let (ok, log) = ztmesh(&[
-        "render",
-        &p("s.ztm"),
-        "--frame",
-        "1",
-        "--passes",
-        &format!("{many},{total}"),
-        "-o",
-        &p("r2"),
-        "--width",
-        "40",
-        "--height",
-        "30",
-    ]);
+    let (ok, log) = render("r2", &["--passes", &format!("{many},{total}")]);
     assert!(ok && log.contains(&format!("--passes {many}: the frame has {total} passes")), "{log}");
     assert!(
         d.join(format!("r2/pass_{total}.png")).exists() && !d.join(format!("r2/pass_{many}.png")).exists(),
