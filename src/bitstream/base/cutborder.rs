@@ -31,8 +31,9 @@
 //! leading one, the first of them modelled and the rest bypass coded.
 //!
 //! The order depends on the connectivity alone: steps 1 and 4 of §9.10.3 never read a
-//! position. So the decoder of a large mesh computes it on a second thread
-//! (`prediction_order`) while the first decodes the positions in it (`code_in_order`);
+//! position, and neither does the choice of which parallelograms are complete. So the decoder
+//! of a mesh of [`PIPELINE_MIN_VERTICES`] or more computes both on a second thread
+//! (`PredictionOrder`) while the first decodes the positions in that order (`code_in_order`);
 //! the two take about the same time, and overlap. The output is the same on one thread.
 //!
 //! The decoder's work is linear in the unit: borders are linked lists, so every operation is
@@ -49,7 +50,6 @@ use super::BaseMesh;
 use crate::entropy::{AdaptiveModel, RangeDecoder, RangeEncoder, SymbolWriter};
 use crate::error::{Result, decode_error};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicUsize, Ordering};
 
 /// The operations, in symbol order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -626,16 +626,59 @@ impl CornerTable<'_> {
 }
 
 /// Below this many vertices the positions are decoded on one thread: a second one costs more
-/// to start than it saves.
-pub const PIPELINE_MIN_VERTICES: usize = 16_384;
+/// to start than it saves. (Measured with `base_decode_profile`, best of 300, three runs: a
+/// 600-vertex base 0.11 ms on one thread, 0.17–0.18 ms with two; 1,197 vertices 0.30–0.32
+/// against 0.28 ms; 2,391 vertices 0.76–0.79 against 0.55–0.58 ms.)
+pub const PIPELINE_MIN_VERTICES: usize = 1024;
+
+/// The complete parallelograms that predict a vertex (§9.10.3 step 2): for each, the vertices
+/// x, y and u of `P_x + P_y − P_u`, the first [`MAX_PARALLELOGRAMS`] in corner order.
+#[derive(Clone, Copy, Debug, Default)]
+struct Parallelograms {
+    n: u8,
+    xyu: [[u32; 3]; MAX_PARALLELOGRAMS],
+}
+
+impl Parallelograms {
+    /// Those of `v`'s corners, `known` holding the vertices decoded before v. Which ones are
+    /// complete depends on the order alone, never on a position.
+    #[inline]
+    fn of(t: &CornerTable<'_>, v: usize, known: &[bool]) -> Parallelograms {
+        let mut p = Parallelograms::default();
+        for &c in t.rows.row(v) {
+            let o = t.opposite[c as usize];
+            if o == NONE {
+                continue;
+            }
+            let (x, y, u) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)), t.vertex(o));
+            if known[x] && known[y] && known[u] {
+                p.xyu[p.n as usize] = [x as u32, y as u32, u as u32];
+                p.n += 1;
+                if p.n as usize == MAX_PARALLELOGRAMS {
+                    break;
+                }
+            }
+        }
+        p
+    }
+}
+
+/// Vertices per message from the order's thread to the positions' (see [`traverse_positions`]).
+const ORDER_BATCH: usize = 256;
+/// Messages in flight at most: what the order's thread may run ahead is bounded, whatever the
+/// mesh (about 0.9 MB).
+const ORDER_BATCHES_IN_FLIGHT: usize = 64;
 
 /// Codes (or decodes) every position in *prediction-degree order* (§9.10.3): next is always a
 /// vertex with the most parallelograms whose three other vertices are known, so most vertices
 /// are predicted from several. `code(v, kind, prediction, parallelograms)` returns v's position.
 ///
-/// The order (steps 1 and 4) depends on the connectivity alone, so [`prediction_order`] can
-/// run ahead of [`code_in_order`] (steps 2 and 3). With `pipeline` it does, on a second thread,
-/// and the two overlap; the result is the same either way.
+/// The order and which parallelograms are complete (steps 1, 2 and 4, [`PredictionOrder`])
+/// depend on the connectivity alone, so they can run ahead of the positions ([`code_in_order`],
+/// steps 2 and 3). With `pipeline` they do, on a second thread that sends the vertices in
+/// batches, and the two overlap; the result is the same either way. (The corner-table walk
+/// moved to that thread with the parallelograms: on koala_50k the order's thread had taken
+/// 4 ms of the positions' 10.)
 fn traverse_positions(
     nv: usize,
     faces: &[[u32; 3]],
@@ -646,61 +689,46 @@ fn traverse_positions(
 ) -> Result<Vec<[u32; 3]>> {
     let table = CornerTable::new(nv, faces, opposite);
     let one_thread = |code| {
-        let mut order = Vec::with_capacity(nv);
-        prediction_order(&table, nv, |v| {
-            order.push(v);
-            true
-        });
-        code_in_order(&table, nv, max, |i| Ok(order[i] as usize), code)
+        let mut order = PredictionOrder::new(&table, nv);
+        // It holds one vertex per step of `code_in_order`'s, so it never runs out.
+        let next = |_| order.next().map_or_else(|| decode_error("base: the position order ended early"), Ok);
+        code_in_order(&table, nv, max, next, code)
     };
     if !pipeline {
         return one_thread(code);
     }
-    let slots: Vec<AtomicU32> = (0..nv).map(|_| AtomicU32::new(0)).collect();
-    let ready = AtomicUsize::new(0);
-    let (stop, producer_done) = (AtomicBool::new(false), AtomicBool::new(false));
+    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<(u32, Parallelograms)>>(ORDER_BATCHES_IN_FLIGHT);
     std::thread::scope(|scope| {
         let producer = std::thread::Builder::new().name("ztmesh-base-order".into()).spawn_scoped(scope, || {
-            // Set however the thread ends, so that the consumer never waits on a dead producer.
-            struct Done<'a>(&'a AtomicBool);
-            impl Drop for Done<'_> {
-                fn drop(&mut self) {
-                    self.0.store(true, Ordering::Release);
+            let mut batch = Vec::with_capacity(ORDER_BATCH);
+            for step in PredictionOrder::new(&table, nv) {
+                batch.push(step);
+                // A closed channel: the positions failed, so the rest is not needed.
+                if batch.len() == ORDER_BATCH
+                    && send.send(std::mem::replace(&mut batch, Vec::with_capacity(ORDER_BATCH))).is_err()
+                {
+                    return;
                 }
             }
-            let _done = Done(&producer_done);
-            let mut n = 0;
-            prediction_order(&table, nv, |v| {
-                slots[n].store(v, Ordering::Relaxed);
-                n += 1;
-                ready.store(n, Ordering::Release);
-                !(n.is_multiple_of(1024) && stop.load(Ordering::Relaxed))
-            });
+            if !batch.is_empty() {
+                let _ = send.send(batch);
+            }
         });
         // No thread to be had (a process at its thread limit): the same work on this one.
         let Ok(producer) = producer else { return one_thread(code) };
-        let mut seen = 0;
-        let order = |i: usize| {
-            let mut spins = 0u32;
-            while seen <= i {
-                seen = ready.load(Ordering::Acquire);
-                if seen > i {
-                    break;
-                }
-                if producer_done.load(Ordering::Acquire) && ready.load(Ordering::Acquire) <= i {
-                    return decode_error("base: the position order ended early");
-                }
-                spins += 1;
-                if spins < 256 {
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
+        let mut batch = Vec::new().into_iter();
+        let order = |_| loop {
+            if let Some(step) = batch.next() {
+                return Ok(step);
             }
-            Ok(slots[i].load(Ordering::Relaxed) as usize)
+            match receive.recv() {
+                Ok(next) => batch = next.into_iter(),
+                Err(_) => return decode_error("base: the position order ended early"),
+            }
         };
         let out = code_in_order(&table, nv, max, order, code);
-        stop.store(true, Ordering::Relaxed);
+        // Closing the channel stops the order's thread at its next batch if it is still busy.
+        drop(receive);
         // Joined by hand, not by the scope: the scope's implicit join returns once the closure
         // is done, before the thread's thread-local destructors have run (rust-lang/rust#116179;
         // an explicit join waits for them), and LeakSanitizer in the fuzz builds then reported
@@ -712,22 +740,50 @@ fn traverse_positions(
     })
 }
 
-/// §9.10.3 steps 1 and 4: hands `emit` the vertices in prediction-degree order, until it
-/// returns false. It reads only the connectivity.
-fn prediction_order(t: &CornerTable<'_>, nv: usize, mut emit: impl FnMut(u32) -> bool) {
-    let mut known = vec![false; nv];
-    let mut touched = vec![false; nv];
-    let mut avail = vec![0u32; nv];
-    // Per corner with a parallelogram, how many of its three other vertices are still unknown.
-    let mut missing: Vec<u8> = t.opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect();
-    let mut buckets: [Vec<u32>; 4] = Default::default();
-    let mut next_seed = 0usize;
-    for _ in 0..nv {
+/// §9.10.3 steps 1 and 4, and which parallelograms step 2 takes: the vertices in
+/// prediction-degree order, each with its complete parallelograms. It reads only the
+/// connectivity.
+struct PredictionOrder<'t, 'a> {
+    t: &'t CornerTable<'a>,
+    known: Vec<bool>,
+    touched: Vec<bool>,
+    avail: Vec<u32>,
+    /// Per corner with a parallelogram, how many of its three other vertices are still unknown.
+    missing: Vec<u8>,
+    buckets: [Vec<u32>; 4],
+    next_seed: usize,
+    left: usize,
+}
+
+impl<'t, 'a> PredictionOrder<'t, 'a> {
+    fn new(t: &'t CornerTable<'a>, nv: usize) -> Self {
+        PredictionOrder {
+            t,
+            known: vec![false; nv],
+            touched: vec![false; nv],
+            avail: vec![0u32; nv],
+            missing: t.opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect(),
+            buckets: Default::default(),
+            next_seed: 0,
+            left: nv,
+        }
+    }
+}
+
+impl Iterator for PredictionOrder<'_, '_> {
+    type Item = (u32, Parallelograms);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let t = self.t;
         // The highest non-empty bucket's most recent entry that is still current; else a seed.
         let mut pick = None;
         'find: for b in (0..4).rev() {
-            while let Some(v) = buckets[b].pop() {
-                if !known[v as usize] && avail[v as usize].min(3) as usize == b {
+            while let Some(v) = self.buckets[b].pop() {
+                if !self.known[v as usize] && self.avail[v as usize].min(3) as usize == b {
                     pick = Some(v as usize);
                     break 'find;
                 }
@@ -736,16 +792,15 @@ fn prediction_order(t: &CornerTable<'_>, nv: usize, mut emit: impl FnMut(u32) ->
         let v = match pick {
             Some(v) => v,
             None => {
-                while known[next_seed] {
-                    next_seed += 1;
+                // An unknown vertex is left: `left` counts them.
+                while self.known[self.next_seed] {
+                    self.next_seed += 1;
                 }
-                next_seed
+                self.next_seed
             }
         };
-        known[v] = true;
-        if !emit(v as u32) {
-            return;
-        }
+        let parallelograms = Parallelograms::of(t, v, &self.known);
+        self.known[v] = true;
         // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
         // of their x, y) and of the corners opposite v's (v is their u).
         for &c in t.rows.row(v) {
@@ -755,30 +810,32 @@ fn prediction_order(t: &CornerTable<'_>, nv: usize, mut emit: impl FnMut(u32) ->
                     continue;
                 }
                 let w = t.vertex(k);
-                if known[w] {
+                if self.known[w] {
                     continue;
                 }
-                if k != o && !touched[w] {
-                    touched[w] = true;
-                    buckets[avail[w].min(3) as usize].push(w as u32);
+                if k != o && !self.touched[w] {
+                    self.touched[w] = true;
+                    self.buckets[self.avail[w].min(3) as usize].push(w as u32);
                 }
-                let m = &mut missing[k as usize];
+                let m = &mut self.missing[k as usize];
                 if *m != u8::MAX {
                     *m -= 1;
                     if *m == 0 {
-                        avail[w] += 1;
-                        buckets[avail[w].min(3) as usize].push(w as u32);
+                        self.avail[w] += 1;
+                        self.buckets[self.avail[w].min(3) as usize].push(w as u32);
                     }
                 }
             }
         }
+        Some((v as u32, parallelograms))
     }
 }
 
-/// §9.10.3 steps 2 and 3 for the vertices `order(0), order(1), …`: the prediction from the
-/// positions already known, then `code`. Kind: 3 for two or more complete parallelograms, 2
-/// for one, 1 for the mean of known vertices sharing a face with v, 0 for a vertex with no
-/// known neighbour (the previous position, or the grid centre).
+/// §9.10.3 steps 2 and 3 for the vertices `order(0), order(1), …`, each with its complete
+/// parallelograms: the prediction from the positions already known, then `code`. Kind: 3 for
+/// two or more complete parallelograms, 2 for one, 1 for the mean of known vertices sharing a
+/// face with v, 0 for a vertex with no known neighbour (the previous position, or the grid
+/// centre).
 ///
 /// The parallelogram of corner c (vertex v, with x and y the other corners of its face) is
 /// `P_x + P_y − P_u`, u the vertex of the opposite corner.
@@ -786,27 +843,25 @@ fn code_in_order(
     t: &CornerTable<'_>,
     nv: usize,
     max: u32,
-    mut order: impl FnMut(usize) -> Result<usize>,
+    mut order: impl FnMut(usize) -> Result<(u32, Parallelograms)>,
     mut code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
 ) -> Result<Vec<[u32; 3]>> {
     let mut pos = vec![[0u32; 3]; nv];
     let mut known = vec![false; nv];
     let mut last = [max.div_ceil(2); 3];
     for i in 0..nv {
-        let v = order(i)?;
-        let (mut sum, mut n) = ([0i64; 3], 0i64);
+        let (v, par) = order(i)?;
+        let v = v as usize;
         let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
-        let mut nq = 0;
-        for &c in t.rows.row(v) {
-            let o = t.opposite[c as usize];
-            let (x, y) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)));
-            if o != NONE && nq < MAX_PARALLELOGRAMS && known[x] && known[y] && known[t.vertex(o)] {
-                let (px, py, pu) = (pos[x], pos[y], pos[t.vertex(o)]);
-                quads[nq] = [0, 1, 2].map(|ax| px[ax] as i64 + py[ax] as i64 - pu[ax] as i64);
-                nq += 1;
-            }
-            if nq == 0 {
-                for u in [x, y] {
+        let nq = par.n as usize;
+        for (q, &[x, y, u]) in quads.iter_mut().zip(&par.xyu[..nq]) {
+            let (px, py, pu) = (pos[x as usize], pos[y as usize], pos[u as usize]);
+            *q = [0, 1, 2].map(|ax| px[ax] as i64 + py[ax] as i64 - pu[ax] as i64);
+        }
+        let (mut sum, mut n) = ([0i64; 3], 0i64);
+        if nq == 0 {
+            for &c in t.rows.row(v) {
+                for u in [t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c))] {
                     if known[u] {
                         for ax in 0..3 {
                             sum[ax] += pos[u][ax] as i64;
