@@ -50,6 +50,7 @@ use super::BaseMesh;
 use crate::entropy::{AdaptiveModel, RangeDecoder, RangeEncoder, SymbolWriter};
 use crate::error::{Result, decode_error};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The operations, in symbol order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -635,11 +636,14 @@ pub const PIPELINE_MIN_VERTICES: usize = 1024;
 /// x, y and u of `P_x + P_y − P_u`, the first [`MAX_PARALLELOGRAMS`] in corner order.
 #[derive(Clone, Copy, Debug, Default)]
 struct Parallelograms {
+    /// How many; [`Parallelograms::LEFT_TO_FIND`] where the order's thread did not look.
     n: u8,
     xyu: [[u32; 3]; MAX_PARALLELOGRAMS],
 }
 
 impl Parallelograms {
+    const LEFT_TO_FIND: u8 = u8::MAX;
+
     /// Those of `v`'s corners, `known` holding the vertices decoded before v. Which ones are
     /// complete depends on the order alone, never on a position.
     #[inline]
@@ -668,6 +672,9 @@ const ORDER_BATCH: usize = 256;
 /// Messages in flight at most: what the order's thread may run ahead is bounded, whatever the
 /// mesh (about 0.9 MB).
 const ORDER_BATCHES_IN_FLIGHT: usize = 64;
+/// The order's thread finds the parallelograms of a batch itself while at least this many of
+/// its batches wait to be decoded, and leaves them to the positions' thread otherwise.
+const AHEAD_TO_HELP: usize = 2;
 
 /// Codes (or decodes) every position in *prediction-degree order* (§9.10.3): next is always a
 /// vertex with the most parallelograms whose three other vertices are known, so most vertices
@@ -676,9 +683,13 @@ const ORDER_BATCHES_IN_FLIGHT: usize = 64;
 /// The order and which parallelograms are complete (steps 1, 2 and 4, [`PredictionOrder`])
 /// depend on the connectivity alone, so they can run ahead of the positions ([`code_in_order`],
 /// steps 2 and 3). With `pipeline` they do, on a second thread that sends the vertices in
-/// batches, and the two overlap; the result is the same either way. (The corner-table walk
-/// moved to that thread with the parallelograms: on koala_50k the order's thread had taken
-/// 4 ms of the positions' 10.)
+/// batches, and the two overlap; the result is the same either way.
+///
+/// Which thread finds the parallelograms balances itself: the order's thread does while it is
+/// ahead (batches are waiting), the positions' thread where it would otherwise wait. Where the
+/// positions are costly (koala_50k, 14.6 bits a vertex) the order's thread, which had taken
+/// 4 ms to the positions' 10, takes most of them; where they are cheap (face_rangemap_86k,
+/// 4.8 bits) the order is the longer half and keeps few.
 fn traverse_positions(
     nv: usize,
     faces: &[[u32; 3]],
@@ -698,16 +709,22 @@ fn traverse_positions(
         return one_thread(code);
     }
     let (send, receive) = std::sync::mpsc::sync_channel::<Vec<(u32, Parallelograms)>>(ORDER_BATCHES_IN_FLIGHT);
+    // Batches sent and batches taken: their difference is how far the order's thread is ahead.
+    let (sent, taken) = (AtomicUsize::new(0), AtomicUsize::new(0));
     std::thread::scope(|scope| {
         let producer = std::thread::Builder::new().name("ztmesh-base-order".into()).spawn_scoped(scope, || {
             let mut batch = Vec::with_capacity(ORDER_BATCH);
-            for step in PredictionOrder::new(&table, nv) {
+            let mut order = PredictionOrder::new(&table, nv);
+            order.find_parallelograms = false;
+            while let Some(step) = order.next() {
                 batch.push(step);
-                // A closed channel: the positions failed, so the rest is not needed.
-                if batch.len() == ORDER_BATCH
-                    && send.send(std::mem::replace(&mut batch, Vec::with_capacity(ORDER_BATCH))).is_err()
-                {
-                    return;
+                if batch.len() == ORDER_BATCH {
+                    // A closed channel: the positions failed, so the rest is not needed.
+                    if send.send(std::mem::replace(&mut batch, Vec::with_capacity(ORDER_BATCH))).is_err() {
+                        return;
+                    }
+                    let sent = sent.fetch_add(1, Ordering::Relaxed) + 1;
+                    order.find_parallelograms = sent - taken.load(Ordering::Relaxed) >= AHEAD_TO_HELP;
                 }
             }
             if !batch.is_empty() {
@@ -722,7 +739,10 @@ fn traverse_positions(
                 return Ok(step);
             }
             match receive.recv() {
-                Ok(next) => batch = next.into_iter(),
+                Ok(next) => {
+                    taken.fetch_add(1, Ordering::Relaxed);
+                    batch = next.into_iter();
+                }
                 Err(_) => return decode_error("base: the position order ended early"),
             }
         };
@@ -753,6 +773,9 @@ struct PredictionOrder<'t, 'a> {
     buckets: [Vec<u32>; 4],
     next_seed: usize,
     left: usize,
+    /// Whether each step comes with its parallelograms, or with them left to find
+    /// ([`Parallelograms::LEFT_TO_FIND`]).
+    find_parallelograms: bool,
 }
 
 impl<'t, 'a> PredictionOrder<'t, 'a> {
@@ -766,6 +789,7 @@ impl<'t, 'a> PredictionOrder<'t, 'a> {
             buckets: Default::default(),
             next_seed: 0,
             left: nv,
+            find_parallelograms: true,
         }
     }
 }
@@ -799,7 +823,11 @@ impl Iterator for PredictionOrder<'_, '_> {
                 self.next_seed
             }
         };
-        let parallelograms = Parallelograms::of(t, v, &self.known);
+        let parallelograms = if self.find_parallelograms {
+            Parallelograms::of(t, v, &self.known)
+        } else {
+            Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() }
+        };
         self.known[v] = true;
         // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
         // of their x, y) and of the corners opposite v's (v is their u).
@@ -850,8 +878,12 @@ fn code_in_order(
     let mut known = vec![false; nv];
     let mut last = [max.div_ceil(2); 3];
     for i in 0..nv {
-        let (v, par) = order(i)?;
+        let (v, mut par) = order(i)?;
         let v = v as usize;
+        if par.n == Parallelograms::LEFT_TO_FIND {
+            // `known` holds exactly the vertices before v in the order, as the order's did.
+            par = Parallelograms::of(t, v, &known);
+        }
         let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
         let nq = par.n as usize;
         for (q, &[x, y, u]) in quads.iter_mut().zip(&par.xyu[..nq]) {
@@ -1332,6 +1364,65 @@ mod tests {
         let d = decode(&body, m.positions.len(), m.faces.len(), 12).unwrap();
         assert!(same_mesh(m, &d));
         d
+    }
+
+    /// The parallelograms come out the same whichever thread finds them: the order's (every
+    /// step), the positions' (none), or a mix of the two, as the balancing in
+    /// [`traverse_positions`] makes. Each vertex gets the same kind, prediction and
+    /// parallelograms, so the same position.
+    #[test]
+    fn parallelograms_found_by_either_thread_agree() {
+        let m = round_trip(&grid(12, 9, |x, y| (x, y) == (5, 4) || (x == 2 && y > 5) || x == 9));
+        let nv = m.positions.len();
+        let mut opposite = vec![NONE; 3 * m.faces.len()];
+        // The opposite corners of the decoded faces, paired by their shared edge.
+        let mut edges = HashMap::new();
+        for (c, _) in m.faces.as_flattened().iter().enumerate() {
+            let f = &m.faces[c / 3];
+            let (a, b) = (f[(c + 1) % 3], f[(c + 2) % 3]);
+            match edges.remove(&(b, a)) {
+                Some(d) => {
+                    opposite[c] = d;
+                    opposite[d as usize] = c as u32;
+                }
+                None => {
+                    edges.insert((a, b), c as u32);
+                }
+            }
+        }
+        let table = CornerTable::new(nv, &m.faces, &opposite);
+        let steps = |find: &dyn Fn(usize) -> bool| {
+            let mut order = PredictionOrder::new(&table, nv);
+            let mut out = Vec::new();
+            for i in 0..nv {
+                order.find_parallelograms = find(i);
+                out.push(order.next().expect("one step per vertex"));
+            }
+            assert!(order.next().is_none());
+            out
+        };
+        let coded = |steps: Vec<(u32, Parallelograms)>| {
+            let mut seen = Vec::new();
+            code_in_order(
+                &table,
+                nv,
+                4095,
+                |i| Ok(steps[i]),
+                |v, kind, pred, quads| {
+                    seen.push((v, kind, pred, quads.to_vec()));
+                    Ok(m.positions[v])
+                },
+            )
+            .unwrap();
+            seen
+        };
+        let all = steps(&|_| true);
+        // Every kind of step: none, one and several parallelograms.
+        let count = |k: std::ops::RangeInclusive<u8>| all.iter().filter(|s| k.contains(&s.1.n)).count();
+        assert!(count(0..=0) > 0 && count(1..=1) > 0 && count(2..=4) > nv / 3, "{nv} vertices");
+        let want = coded(all);
+        assert_eq!(coded(steps(&|_| false)), want);
+        assert_eq!(coded(steps(&|i| i % 7 < 3)), want);
     }
 
     #[test]
