@@ -179,14 +179,22 @@ impl Machine {
         self.count_face(v);
     }
 
+    // Once per face: inline, with the table's growth (for a mesh with more vertices than
+    // `with_capacity` expected) out of the way.
+    #[inline]
     fn count_face(&mut self, f: [u32; 3]) {
-        for v in f {
-            let v = v as usize;
-            if v >= self.degree.len() {
-                self.degree.resize(v + 1, 0);
-            }
-            self.degree[v] += 1;
+        let top = f[0].max(f[1]).max(f[2]) as usize;
+        if top >= self.degree.len() {
+            self.grow_degree(top + 1);
         }
+        for v in f {
+            self.degree[v as usize] += 1;
+        }
+    }
+
+    #[cold]
+    fn grow_degree(&mut self, len: usize) {
+        self.degree.resize(len, 0);
     }
 
     /// The operation model's context: the previous operation and how many faces the gate's
@@ -601,13 +609,19 @@ struct CornerTable<'a> {
     flat: &'a [u32],
     opposite: &'a [u32],
     rows: Rows,
+    /// Whether `opposite` pairs corners: the opposite of a corner's opposite is that corner.
+    /// The cut-border machine always pairs them; [`PredictionOrder`] relies on it for a
+    /// shortcut, and checks it instead of assuming it.
+    paired: bool,
 }
 
 impl CornerTable<'_> {
     fn new<'a>(nv: usize, faces: &'a [[u32; 3]], opposite: &'a [u32]) -> CornerTable<'a> {
         let flat = faces.as_flattened();
         let rows = Rows::new(nv, flat.iter().enumerate().map(|(c, &v)| (v, c as u32)));
-        CornerTable { flat, opposite, rows }
+        let paired =
+            opposite.iter().enumerate().all(|(c, &o)| o == NONE || opposite.get(o as usize) == Some(&(c as u32)));
+        CornerTable { flat, opposite, rows, paired }
     }
 
     #[inline]
@@ -794,6 +808,31 @@ impl<'t, 'a> PredictionOrder<'t, 'a> {
     }
 }
 
+impl PredictionOrder<'_, '_> {
+    /// [`Parallelograms::of`] v, from the counters the order keeps: with paired opposite
+    /// corners, `missing[c]` is how many of corner c's x, y and u are unknown while c's own
+    /// vertex is (each vertex, once known, counts down each of the slots it fills exactly once:
+    /// x through the corner after c, y through the one before, u through c's opposite, whose
+    /// opposite is c), so a corner of v has a complete parallelogram exactly where it is 0. The
+    /// same answer without three lookups a corner: on a 1,197-vertex base the decoder's
+    /// instructions drop by a tenth.
+    fn complete_parallelograms(&self, v: usize) -> Parallelograms {
+        let t = self.t;
+        let mut p = Parallelograms::default();
+        for &c in t.rows.row(v) {
+            if self.missing[c as usize] == 0 {
+                let (x, y) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)));
+                p.xyu[p.n as usize] = [x as u32, y as u32, t.vertex(t.opposite[c as usize]) as u32];
+                p.n += 1;
+                if p.n as usize == MAX_PARALLELOGRAMS {
+                    break;
+                }
+            }
+        }
+        p
+    }
+}
+
 impl Iterator for PredictionOrder<'_, '_> {
     type Item = (u32, Parallelograms);
 
@@ -823,7 +862,9 @@ impl Iterator for PredictionOrder<'_, '_> {
                 self.next_seed
             }
         };
-        let parallelograms = if self.find_parallelograms {
+        let parallelograms = if self.find_parallelograms && t.paired {
+            self.complete_parallelograms(v)
+        } else if self.find_parallelograms {
             Parallelograms::of(t, v, &self.known)
         } else {
             Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() }
@@ -1368,8 +1409,9 @@ mod tests {
 
     /// The parallelograms come out the same whichever thread finds them: the order's (every
     /// step), the positions' (none), or a mix of the two, as the balancing in
-    /// [`traverse_positions`] makes. Each vertex gets the same kind, prediction and
-    /// parallelograms, so the same position.
+    /// [`traverse_positions`] makes; and the order's counters give what three known vertices a
+    /// corner do. Each vertex gets the same kind, prediction and parallelograms, so the same
+    /// position.
     #[test]
     fn parallelograms_found_by_either_thread_agree() {
         let m = round_trip(&grid(12, 9, |x, y| (x, y) == (5, 4) || (x == 2 && y > 5) || x == 9));
@@ -1391,8 +1433,11 @@ mod tests {
             }
         }
         let table = CornerTable::new(nv, &m.faces, &opposite);
-        let steps = |find: &dyn Fn(usize) -> bool| {
-            let mut order = PredictionOrder::new(&table, nv);
+        assert!(table.paired);
+        let mut unpaired = CornerTable::new(nv, &m.faces, &opposite);
+        unpaired.paired = false;
+        let steps_over = |table: &CornerTable<'_>, find: &dyn Fn(usize) -> bool| {
+            let mut order = PredictionOrder::new(table, nv);
             let mut out = Vec::new();
             for i in 0..nv {
                 order.find_parallelograms = find(i);
@@ -1401,6 +1446,7 @@ mod tests {
             assert!(order.next().is_none());
             out
         };
+        let steps = |find: &dyn Fn(usize) -> bool| steps_over(&table, find);
         let coded = |steps: Vec<(u32, Parallelograms)>| {
             let mut seen = Vec::new();
             code_in_order(
@@ -1423,6 +1469,7 @@ mod tests {
         let want = coded(all);
         assert_eq!(coded(steps(&|_| false)), want);
         assert_eq!(coded(steps(&|i| i % 7 < 3)), want);
+        assert_eq!(coded(steps_over(&unpaired, &|_| true)), want);
     }
 
     #[test]
