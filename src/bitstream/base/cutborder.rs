@@ -640,11 +640,11 @@ impl CornerTable<'_> {
     }
 }
 
-/// Below this many vertices the positions are decoded on one thread: a second one costs more
-/// to start than it saves. (Measured with `base_decode_profile`, best of 300, three runs: a
-/// 600-vertex base 0.11 ms on one thread, 0.17–0.18 ms with two; 1,197 vertices 0.30–0.32
-/// against 0.28 ms; 2,391 vertices 0.76–0.79 against 0.55–0.58 ms.)
-pub const PIPELINE_MIN_VERTICES: usize = 1024;
+/// Below this many vertices the positions are decoded on one thread: a second one costs about
+/// what it saves. (`base_report`, the front end's bases, ten frames each: two threads gave
+/// 0.58–0.68× the one-thread speed at 450–600 vertices, 0.81–0.94× at 900–1,200, 1.00–1.06× at
+/// 1,800 and 1.13–1.19× at 2,400.)
+pub const PIPELINE_MIN_VERTICES: usize = 2048;
 
 /// The complete parallelograms that predict a vertex (§9.10.3 step 2): for each, the vertices
 /// x, y and u of `P_x + P_y − P_u`, the first [`MAX_PARALLELOGRAMS`] in corner order.
@@ -683,6 +683,15 @@ impl Parallelograms {
 
 /// Vertices per message from the order's thread to the positions' (see [`traverse_positions`]).
 const ORDER_BATCH: usize = 256;
+
+/// A message from the order's thread: the next vertices in order, and either all their
+/// parallelograms or none (left to the positions' thread to find). Without them a vertex costs
+/// 4 bytes, not 56: where the order is the slower half, the positions' thread finds them all.
+#[derive(Default)]
+struct OrderBatch {
+    vertices: Vec<u32>,
+    parallelograms: Vec<Parallelograms>,
+}
 /// Messages in flight at most: what the order's thread may run ahead is bounded, whatever the
 /// mesh (about 0.9 MB).
 const ORDER_BATCHES_IN_FLIGHT: usize = 64;
@@ -722,40 +731,47 @@ fn traverse_positions(
     if !pipeline {
         return one_thread(code);
     }
-    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<(u32, Parallelograms)>>(ORDER_BATCHES_IN_FLIGHT);
+    let (send, receive) = std::sync::mpsc::sync_channel::<OrderBatch>(ORDER_BATCHES_IN_FLIGHT);
     // Batches sent and batches taken: their difference is how far the order's thread is ahead.
     let (sent, taken) = (AtomicUsize::new(0), AtomicUsize::new(0));
     std::thread::scope(|scope| {
         let producer = std::thread::Builder::new().name("ztmesh-base-order".into()).spawn_scoped(scope, || {
-            let mut batch = Vec::with_capacity(ORDER_BATCH);
+            let mut batch = OrderBatch::default();
             let mut order = PredictionOrder::new(&table, nv);
             order.find_parallelograms = false;
-            while let Some(step) = order.next() {
-                batch.push(step);
-                if batch.len() == ORDER_BATCH {
+            while let Some((v, p)) = order.next() {
+                batch.vertices.push(v);
+                if order.find_parallelograms {
+                    batch.parallelograms.push(p);
+                }
+                if batch.vertices.len() == ORDER_BATCH {
                     // A closed channel: the positions failed, so the rest is not needed.
-                    if send.send(std::mem::replace(&mut batch, Vec::with_capacity(ORDER_BATCH))).is_err() {
+                    if send.send(std::mem::take(&mut batch)).is_err() {
                         return;
                     }
+                    // Set for a whole batch, so a batch has every step's parallelograms or none.
                     let sent = sent.fetch_add(1, Ordering::Relaxed) + 1;
                     order.find_parallelograms = sent - taken.load(Ordering::Relaxed) >= AHEAD_TO_HELP;
                 }
             }
-            if !batch.is_empty() {
+            if !batch.vertices.is_empty() {
                 let _ = send.send(batch);
             }
         });
         // No thread to be had (a process at its thread limit): the same work on this one.
         let Ok(producer) = producer else { return one_thread(code) };
-        let mut batch = Vec::new().into_iter();
+        let (mut batch, mut at) = (OrderBatch::default(), 0);
         let order = |_| loop {
-            if let Some(step) = batch.next() {
-                return Ok(step);
+            if let Some(&v) = batch.vertices.get(at) {
+                let left = Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() };
+                let p = batch.parallelograms.get(at).copied().unwrap_or(left);
+                at += 1;
+                return Ok((v, p));
             }
             match receive.recv() {
                 Ok(next) => {
                     taken.fetch_add(1, Ordering::Relaxed);
-                    batch = next.into_iter();
+                    (batch, at) = (next, 0);
                 }
                 Err(_) => return decode_error("base: the position order ended early"),
             }
