@@ -768,12 +768,12 @@ fn traverse_positions(
                 at += 1;
                 return Ok((v, p));
             }
-            match receive.recv() {
-                Ok(next) => {
+            match next_batch(&receive) {
+                Some(next) => {
                     taken.fetch_add(1, Ordering::Relaxed);
                     (batch, at) = (next, 0);
                 }
-                Err(_) => return decode_error("base: the position order ended early"),
+                None => return decode_error("base: the position order ended early"),
             }
         };
         let out = code_in_order(&table, nv, max, order, code);
@@ -788,6 +788,24 @@ fn traverse_positions(
         }
         out
     })
+}
+
+/// The next batch from the order's thread, `None` once it has stopped. Where the order is the
+/// slower half the positions' thread waits at every batch, so it spins, then yields, before it
+/// sleeps, as the thread waiting for the next vertex did before batches: a sleeping thread
+/// wakes up to tens of microseconds late, at each of the hundreds of batches of a large mesh.
+/// (`base_decode_profile`, two threads, best of four alternating rounds against `recv` alone:
+/// face_rangemap_86k 23.6 → 23.0 ms, koala_50k 15.2 → 14.3 ms.)
+fn next_batch(receive: &std::sync::mpsc::Receiver<OrderBatch>) -> Option<OrderBatch> {
+    for spins in 0..4096u32 {
+        match receive.try_recv() {
+            Ok(batch) => return Some(batch),
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => return None,
+            Err(std::sync::mpsc::TryRecvError::Empty) if spins < 256 => std::hint::spin_loop(),
+            Err(std::sync::mpsc::TryRecvError::Empty) => std::thread::yield_now(),
+        }
+    }
+    receive.recv().ok()
 }
 
 /// §9.10.3 steps 1 and 4, and which parallelograms step 2 takes: the vertices in
