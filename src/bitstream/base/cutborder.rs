@@ -724,8 +724,12 @@ fn traverse_positions(
     let table = CornerTable::new(nv, faces, opposite);
     let one_thread = |code| {
         let mut order = PredictionOrder::new(&table, nv);
+        let mut found = Vec::with_capacity(1);
         // It holds one vertex per step of `code_in_order`'s, so it never runs out.
-        let next = |_| order.next().map_or_else(|| decode_error("base: the position order ended early"), Ok);
+        let next = |_| match (order.step(Some(&mut found)), found.pop()) {
+            (Some(v), Some(p)) => Ok((v, p)),
+            _ => decode_error("base: the position order ended early"),
+        };
         code_in_order(&table, nv, max, next, code)
     };
     if !pipeline {
@@ -738,12 +742,9 @@ fn traverse_positions(
         let producer = std::thread::Builder::new().name("ztmesh-base-order".into()).spawn_scoped(scope, || {
             let mut batch = OrderBatch::default();
             let mut order = PredictionOrder::new(&table, nv);
-            order.find_parallelograms = false;
-            while let Some((v, p)) = order.next() {
+            let mut find = false;
+            while let Some(v) = order.step(find.then_some(&mut batch.parallelograms)) {
                 batch.vertices.push(v);
-                if order.find_parallelograms {
-                    batch.parallelograms.push(p);
-                }
                 if batch.vertices.len() == ORDER_BATCH {
                     // A closed channel: the positions failed, so the rest is not needed.
                     if send.send(std::mem::take(&mut batch)).is_err() {
@@ -751,7 +752,7 @@ fn traverse_positions(
                     }
                     // Set for a whole batch, so a batch has every step's parallelograms or none.
                     let sent = sent.fetch_add(1, Ordering::Relaxed) + 1;
-                    order.find_parallelograms = sent - taken.load(Ordering::Relaxed) >= AHEAD_TO_HELP;
+                    find = sent - taken.load(Ordering::Relaxed) >= AHEAD_TO_HELP;
                 }
             }
             if !batch.vertices.is_empty() {
@@ -821,9 +822,6 @@ struct PredictionOrder<'t, 'a> {
     buckets: [Vec<u32>; 4],
     next_seed: usize,
     left: usize,
-    /// Whether each step comes with its parallelograms, or with them left to find
-    /// ([`Parallelograms::LEFT_TO_FIND`]).
-    find_parallelograms: bool,
 }
 
 impl<'t, 'a> PredictionOrder<'t, 'a> {
@@ -837,50 +835,50 @@ impl<'t, 'a> PredictionOrder<'t, 'a> {
             buckets: Default::default(),
             next_seed: 0,
             left: nv,
-            find_parallelograms: true,
         }
     }
+}
+
+/// [`Parallelograms::of`] v, from the counters of [`PredictionOrder`]: with paired opposite
+/// corners, `missing[c]` is how many of corner c's x, y and u are unknown while c's own vertex
+/// is (each vertex, once known, counts down each of the slots it fills exactly once: x through
+/// the corner after c, y through the one before, u through c's opposite, whose opposite is c),
+/// so a corner of v has a complete parallelogram exactly where it is 0. The same answer
+/// without three lookups a corner.
+#[inline]
+fn counted_parallelograms(t: &CornerTable<'_>, missing: &[u8], v: usize) -> Parallelograms {
+    let mut p = Parallelograms::default();
+    for &c in t.rows.row(v) {
+        if missing[c as usize] == 0 {
+            let (x, y) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)));
+            p.xyu[p.n as usize] = [x as u32, y as u32, t.vertex(t.opposite[c as usize]) as u32];
+            p.n += 1;
+            if p.n as usize == MAX_PARALLELOGRAMS {
+                break;
+            }
+        }
+    }
+    p
 }
 
 impl PredictionOrder<'_, '_> {
-    /// [`Parallelograms::of`] v, from the counters the order keeps: with paired opposite
-    /// corners, `missing[c]` is how many of corner c's x, y and u are unknown while c's own
-    /// vertex is (each vertex, once known, counts down each of the slots it fills exactly once:
-    /// x through the corner after c, y through the one before, u through c's opposite, whose
-    /// opposite is c), so a corner of v has a complete parallelogram exactly where it is 0. The
-    /// same answer without three lookups a corner: on a 1,197-vertex base the decoder's
-    /// instructions drop by a tenth.
-    fn complete_parallelograms(&self, v: usize) -> Parallelograms {
-        let t = self.t;
-        let mut p = Parallelograms::default();
-        for &c in t.rows.row(v) {
-            if self.missing[c as usize] == 0 {
-                let (x, y) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)));
-                p.xyu[p.n as usize] = [x as u32, y as u32, t.vertex(t.opposite[c as usize]) as u32];
-                p.n += 1;
-                if p.n as usize == MAX_PARALLELOGRAMS {
-                    break;
-                }
-            }
-        }
-        p
-    }
-}
-
-impl Iterator for PredictionOrder<'_, '_> {
-    type Item = (u32, Parallelograms);
-
-    fn next(&mut self) -> Option<Self::Item> {
+    /// The next vertex in order (`None` after the last), its parallelograms pushed onto
+    /// `parallelograms` where given (left to find otherwise).
+    fn step(&mut self, parallelograms: Option<&mut Vec<Parallelograms>>) -> Option<u32> {
         if self.left == 0 {
             return None;
         }
         self.left -= 1;
-        let t = self.t;
+        // Borrowed apart, so that the compiler knows the tables do not overlap and keeps them
+        // in registers across the stacks' pushes.
+        let PredictionOrder { t, known, touched, avail, missing, buckets, next_seed, .. } = self;
+        let t: &CornerTable<'_> = t;
+        let (known, touched, avail, missing) = (&mut known[..], &mut touched[..], &mut avail[..], &mut missing[..]);
         // The highest non-empty bucket's most recent entry that is still current; else a seed.
         let mut pick = None;
         'find: for b in (0..4).rev() {
-            while let Some(v) = self.buckets[b].pop() {
-                if !self.known[v as usize] && self.avail[v as usize].min(3) as usize == b {
+            while let Some(v) = buckets[b].pop() {
+                if !known[v as usize] && avail[v as usize].min(3) as usize == b {
                     pick = Some(v as usize);
                     break 'find;
                 }
@@ -890,20 +888,16 @@ impl Iterator for PredictionOrder<'_, '_> {
             Some(v) => v,
             None => {
                 // An unknown vertex is left: `left` counts them.
-                while self.known[self.next_seed] {
-                    self.next_seed += 1;
+                while known[*next_seed] {
+                    *next_seed += 1;
                 }
-                self.next_seed
+                *next_seed
             }
         };
-        let parallelograms = if self.find_parallelograms && t.paired {
-            self.complete_parallelograms(v)
-        } else if self.find_parallelograms {
-            Parallelograms::of(t, v, &self.known)
-        } else {
-            Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() }
-        };
-        self.known[v] = true;
+        if let Some(out) = parallelograms {
+            out.push(if t.paired { counted_parallelograms(t, missing, v) } else { Parallelograms::of(t, v, known) });
+        }
+        known[v] = true;
         // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
         // of their x, y) and of the corners opposite v's (v is their u).
         for &c in t.rows.row(v) {
@@ -913,24 +907,24 @@ impl Iterator for PredictionOrder<'_, '_> {
                     continue;
                 }
                 let w = t.vertex(k);
-                if self.known[w] {
+                if known[w] {
                     continue;
                 }
-                if k != o && !self.touched[w] {
-                    self.touched[w] = true;
-                    self.buckets[self.avail[w].min(3) as usize].push(w as u32);
+                if k != o && !touched[w] {
+                    touched[w] = true;
+                    buckets[avail[w].min(3) as usize].push(w as u32);
                 }
-                let m = &mut self.missing[k as usize];
+                let m = &mut missing[k as usize];
                 if *m != u8::MAX {
                     *m -= 1;
                     if *m == 0 {
-                        self.avail[w] += 1;
-                        self.buckets[self.avail[w].min(3) as usize].push(w as u32);
+                        avail[w] += 1;
+                        buckets[avail[w].min(3) as usize].push(w as u32);
                     }
                 }
             }
         }
-        Some((v as u32, parallelograms))
+        Some(v as u32)
     }
 }
 
@@ -1474,10 +1468,12 @@ mod tests {
             let mut order = PredictionOrder::new(table, nv);
             let mut out = Vec::new();
             for i in 0..nv {
-                order.find_parallelograms = find(i);
-                out.push(order.next().expect("one step per vertex"));
+                let mut found = Vec::new();
+                let v = order.step(find(i).then_some(&mut found)).expect("one step per vertex");
+                let left = Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() };
+                out.push((v, found.pop().unwrap_or(left)));
             }
-            assert!(order.next().is_none());
+            assert!(order.step(None).is_none());
             out
         };
         let steps = |find: &dyn Fn(usize) -> bool| steps_over(&table, find);
