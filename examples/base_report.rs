@@ -11,6 +11,12 @@ use ztmesh::bitstream::base::{BaseMesh, cutborder};
 use ztmesh::mesh::{self, clean};
 use ztmesh::remesh::{BaseTarget, GridTransform, decimate};
 
+/// Timed decodes per mesh, for ours and Draco's alike: about 200 k vertices' worth, but at
+/// least 5 (with one or two, as the largest scans had, the best run was often a cold one).
+fn decode_runs(nv: usize) -> usize {
+    (200_000 / nv.max(1)).clamp(5, 50)
+}
+
 fn quantized(m: &ztmesh::Mesh, bitdepth: u8) -> BaseMesh {
     let grid = GridTransform::fit(m, bitdepth).expect("grid");
     BaseMesh { positions: m.positions.iter().map(|&p| grid.quantize(p)).collect(), faces: m.faces.clone() }
@@ -47,7 +53,7 @@ fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
         }
     }
     let best = best?;
-    let reps = (200_000 / nv.max(1)).clamp(1, 50);
+    let reps = decode_runs(nv);
     let mut dec_s = f64::INFINITY;
     for _ in 0..reps {
         let t = Instant::now();
@@ -130,7 +136,7 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
         return Row { meshes: 1, v: nv, f: nf, raw_bits: raw.len() as f64 * 8.0, fallbacks: 1, ..Row::default() };
     };
     let enc_s = t.elapsed().as_secs_f64();
-    let reps = (200_000 / nv.max(1)).clamp(1, 50);
+    let reps = decode_runs(nv);
     // Both decoders are timed as the best of their runs: the least disturbed one on a shared
     // machine. Ours runs on one thread and with its position order on a second, alternating.
     let mut dec = [f64::INFINITY; 2];
