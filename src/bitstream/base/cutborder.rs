@@ -869,8 +869,7 @@ impl PredictionOrder<'_, '_> {
             return None;
         }
         self.left -= 1;
-        // Borrowed apart, so that the compiler knows the tables do not overlap and keeps them
-        // in registers across the stacks' pushes.
+        // The tables, borrowed apart as plain slices.
         let PredictionOrder { t, known, touched, avail, missing, buckets, next_seed, .. } = self;
         let t: &CornerTable<'_> = t;
         let (known, touched, avail, missing) = (&mut known[..], &mut touched[..], &mut avail[..], &mut missing[..]);
