@@ -30,25 +30,36 @@ pub fn run_jobs<T: Send>(
     let workers = workers.clamp(1, jobs.max(1));
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, T)>(workers);
-        for _ in 0..workers {
-            let (tx, next, stop, job) = (tx.clone(), &next, &stop, &job);
-            scope.spawn(move || {
-                while !stop.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= jobs {
-                        return;
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                let (tx, next, stop, job) = (tx.clone(), &next, &stop, &job);
+                scope.spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= jobs {
+                            return;
+                        }
+                        if tx.send((i, job(i))).is_err() {
+                            return;
+                        }
                     }
-                    if tx.send((i, job(i))).is_err() {
-                        return;
-                    }
-                }
-            });
-        }
+                })
+            })
+            .collect();
         drop(tx);
         for (i, r) in rx {
             if done(i, r).is_break() {
                 stop.store(true, Ordering::Relaxed);
                 break;
+            }
+        }
+        // The receiver is gone (the loop took it), so no worker waits to send. Joined by hand,
+        // not by the scope: its implicit join returns before the threads' thread-local
+        // destructors have run (rust-lang/rust#116179), which LeakSanitizer reports, and it
+        // replaces a worker's panic with "a scoped thread panicked"; this passes the panic on.
+        for h in handles {
+            if let Err(panic) = h.join() {
+                std::panic::resume_unwind(panic);
             }
         }
     });
@@ -89,6 +100,9 @@ pub fn run_jobs_in_order<T: Send>(
             }
             let stopped = h.1;
             drop(h);
+            // A job that panics stops the run: its result will never be handed over, so the
+            // workers waiting for it to be would wait for ever.
+            let _stop_on_panic = StopOnPanic(&handed, &moved);
             // A stopped run's job is not run; its (absent) result is never handed over.
             (!stopped).then(|| job(i))
         },
@@ -109,6 +123,19 @@ pub fn run_jobs_in_order<T: Send>(
             flow
         },
     );
+}
+
+/// Marks a [`run_jobs_in_order`] run stopped, and wakes its waiting workers, if dropped while
+/// its thread panics.
+struct StopOnPanic<'a>(&'a Mutex<(usize, bool)>, &'a Condvar);
+
+impl Drop for StopOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
+            self.1.notify_all();
+        }
+    }
 }
 
 #[cfg(test)]
@@ -150,6 +177,54 @@ mod tests {
         assert_eq!(got, 5);
         // Two workers, a channel of two: only a handful can have started after the break.
         assert!(started.load(Ordering::Relaxed) < 20, "{}", started.load(Ordering::Relaxed));
+    }
+
+    /// In order too, a job's panic reaches the caller, and the run stops instead of waiting
+    /// for ever for the result that will not come (the workers past the window wait for it).
+    #[test]
+    fn in_order_a_job_panic_stops_the_run() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let caught = std::panic::catch_unwind(|| {
+                run_jobs_in_order(
+                    100,
+                    2,
+                    |i| {
+                        if i == 5 {
+                            panic!("job five failed");
+                        }
+                        i
+                    },
+                    |_, _| ControlFlow::Continue(()),
+                )
+            });
+            let _ = tx.send(caught.err().and_then(|p| p.downcast_ref::<&str>().map(|s| s.to_string())));
+        });
+        let got = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the run must end, not hang");
+        assert_eq!(got.as_deref(), Some("job five failed"));
+    }
+
+    /// A job's panic reaches the caller as itself, once the other workers have run the rest,
+    /// not as the scope's "a scoped thread panicked".
+    #[test]
+    fn a_job_panic_reaches_the_caller_with_its_message() {
+        let finished = AtomicUsize::new(0);
+        let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run_jobs(
+                64,
+                2,
+                |i| {
+                    if i == 5 {
+                        panic!("job five failed");
+                    }
+                    finished.fetch_add(1, Ordering::Relaxed);
+                },
+                |_, _| ControlFlow::Continue(()),
+            )
+        }));
+        let payload = caught.expect_err("the panic must reach the caller");
+        assert_eq!(payload.downcast_ref::<&str>(), Some(&"job five failed"));
+        assert_eq!(finished.load(Ordering::Relaxed), 63);
     }
 
     /// Results come in job order, and a slow first job keeps the others from running more than
