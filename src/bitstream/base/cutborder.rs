@@ -641,9 +641,9 @@ impl CornerTable<'_> {
 }
 
 /// Below this many vertices the positions are decoded on one thread: a second one costs about
-/// what it saves. (`base_report`, the front end's bases, ten frames each: two threads gave
-/// 0.58–0.68× the one-thread speed at 450–600 vertices, 0.81–0.94× at 900–1,200, 1.00–1.06× at
-/// 1,800 and 1.13–1.19× at 2,400.)
+/// what it saves. (`base_report`, the front end's bases, ten frames each, in a fast stretch:
+/// two threads gave 0.62–0.69× the one-thread speed at 450–600 vertices, 0.91–1.07× at
+/// 900–1,200, 1.17–1.20× at 1,800 and 1.16–1.29× at 2,400, as the README reports.)
 pub const PIPELINE_MIN_VERTICES: usize = 2048;
 
 /// The complete parallelograms that predict a vertex (§9.10.3 step 2): for each, the vertices
