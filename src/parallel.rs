@@ -18,7 +18,8 @@ pub fn default_workers(jobs: usize) -> usize {
 
 /// Runs `job(i)` for every `i` in `0..jobs` on `workers` threads and hands each result to
 /// `done(i, result)` on the calling thread, in completion order. `done` returning
-/// [`ControlFlow::Break`] stops the run: jobs already started finish, no new ones start.
+/// [`ControlFlow::Break`] stops the run: jobs already started finish, no new ones start. A job
+/// that panics stops it the same way, and the panic then reaches the caller.
 pub fn run_jobs<T: Send>(
     jobs: usize,
     workers: usize,
@@ -34,6 +35,8 @@ pub fn run_jobs<T: Send>(
             .map(|_| {
                 let (tx, next, stop, job) = (tx.clone(), &next, &stop, &job);
                 scope.spawn(move || {
+                    // A job that panics stops the run as a `Break` does: no new jobs start.
+                    let _stop_on_panic = StopOnPanic(stop);
                     while !stop.load(Ordering::Relaxed) {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         if i >= jobs {
@@ -102,7 +105,7 @@ pub fn run_jobs_in_order<T: Send>(
             drop(h);
             // A job that panics stops the run: its result will never be handed over, so the
             // workers waiting for it to be would wait for ever.
-            let _stop_on_panic = StopOnPanic(&handed, &moved);
+            let _stop_on_panic = StopInOrderOnPanic(&handed, &moved);
             // A stopped run's job is not run; its (absent) result is never handed over.
             (!stopped).then(|| job(i))
         },
@@ -125,11 +128,22 @@ pub fn run_jobs_in_order<T: Send>(
     );
 }
 
-/// Marks a [`run_jobs_in_order`] run stopped, and wakes its waiting workers, if dropped while
-/// its thread panics.
-struct StopOnPanic<'a>(&'a Mutex<(usize, bool)>, &'a Condvar);
+/// Sets a [`run_jobs`] run's stop flag if dropped while its worker panics.
+struct StopOnPanic<'a>(&'a AtomicBool);
 
 impl Drop for StopOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Marks a [`run_jobs_in_order`] run stopped, and wakes its waiting workers, if dropped while
+/// its thread panics.
+struct StopInOrderOnPanic<'a>(&'a Mutex<(usize, bool)>, &'a Condvar);
+
+impl Drop for StopInOrderOnPanic<'_> {
     fn drop(&mut self) {
         if std::thread::panicking() {
             self.0.lock().unwrap_or_else(|e| e.into_inner()).1 = true;
@@ -204,8 +218,8 @@ mod tests {
         assert_eq!(got.as_deref(), Some("job five failed"));
     }
 
-    /// A job's panic reaches the caller as itself, once the other workers have run the rest,
-    /// not as the scope's "a scoped thread panicked".
+    /// A job's panic reaches the caller as itself, not as the scope's "a scoped thread
+    /// panicked", and stops the run: the other worker finishes its job and starts no more.
     #[test]
     fn a_job_panic_reaches_the_caller_with_its_message() {
         let finished = AtomicUsize::new(0);
@@ -217,6 +231,10 @@ mod tests {
                     if i == 5 {
                         panic!("job five failed");
                     }
+                    // The run stops once the panicking worker unwinds, after the panic hook has
+                    // printed (with RUST_BACKTRACE set, a symbolized backtrace: 0.1 s or more).
+                    // At 50 ms a job the other worker would need 2.9 s to run them all.
+                    std::thread::sleep(std::time::Duration::from_millis(50));
                     finished.fetch_add(1, Ordering::Relaxed);
                 },
                 |_, _| ControlFlow::Continue(()),
@@ -224,7 +242,8 @@ mod tests {
         }));
         let payload = caught.expect_err("the panic must reach the caller");
         assert_eq!(payload.downcast_ref::<&str>(), Some(&"job five failed"));
-        assert_eq!(finished.load(Ordering::Relaxed), 63);
+        let finished = finished.load(Ordering::Relaxed);
+        assert!((5..63).contains(&finished), "{finished} of the 63 other jobs ran");
     }
 
     /// Results come in job order, and a slow first job keeps the others from running more than
