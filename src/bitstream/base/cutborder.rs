@@ -650,14 +650,11 @@ pub const PIPELINE_MIN_VERTICES: usize = 2048;
 /// x, y and u of `P_x + P_y − P_u`, the first [`MAX_PARALLELOGRAMS`] in corner order.
 #[derive(Clone, Copy, Debug, Default)]
 struct Parallelograms {
-    /// How many; [`Parallelograms::LEFT_TO_FIND`] where the order's thread did not look.
     n: u8,
     xyu: [[u32; 3]; MAX_PARALLELOGRAMS],
 }
 
 impl Parallelograms {
-    const LEFT_TO_FIND: u8 = u8::MAX;
-
     /// Those of `v`'s corners, `known` holding the vertices decoded before v. Which ones are
     /// complete depends on the order alone, never on a position.
     #[inline]
@@ -727,7 +724,7 @@ fn traverse_positions(
         let mut found = Vec::with_capacity(1);
         // It holds one vertex per step of `code_in_order`'s, so it never runs out.
         let next = |_| match (order.step(Some(&mut found)), found.pop()) {
-            (Some(v), Some(p)) => Ok((v, p)),
+            (Some(v), p @ Some(_)) => Ok((v, p)),
             _ => decode_error("base: the position order ended early"),
         };
         code_in_order(&table, nv, max, next, code)
@@ -764,8 +761,7 @@ fn traverse_positions(
         let (mut batch, mut at) = (OrderBatch::default(), 0);
         let order = |_| loop {
             if let Some(&v) = batch.vertices.get(at) {
-                let left = Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() };
-                let p = batch.parallelograms.get(at).copied().unwrap_or(left);
+                let p = batch.parallelograms.get(at).copied();
                 at += 1;
                 return Ok((v, p));
             }
@@ -928,7 +924,7 @@ impl PredictionOrder<'_, '_> {
 }
 
 /// §9.10.3 steps 2 and 3 for the vertices `order(0), order(1), …`, each with its complete
-/// parallelograms: the prediction from the positions already known, then `code`. Kind: 3 for
+/// parallelograms where the order found them (found here otherwise): the prediction from the positions already known, then `code`. Kind: 3 for
 /// two or more complete parallelograms, 2 for one, 1 for the mean of known vertices sharing a
 /// face with v, 0 for a vertex with no known neighbour (the previous position, or the grid
 /// centre).
@@ -939,19 +935,17 @@ fn code_in_order(
     t: &CornerTable<'_>,
     nv: usize,
     max: u32,
-    mut order: impl FnMut(usize) -> Result<(u32, Parallelograms)>,
+    mut order: impl FnMut(usize) -> Result<(u32, Option<Parallelograms>)>,
     mut code: impl FnMut(usize, usize, [u32; 3], &[[i64; 3]]) -> Result<[u32; 3]>,
 ) -> Result<Vec<[u32; 3]>> {
     let mut pos = vec![[0u32; 3]; nv];
     let mut known = vec![false; nv];
     let mut last = [max.div_ceil(2); 3];
     for i in 0..nv {
-        let (v, mut par) = order(i)?;
+        let (v, found) = order(i)?;
         let v = v as usize;
-        if par.n == Parallelograms::LEFT_TO_FIND {
-            // `known` holds exactly the vertices before v in the order, as the order's did.
-            par = Parallelograms::of(t, v, &known);
-        }
+        // `known` holds exactly the vertices before v in the order, as the order's did.
+        let par = found.unwrap_or_else(|| Parallelograms::of(t, v, &known));
         let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
         let nq = par.n as usize;
         for (q, &[x, y, u]) in quads.iter_mut().zip(&par.xyu[..nq]) {
@@ -1469,14 +1463,13 @@ mod tests {
             for i in 0..nv {
                 let mut found = Vec::new();
                 let v = order.step(find(i).then_some(&mut found)).expect("one step per vertex");
-                let left = Parallelograms { n: Parallelograms::LEFT_TO_FIND, ..Default::default() };
-                out.push((v, found.pop().unwrap_or(left)));
+                out.push((v, found.pop()));
             }
             assert!(order.step(None).is_none());
             out
         };
         let steps = |find: &dyn Fn(usize) -> bool| steps_over(&table, find);
-        let coded = |steps: Vec<(u32, Parallelograms)>| {
+        let coded = |steps: Vec<(u32, Option<Parallelograms>)>| {
             let mut seen = Vec::new();
             code_in_order(
                 &table,
@@ -1493,7 +1486,8 @@ mod tests {
         };
         let all = steps(&|_| true);
         // Every kind of step: none, one and several parallelograms.
-        let count = |k: std::ops::RangeInclusive<u8>| all.iter().filter(|s| k.contains(&s.1.n)).count();
+        let count =
+            |k: std::ops::RangeInclusive<u8>| all.iter().filter(|s| s.1.is_some_and(|p| k.contains(&p.n))).count();
         assert!(count(0..=0) > 0 && count(1..=1) > 0 && count(2..=4) > nv / 3, "{nv} vertices");
         let want = coded(all);
         assert_eq!(coded(steps(&|_| false)), want);
