@@ -245,6 +245,35 @@ fn truncate_keeps_whole_passes_within_budget() {
     }
 }
 
+/// A frame whose header is lost cannot be carried over: `truncate` leaves it out and says so,
+/// and where that leaves no frame at all it is an error naming why, not an empty stream
+/// (which it used to write, as if it had succeeded).
+#[test]
+fn truncate_reports_lost_frames_and_refuses_a_stream_with_none_left() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    let damage_header = |bad: &mut Vec<u8>, frame: u32| {
+        let i = lay.iter().position(|&(_, k, f, _)| k == ChunkType::FrameHeader && f == frame).unwrap();
+        bad[lay[i - 1].0 + 8] ^= 0xFF;
+    };
+    let mut one = bytes.clone();
+    damage_header(&mut one, 1);
+    let (out, report) = sequence::truncate_container(one, Budget::Passes(2), ContainerFormat::Ztm).unwrap();
+    let kept: Vec<u32> = report.frames.iter().map(|f| f.0).collect();
+    assert_eq!(kept, [0, 2]);
+    assert!(!report.lost.is_empty(), "the lost frame is reported");
+    assert!(sequence::verify(out).unwrap().is_clean());
+
+    let mut all = bytes.clone();
+    for f in 0..3 {
+        damage_header(&mut all, f);
+    }
+    let err = sequence::truncate_container(all, Budget::Passes(2), ContainerFormat::Ztm).unwrap_err();
+    assert!(matches!(err, ztmesh::Error::Decode(_)), "{err}");
+    assert!(err.to_string().contains("no frame of the stream can be carried over"), "{err}");
+}
+
 #[test]
 fn glb_carriage_shows_base_mesh_to_a_plain_gltf_reader() {
     let frames = generated_frames(2);

@@ -2,7 +2,7 @@
 
 use crate::bitstream::FrameParts;
 use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, RateNote, RateTarget, SequenceInfo, truncate};
-use crate::error::Result;
+use crate::error::{Result, decode_error};
 use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -184,6 +184,10 @@ pub struct TruncateReport {
 }
 
 /// Drops passes per frame to fit `budget`, without re-encoding; writes `format`.
+///
+/// Frames whose header or base mesh is lost are left out and listed in
+/// [`TruncateReport::lost`]; when that leaves no frame at all, though the input had some,
+/// this is an [`crate::Error::Decode`] naming why, not an empty stream.
 pub fn truncate_container(
     bytes: Vec<u8>,
     budget: truncate::Budget,
@@ -204,6 +208,12 @@ pub fn truncate_container(
         mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
         let bytes = truncate::frame_bytes(f.index, &cut.parts, cut.parts.passes.len());
         report.frames.push((f.index, cut.passes, cut.sections, parts.passes.len(), bytes));
+    }
+    if report.frames.is_empty() && !report.lost.is_empty() {
+        let n = report.lost.len();
+        let shown = report.lost.iter().take(3).cloned().collect::<Vec<_>>().join("; ");
+        let more = if n > 3 { format!("; and {} more", n - 3) } else { String::new() };
+        return decode_error(format!("truncate: no frame of the stream can be carried over ({shown}{more})"));
     }
     mux.finish()?;
     drop(mux);
