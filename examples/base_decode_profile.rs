@@ -1,6 +1,8 @@
 //! Decodes one cut-border base mesh repeatedly, for profiling: `perf record` on this.
 //! `cargo run --release --example base_decode_profile -- MESH.ply [BITDEPTH] [REPS] [one|two]`:
-//! the decoder on one thread and with its position order on a second, alternating.
+//! the decoder on one thread and with its position order on a second, alternating. With
+//! `BASE_RATIO=R` in the environment the mesh is first decimated to that ratio, as the front end
+//! makes a frame's base (base_report's dynamic rows).
 use ztmesh::bitstream::base::{BaseMesh, cutborder};
 use ztmesh::remesh::GridTransform;
 
@@ -12,6 +14,10 @@ fn main() {
     };
     let m = ztmesh::mesh::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{path}: {e}"));
     let (m, _) = ztmesh::mesh::clean(&m, true).expect("clean");
+    let m = match std::env::var("BASE_RATIO").ok().and_then(|r| r.parse::<f64>().ok()) {
+        Some(r) => ztmesh::remesh::decimate(&m, ztmesh::remesh::BaseTarget::Ratio(r)).expect("decimate"),
+        None => m,
+    };
     let bd: u8 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(12);
     let reps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);
     // `one` or `two` times only that way (for callgrind); both by default.
