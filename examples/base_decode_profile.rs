@@ -2,7 +2,10 @@
 //! `cargo run --release --example base_decode_profile -- MESH.ply [BITDEPTH] [REPS] [one|two]`:
 //! the decoder on one thread and with its position order on a second, alternating. With
 //! `BASE_RATIO=R` in the environment the mesh is first decimated to that ratio, as the front end
-//! makes a frame's base (base_report's dynamic rows).
+//! makes a frame's base (base_report's dynamic rows). It decodes one mesh back to back, which the
+//! branch predictor learns on a small mesh (a 450-vertex base decodes about 1.7× faster so than
+//! in turn with other frames' bases, as `base_report` now times them): compare builds with it,
+//! not speeds with base_report's.
 use ztmesh::bitstream::base::{BaseMesh, cutborder};
 use ztmesh::remesh::GridTransform;
 

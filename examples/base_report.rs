@@ -2,8 +2,12 @@
 //! the cut-border coder against the raw unit, on the static meshes and on the base meshes the
 //! front end makes from basketball_player and mitch.
 //!
-//! `cargo run --release --example base_report [-- --frames N]`. Dynamic rows sum over the frames:
-//! bits per vertex over all of them, the worst single frame against Draco, mean times.
+//! `cargo run --release --example base_report [-- --frames N] [--alone]`. Dynamic rows sum over
+//! the frames: bits per vertex over all of them, the worst single frame against Draco, and
+//! speeds from the frames' summed times. Decoders are timed in rotation over a row's frames (and
+//! over the static meshes at one bit depth), never one mesh twice in a row; `--alone` times each
+//! mesh's runs back to back instead, which the branch predictor rewards on small meshes (see
+//! [`time_in_rotation`]).
 
 use std::path::Path;
 use std::time::Instant;
@@ -24,9 +28,9 @@ fn quantized(m: &ztmesh::Mesh, bitdepth: u8) -> BaseMesh {
 
 /// Draco on the same quantized mesh: positions as floats equal to the grid integers, quantized
 /// by Draco to the same bit depth, at compression levels 10 and 6 (speed 0 and 4; the crate
-/// finds speed 4 smallest on many meshes), keeping the smaller. Returns (bytes, decode Mv/s).
-fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
-    use draco_core::{DataType, DecoderBuffer, EncoderBuffer, EncoderOptions, FaceIndex, GeometryAttributeType};
+/// finds speed 4 smallest on many meshes), keeping the smaller.
+fn draco(base: &BaseMesh, bitdepth: u8) -> Option<Vec<u8>> {
+    use draco_core::{DataType, EncoderBuffer, EncoderOptions, FaceIndex, GeometryAttributeType};
     let nv = base.positions.len();
     let mut mesh = draco_core::Mesh::new();
     let mut pos = draco_core::PointAttribute::new();
@@ -52,18 +56,56 @@ fn draco(base: &BaseMesh, bitdepth: u8) -> Option<(usize, f64)> {
             best = Some(out.data().to_vec());
         }
     }
-    let best = best?;
-    let reps = decode_runs(nv);
-    let mut dec_s = f64::INFINITY;
-    for _ in 0..reps {
-        let t = Instant::now();
-        let mut buffer = DecoderBuffer::new(&best);
-        let mut m = draco_core::Mesh::new();
-        draco_core::MeshDecoder::new().decode(&mut buffer, &mut m).ok()?;
-        std::hint::black_box(m);
-        dec_s = dec_s.min(t.elapsed().as_secs_f64());
+    best
+}
+
+/// Decodes a Draco stream (for [`time_in_rotation`]).
+fn draco_decode(bytes: &[u8]) {
+    let mut buffer = draco_core::DecoderBuffer::new(bytes);
+    let mut m = draco_core::Mesh::new();
+    draco_core::MeshDecoder::new().decode(&mut buffer, &mut m).expect("Draco decodes its own stream");
+    std::hint::black_box(m);
+}
+
+/// A mesh coded both ways, to be timed.
+struct Coded {
+    body: Vec<u8>,
+    nv: usize,
+    nf: usize,
+    bitdepth: u8,
+    draco: Option<Vec<u8>>,
+}
+
+/// Each mesh's decode time, ours on one thread, ours with the position order on a second, and
+/// Draco's: the best of [`decode_runs`] runs, the least disturbed one on a shared machine.
+///
+/// The runs go round the whole set, one decode of each mesh per round, never the same mesh
+/// twice in a row: the branch predictor learns a small mesh decoded over and over, which
+/// made the front end's bases (450-2,400 vertices) look up to 1.7× faster than they decode
+/// once each, as a decoder meets them (`ztmesh decode` of a sequence), and Draco's alike.
+fn time_in_rotation(set: &[Coded]) -> Vec<[f64; 3]> {
+    let mut best = vec![[f64::INFINITY; 3]; set.len()];
+    let rounds = set.iter().map(|c| decode_runs(c.nv)).max().unwrap_or(0);
+    for round in 0..rounds {
+        for (c, best) in set.iter().zip(&mut best) {
+            if round >= decode_runs(c.nv) {
+                continue;
+            }
+            for (k, pipeline) in [false, true].into_iter().enumerate() {
+                let t = Instant::now();
+                std::hint::black_box(
+                    cutborder::decode_with(&c.body, c.nv, c.nf, c.bitdepth, pipeline).expect("decodes"),
+                );
+                best[k] = best[k].min(t.elapsed().as_secs_f64());
+            }
+            if let Some(d) = &c.draco {
+                let t = Instant::now();
+                draco_decode(d);
+                best[2] = best[2].min(t.elapsed().as_secs_f64());
+            }
+        }
     }
-    Some((best.len(), nv as f64 / dec_s / 1e6))
+    best
 }
 
 /// One mesh's figures (bits are totals, speeds in vertices per second).
@@ -127,34 +169,27 @@ impl Row {
     }
 }
 
-fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
+/// A mesh's bits and encode time, and its streams for [`time_in_rotation`] (none where the
+/// cut-border coder fell back to the raw unit).
+fn measure(base: &BaseMesh, bitdepth: u8) -> (Row, Option<Coded>) {
     let (nv, nf) = (base.positions.len(), base.faces.len());
     let mut raw = Vec::new();
     base.write_raw(bitdepth, &mut raw);
     let t = Instant::now();
     let Some((body, stats)) = cutborder::encode_with_stats(base, bitdepth) else {
-        return Row { meshes: 1, v: nv, f: nf, raw_bits: raw.len() as f64 * 8.0, fallbacks: 1, ..Row::default() };
+        return (
+            Row { meshes: 1, v: nv, f: nf, raw_bits: raw.len() as f64 * 8.0, fallbacks: 1, ..Row::default() },
+            None,
+        );
     };
     let enc_s = t.elapsed().as_secs_f64();
-    let reps = decode_runs(nv);
-    // Both decoders are timed as the best of their runs: the least disturbed one on a shared
-    // machine. Ours runs on one thread and with its position order on a second, alternating.
-    let mut dec = [f64::INFINITY; 2];
-    for _ in 0..reps {
-        for (k, pipeline) in [false, true].into_iter().enumerate() {
-            let t = Instant::now();
-            std::hint::black_box(cutborder::decode_with(&body, nv, nf, bitdepth, pipeline).expect("decodes"));
-            dec[k] = dec[k].min(t.elapsed().as_secs_f64());
-        }
-    }
-    let [dec_s, dec2_s] = dec;
-    let (dbytes, dspeed) = draco(base, bitdepth).unwrap_or((0, 0.0));
+    let draco = draco(base, bitdepth);
     // The unit: counts and the coding byte, then the body.
     let mut unit = Vec::new();
     base.write(bitdepth, &mut unit);
     let unit_bits = unit.len() as f64 * 8.0;
-    let draco_bits = dbytes as f64 * 8.0;
-    Row {
+    let draco_bits = draco.as_ref().map_or(0.0, |d| d.len() as f64 * 8.0);
+    let row = Row {
         meshes: 1,
         v: nv,
         f: nf,
@@ -165,17 +200,32 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> Row {
         draco_bits,
         worst_ratio: unit_bits / draco_bits,
         enc_s,
-        dec_s,
-        dec2_s,
-        draco_dec_s: nv as f64 / dspeed / 1e6,
-        fallbacks: 0,
+        ..Row::default()
+    };
+    (row, Some(Coded { body, nv, nf, bitdepth, draco }))
+}
+
+/// Measures a set of meshes and times their decoders in rotation ([`time_in_rotation`]), or
+/// with `alone`, each mesh's runs one after the other (as this report did before).
+fn measure_set(bases: &[BaseMesh], bitdepth: u8, alone: bool) -> Vec<Row> {
+    let (mut rows, coded): (Vec<Row>, Vec<Option<Coded>>) = bases.iter().map(|b| measure(b, bitdepth)).unzip();
+    let timed: Vec<Coded> = coded.into_iter().flatten().collect();
+    let times = match alone {
+        true => timed.iter().map(|c| time_in_rotation(std::slice::from_ref(c))[0]).collect(),
+        false => time_in_rotation(&timed),
+    };
+    let mut times = times.into_iter();
+    for row in rows.iter_mut().filter(|r| r.fallbacks == 0) {
+        [row.dec_s, row.dec2_s, row.draco_dec_s] = times.next().expect("one time per coded mesh");
     }
+    rows
 }
 
 fn main() {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
     let frames: usize =
         std::env::args().skip_while(|a| a != "--frames").nth(1).and_then(|v| v.parse().ok()).unwrap_or(10);
+    let alone = std::env::args().any(|a| a == "--alone");
     println!(
         "| mesh | setting | V | F | conn bpv | geom bpv | total bpv | raw bpv | Draco bpv | × Draco | worst × Draco | encode ms | decode Mv/s | 2-thread decode Mv/s | Draco decode Mv/s |"
     );
@@ -183,12 +233,19 @@ fn main() {
     let mut statics: Vec<_> =
         std::fs::read_dir(data.join("static")).expect("../shared/data/static").flatten().map(|e| e.path()).collect();
     statics.sort();
-    for p in statics.iter().filter(|p| p.extension().is_some_and(|e| e == "ply")) {
-        let m = mesh::load(p).expect("load");
-        let (c, _) = clean(&m, true).expect("clean");
+    statics.retain(|p| p.extension().is_some_and(|e| e == "ply"));
+    let cleaned: Vec<_> =
+        statics.iter().map(|p| clean(&mesh::load(p).expect("load"), true).expect("clean").0).collect();
+    // The static meshes are timed in rotation at each bit depth, the rows then printed by mesh.
+    let depths = [10u8, 11, 12, 14];
+    let by_depth: Vec<Vec<Row>> = depths
+        .iter()
+        .map(|&bd| measure_set(&cleaned.iter().map(|c| quantized(c, bd)).collect::<Vec<_>>(), bd, alone))
+        .collect();
+    for (i, p) in statics.iter().enumerate() {
         let name = p.file_stem().unwrap().to_string_lossy();
-        for bd in [10u8, 11, 12, 14] {
-            measure(&quantized(&c, bd), bd).print(&name, &format!("{bd} bits"));
+        for (rows, bd) in by_depth.iter().zip(depths) {
+            rows[i].print(&name, &format!("{bd} bits"));
         }
     }
     for seq in ["basketball_player", "mitch"] {
@@ -207,8 +264,8 @@ fn main() {
                 cleaned.iter().map(|c| decimate(c, BaseTarget::Ratio(ratio)).expect("decimate")).collect();
             for bd in [10u8, 11, 12, 14] {
                 let mut total = Row::default();
-                for b in &bases {
-                    total.add(&measure(&quantized(b, bd), bd));
+                for r in measure_set(&bases.iter().map(|b| quantized(b, bd)).collect::<Vec<_>>(), bd, alone) {
+                    total.add(&r);
                 }
                 total.print(&format!("{seq} ({} frames)", files.len()), &format!("base {ratio}, {bd} bits"));
             }
