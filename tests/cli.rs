@@ -92,6 +92,10 @@ fn sequence_encode_verify_truncate_decode() {
         assert!(!ok && log.contains(why), "{name}: {log}");
     }
     assert!(!d.join("cut_00.ply").exists());
+    // Nor does `truncate` write a stream with no frame in it from one with frames it lost.
+    let (ok, log) = ztmesh(&["truncate", &p("cut.ztm"), "-o", &p("cut_t.ztm"), "--passes", "1"]);
+    assert!(!ok && log.contains("no frame of the stream can be carried over"), "{log}");
+    assert!(!d.join("cut_t.ztm").exists());
     let (ok, log) = ztmesh(&["encode", &p("in/missing.ply"), "-o", &p("x.ztm")]);
     assert!(!ok && log.contains("missing.ply"), "{log}");
     // A frame that parses but has nothing to code fails the encode, naming that frame.
