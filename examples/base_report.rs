@@ -210,9 +210,10 @@ fn measure(base: &BaseMesh, bitdepth: u8) -> (Row, Option<Coded>) {
 fn measure_set(bases: &[BaseMesh], bitdepth: u8, alone: bool) -> Vec<Row> {
     let (mut rows, coded): (Vec<Row>, Vec<Option<Coded>>) = bases.iter().map(|b| measure(b, bitdepth)).unzip();
     let timed: Vec<Coded> = coded.into_iter().flatten().collect();
-    let times = match alone {
-        true => timed.iter().map(|c| time_in_rotation(std::slice::from_ref(c))[0]).collect(),
-        false => time_in_rotation(&timed),
+    let times = if alone {
+        timed.iter().map(|c| time_in_rotation(std::slice::from_ref(c))[0]).collect()
+    } else {
+        time_in_rotation(&timed)
     };
     let mut times = times.into_iter();
     for row in rows.iter_mut().filter(|r| r.fallbacks == 0) {

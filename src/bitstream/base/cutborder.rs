@@ -641,9 +641,10 @@ impl CornerTable<'_> {
 }
 
 /// Below this many vertices the positions are decoded on one thread: a second one costs about
-/// what it saves. (`base_report`, the front end's bases, ten frames each, in a fast stretch:
-/// two threads gave 0.62–0.69× the one-thread speed at 450–600 vertices, 0.91–1.07× at
-/// 900–1,200, 1.17–1.20× at 1,800 and 1.16–1.29× at 2,400, as the README reports.)
+/// what it saves. (`base_report`, the front end's bases, ten frames each, timed in rotation,
+/// four runs: two threads gave 0.70–0.94× the one-thread speed at 450–600 vertices,
+/// 0.84–1.09× at 900–1,200, 1.04–1.17× at 1,800 and 1.07–1.27× at 2,400, as the README
+/// reports.)
 pub const PIPELINE_MIN_VERTICES: usize = 2048;
 
 /// The complete parallelograms that predict a vertex (§9.10.3 step 2): for each, the vertices
@@ -865,7 +866,8 @@ impl PredictionOrder<'_, '_> {
             return None;
         }
         self.left -= 1;
-        // The tables, borrowed apart as plain slices.
+        // The tables, borrowed apart as plain slices, so that the compiler knows they do not
+        // overlap.
         let PredictionOrder { t, known, touched, avail, missing, buckets, next_seed, .. } = self;
         let t: &CornerTable<'_> = t;
         let (known, touched, avail, missing) = (&mut known[..], &mut touched[..], &mut avail[..], &mut missing[..]);
@@ -924,10 +926,10 @@ impl PredictionOrder<'_, '_> {
 }
 
 /// §9.10.3 steps 2 and 3 for the vertices `order(0), order(1), …`, each with its complete
-/// parallelograms where the order found them (found here otherwise): the prediction from the positions already known, then `code`. Kind: 3 for
-/// two or more complete parallelograms, 2 for one, 1 for the mean of known vertices sharing a
-/// face with v, 0 for a vertex with no known neighbour (the previous position, or the grid
-/// centre).
+/// parallelograms where the order found them (found here otherwise): the prediction from the
+/// positions already known, then `code`. Kind: 3 for two or more complete parallelograms, 2 for
+/// one, 1 for the mean of known vertices sharing a face with v, 0 for a vertex with no known
+/// neighbour (the previous position, or the grid centre).
 ///
 /// The parallelogram of corner c (vertex v, with x and y the other corners of its face) is
 /// `P_x + P_y − P_u`, u the vertex of the opposite corner.
