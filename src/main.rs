@@ -352,6 +352,14 @@ impl CodecArgs {
     }
 }
 
+/// `OUTPUT.partial` beside `OUTPUT` (`out.ztm` → `out.ztm.partial`): the name an output is
+/// written under until it is complete.
+fn partial_path(output: &Path) -> PathBuf {
+    let mut name = output.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".partial");
+    output.with_file_name(name)
+}
+
 fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
@@ -417,12 +425,19 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             }
             let format = output_format(&output)?;
             let seq = sequence::sequence_info(&cfg, files.len() as u32, (fps, 1));
-            let tmp = output.with_extension("partial");
+            // Written under `OUTPUT.partial` and renamed when every frame is in, so the output
+            // name never holds a stream with frames missing. A run that fails removes it: the
+            // error names the frame, and nothing half-made is left to mistake for a result.
+            let tmp = partial_path(&output);
             let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-            let mut mux = format.muxer(std::io::BufWriter::new(file), &seq)?;
+            let removing_on_error = |e: Error| {
+                let _ = std::fs::remove_file(&tmp);
+                e
+            };
+            let mut mux = format.muxer(std::io::BufWriter::new(file), &seq).map_err(removing_on_error)?;
             let n = files.len();
             let mut total = 0usize;
-            sequence::encode_files_to(&files, &cfg, target, mux.as_mut(), |i, path, enc, note| {
+            let coded = sequence::encode_files_to(&files, &cfg, target, mux.as_mut(), |i, path, enc, note| {
                 let r = &enc.report;
                 total += enc.bytes.len();
                 let fit = r.fit.map_or("no fit".to_string(), |f| {
@@ -445,9 +460,10 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                     r.front_end_ms,
                     r.zerotree_ms
                 );
-            })?;
+            });
             drop(mux);
-            std::fs::rename(&tmp, &output).map_err(|e| Error::io(&output, e))?;
+            coded.map_err(removing_on_error)?;
+            std::fs::rename(&tmp, &output).map_err(|e| removing_on_error(Error::io(&output, e)))?;
             eprintln!("{}: {n} frames, {total} bytes of frame data", output.display());
         }
         Command::Decode { input, output, passes, level } => {

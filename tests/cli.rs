@@ -102,9 +102,15 @@ fn sequence_encode_verify_truncate_decode() {
     std::fs::create_dir_all(d.join("mixed")).unwrap();
     mesh::save(&synth::remeshed_blob(3, 0), &d.join("mixed/frame_0000.ply")).unwrap();
     std::fs::write(d.join("mixed/frame_0001.obj"), "").unwrap();
+    // A file that happens to be called what `m` with its extension swapped would be is no
+    // business of the encoder's (it once wrote its work in progress there).
+    std::fs::write(d.join("m.partial"), "mine").unwrap();
     let (ok, log) = ztmesh(&["encode", &p("mixed"), "-o", &p("m.ztm"), "--levels", "2"]);
     assert!(!ok && log.contains("frame_0001.obj: mesh: no faces left"), "{log}");
     assert!(!d.join("m.ztm").exists(), "a failed encode leaves no output");
+    // Nor its work in progress (it used to leave `m.partial` behind, holding the first frame).
+    assert!(!d.join("m.ztm.partial").exists(), "a failed encode leaves no partial file");
+    assert_eq!(std::fs::read_to_string(d.join("m.partial")).unwrap(), "mine");
 }
 
 /// A fresh directory with `frames` generated frames in `in/f_{i}.ply` and their stream,
