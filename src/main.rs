@@ -364,8 +364,18 @@ fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
+/// Writes `bytes` to `path` by way of [`partial_path`] and a rename, so that `path` holds its
+/// old contents or the new ones, never a part: `truncate s.ztm -o s.ztm` on a full disk must
+/// not lose the stream it is cutting.
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+    let tmp = partial_path(path);
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| Error::io(&tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.

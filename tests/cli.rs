@@ -391,3 +391,34 @@ fn demo_writes_its_files_and_its_stream_verifies() {
     assert!(ok && log.contains("1 frames, 0 with damage"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `truncate s.ztm -o s.ztm` cuts a stream in place. When the new file cannot be written
+/// whole (here a file-size limit, as a full disk would), the stream must still be there as it
+/// was: the output is written beside it and renamed over it only once complete. (Before, the
+/// output was written in place, and a failed write left the stream cut short.)
+#[cfg(unix)]
+#[test]
+fn truncate_in_place_keeps_the_stream_when_the_write_fails() {
+    let d = blob_stream("cli_inplace", 3);
+    let s = d.join("s.ztm");
+    let before = std::fs::read(&s).unwrap();
+    assert!(before.len() > 2048, "the stream must be larger than the limit: {} bytes", before.len());
+    // One block (512 bytes, or 1 KiB where `sh` counts in KiB): less than the output.
+    let out = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -f 1 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["truncate", s.to_str().unwrap(), "-o", s.to_str().unwrap(), "--passes", "99"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "the write should have failed: {out:?}");
+    assert_eq!(std::fs::read(&s).unwrap(), before, "the stream was damaged by a failed in-place truncate");
+    // Without the limit the same command succeeds, in place, and leaves no partial file.
+    let (ok, log) = ztmesh(&["truncate", s.to_str().unwrap(), "-o", s.to_str().unwrap(), "--passes", "2"]);
+    assert!(ok, "{log}");
+    assert!(std::fs::read(&s).unwrap().len() < before.len());
+    assert!(!d.join("s.ztm.partial").exists());
+    let (ok, log) = ztmesh(&["verify", s.to_str().unwrap()]);
+    assert!(ok && log.contains("3 frames, 0 with damage"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
