@@ -369,8 +369,9 @@ fn read(path: &Path) -> Result<Vec<u8>> {
 /// not lose the stream it is cutting.
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = partial_path(path);
+    // Errors name the output asked for: the temporary name is ours, not the user's.
     let written = std::fs::write(&tmp, bytes)
-        .map_err(|e| Error::io(&tmp, e))
+        .map_err(|e| Error::io(path, e))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -439,7 +440,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             // name never holds a stream with frames missing. A run that fails removes it: the
             // error names the frame, and nothing half-made is left to mistake for a result.
             let tmp = partial_path(&output);
-            let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&output, e))?;
             let removing_on_error = |e: Error| {
                 let _ = std::fs::remove_file(&tmp);
                 e

@@ -111,6 +111,14 @@ fn sequence_encode_verify_truncate_decode() {
     // Nor its work in progress (it used to leave `m.partial` behind, holding the first frame).
     assert!(!d.join("m.ztm.partial").exists(), "a failed encode leaves no partial file");
     assert_eq!(std::fs::read_to_string(d.join("m.partial")).unwrap(), "mine");
+    // An output that cannot be created is named as the user gave it, not by its temporary name.
+    for cmd in [
+        &["encode", &p("mixed/frame_0000.ply"), "-o", &p("nodir/x.ztm")][..],
+        &["truncate", &p("s.ztm"), "-o", &p("nodir/x.ztm"), "--passes", "1"],
+    ] {
+        let (ok, log) = ztmesh(cmd);
+        assert!(!ok && log.contains("nodir/x.ztm: ") && !log.contains("partial"), "{log}");
+    }
 }
 
 /// A fresh directory with `frames` generated frames in `in/f_{i}.ply` and their stream,
