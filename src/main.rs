@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use ztmesh::bitstream::FrameParts;
 use ztmesh::codec::{info, sequence};
 use ztmesh::container::truncate::{self, Budget};
-use ztmesh::container::{self, ContainerFormat, DemuxedFrame, RateNote, RateTarget, SequenceInfo};
+use ztmesh::container::{self, ContainerFormat, DemuxedFrame, Demuxer, RateNote, RateTarget, SequenceInfo};
 use ztmesh::io::frames;
 use ztmesh::metrics;
 use ztmesh::remesh::BaseTarget;
@@ -379,7 +379,80 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     written
 }
 
-/// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
+/// `decode - -o OUT`: a `.ztm` stream read from standard input as it arrives, such as a relay's
+/// live stream piped in (`curl -N …/live | ztmesh decode - -o live_%06d.ply`). Each frame is
+/// decoded and written as soon as its frame-end chunk is in, one at a time, so memory is one
+/// frame's whatever the stream's length, and a live stream is followed until it ends. The rules
+/// are `decode`'s: a frame that does not decode is reported and the rest are still written, and
+/// the command fails if any did not, or if none could be.
+fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -> Result<()> {
+    let stdin_error = |e: Error| match e {
+        Error::Decode(m) => {
+            Error::Decode(format!("standard input: {m} (GLB and bare frames are read from files only)"))
+        }
+        e => e,
+    };
+    let mut demux = container::ztm::ZtmDemuxer::new(src);
+    let (mut frames, mut written, mut failed) = (0usize, 0usize, 0usize);
+    while let Some(f) = demux.next_frame().map_err(stdin_error)? {
+        // The sequence header comes first, so it is known by the first frame (unless lost).
+        if frames == 0
+            && let (Some(j), Some(seq)) = (opts.level, demux.sequence())
+            && j > seq.levels
+        {
+            return Err(Error::Config(format!(
+                "--level {j}: the stream has {} subdivision levels (0..={})",
+                seq.levels, seq.levels
+            )));
+        }
+        frames += 1;
+        if frames > 1 && !frames::is_pattern(output) {
+            return Err(Error::Config(
+                "standard input holds more than one frame: give an output pattern such as out_%04d.ply".into(),
+            ));
+        }
+        for issue in &f.issues {
+            eprintln!("warning: {issue}");
+        }
+        match sequence::decode_demuxed(&f, opts) {
+            Ok(Some(dec)) => {
+                let path = frames::format_pattern(output, f.index)?;
+                mesh::save(&dec.mesh, &path)?;
+                eprintln!(
+                    "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
+                    path.display(),
+                    f.index,
+                    dec.passes,
+                    dec.total_passes,
+                    dec.mesh.positions.len(),
+                    dec.mesh.faces.len()
+                );
+                written += 1;
+            }
+            Ok(None) => {}
+            Err(e) => {
+                eprintln!("error: frame {}: {e}", f.index);
+                failed += 1;
+            }
+        }
+    }
+    for issue in demux.stream_issues() {
+        eprintln!("warning: {issue}");
+    }
+    if failed > 0 {
+        return Err(Error::Decode(format!(
+            "standard input: {failed} of {frames} frames did not decode (the others were written)"
+        )));
+    }
+    if written == 0 {
+        return Err(Error::Decode(match frames {
+            0 => "standard input: the stream holds no frame".into(),
+            n => format!("standard input: none of its {n} frames can be decoded (see the warnings)"),
+        }));
+    }
+    Ok(())
+}
+
 /// What `decode` did with one frame: wrote it (the report line), found nothing to decode (its
 /// header or base was lost; its issues say why), or could not decode it.
 enum FrameOutcome {
@@ -388,6 +461,7 @@ enum FrameOutcome {
     Failed(String),
 }
 
+/// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
 fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     let bytes = read(input)?;
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
@@ -476,6 +550,9 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             coded.map_err(removing_on_error)?;
             std::fs::rename(&tmp, &output).map_err(|e| removing_on_error(Error::io(&output, e)))?;
             eprintln!("{}: {n} frames, {total} bytes of frame data", output.display());
+        }
+        Command::Decode { input, output, passes, level } if input == Path::new("-") => {
+            decode_stream(std::io::stdin().lock(), &output, &DecodeOptions { max_passes: passes, level })?;
         }
         Command::Decode { input, output, passes, level } => {
             let (seq, frames, stream_issues) = frames_of(&input)?;

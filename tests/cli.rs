@@ -430,3 +430,74 @@ fn truncate_in_place_keeps_the_stream_when_the_write_fails() {
     assert!(ok && log.contains("3 frames, 0 with damage"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `decode -` follows a `.ztm` stream on standard input as it arrives, as a viewer piping in
+/// a relay's live stream would: the first frame is written while the rest has not been sent,
+/// every frame comes out once the input ends, and the usual refusals hold.
+#[test]
+fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    use ztmesh::container::{self, Muxer};
+    let d = blob_stream("cli_stdin", 3);
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    // The same stream, with the offset where the first frame's chunks end.
+    let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
+    let mut mux = container::ztm::ZtmMuxer::new(Vec::new(), &seq.unwrap(), false).unwrap();
+    let mut first_end = 0;
+    for f in &frames {
+        mux.write_frame(f.index, f.parts.as_ref().unwrap()).unwrap();
+        if first_end == 0 {
+            first_end = mux.position() as usize;
+        }
+    }
+    mux.finish().unwrap();
+    let bytes = mux.into_inner();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["decode", "-", "-o", &p("live_%02d.ply"), "--passes", "3"])
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    stdin.write_all(&bytes[..first_end]).unwrap();
+    stdin.flush().unwrap();
+    let first = d.join("live_00.ply");
+    let t = std::time::Instant::now();
+    while !first.exists() && t.elapsed() < std::time::Duration::from_secs(60) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(first.exists(), "frame 0 was not written while the stream was still open");
+    assert!(!d.join("live_01.ply").exists(), "frame 1 written before it was sent");
+    stdin.write_all(&bytes[first_end..]).unwrap();
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    assert!(log.contains("frame 2, 3 of"), "{log}");
+    for i in 0..3 {
+        // Frame 0 may still be in the middle of being written when it first exists: read now.
+        let m = mesh::load(&d.join(format!("live_{i:02}.ply"))).unwrap();
+        assert!(!m.faces.is_empty());
+    }
+    // Several frames need a pattern; something that is not a .ztm stream is named as such.
+    let pipe = |input: &[u8], args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+            .args(args)
+            .stdin(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let _ = c.stdin.take().unwrap().write_all(input);
+        let o = c.wait_with_output().unwrap();
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let (ok, log) = pipe(&bytes, &["decode", "-", "-o", &p("one.ply")]);
+    assert!(!ok && log.contains("more than one frame") && log.contains("pattern"), "{log}");
+    let (ok, log) = pipe(b"garbage", &["decode", "-", "-o", &p("g.ply")]);
+    assert!(!ok && log.contains("standard input") && log.contains("signature"), "{log}");
+    let (ok, log) = pipe(&bytes, &["decode", "-", "-o", &p("lv_%d.ply"), "--level", "3"]);
+    assert!(!ok && log.contains("--level 3") && log.contains("2 subdivision levels"), "{log}");
+    assert!(!d.join("lv_0.ply").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
