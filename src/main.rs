@@ -414,24 +414,14 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
         for issue in &f.issues {
             eprintln!("warning: {issue}");
         }
-        match sequence::decode_demuxed(&f, opts) {
-            Ok(Some(dec)) => {
-                let path = frames::format_pattern(output, f.index)?;
-                mesh::save(&dec.mesh, &path)?;
-                eprintln!(
-                    "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
-                    path.display(),
-                    f.index,
-                    dec.passes,
-                    dec.total_passes,
-                    dec.mesh.positions.len(),
-                    dec.mesh.faces.len()
-                );
+        match decode_and_write(&f, opts, output)? {
+            FrameOutcome::Written(line) => {
+                eprintln!("{line}");
                 written += 1;
             }
-            Ok(None) => {}
-            Err(e) => {
-                eprintln!("error: frame {}: {e}", f.index);
+            FrameOutcome::Lost => {}
+            FrameOutcome::Failed(why) => {
+                eprintln!("error: {why}");
                 failed += 1;
             }
         }
@@ -462,6 +452,27 @@ enum FrameOutcome {
 }
 
 /// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
+/// Decodes one demuxed frame and writes it to `output` (a pattern is filled in with its index).
+/// Only a write that fails is an `Err`; a frame that does not decode is an outcome.
+fn decode_and_write(f: &DemuxedFrame, opts: &DecodeOptions, output: &Path) -> Result<FrameOutcome> {
+    let dec = match sequence::decode_demuxed(f, opts) {
+        Ok(Some(dec)) => dec,
+        Ok(None) => return Ok(FrameOutcome::Lost),
+        Err(e) => return Ok(FrameOutcome::Failed(format!("frame {}: {e}", f.index))),
+    };
+    let path = frames::format_pattern(output, f.index)?;
+    mesh::save(&dec.mesh, &path)?;
+    Ok(FrameOutcome::Written(format!(
+        "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
+        path.display(),
+        f.index,
+        dec.passes,
+        dec.total_passes,
+        dec.mesh.positions.len(),
+        dec.mesh.faces.len()
+    )))
+}
+
 fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     let bytes = read(input)?;
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
@@ -588,25 +599,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             ztmesh::parallel::run_jobs_in_order(
                 frames.len(),
                 ztmesh::parallel::default_workers(frames.len()),
-                |i| -> Result<FrameOutcome> {
-                    let f = &frames[i];
-                    let dec = match sequence::decode_demuxed(f, &opts) {
-                        Ok(Some(dec)) => dec,
-                        Ok(None) => return Ok(FrameOutcome::Lost),
-                        Err(e) => return Ok(FrameOutcome::Failed(format!("frame {}: {e}", f.index))),
-                    };
-                    let path = frames::format_pattern(&output, f.index)?;
-                    mesh::save(&dec.mesh, &path)?;
-                    Ok(FrameOutcome::Written(format!(
-                        "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
-                        path.display(),
-                        f.index,
-                        dec.passes,
-                        dec.total_passes,
-                        dec.mesh.positions.len(),
-                        dec.mesh.faces.len()
-                    )))
-                },
+                |i| decode_and_write(&frames[i], &opts, &output),
                 |i, r| {
                     for issue in &frames[i].issues {
                         eprintln!("warning: {issue}");
