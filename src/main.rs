@@ -1,23 +1,20 @@
 //! The `ztmesh` command line: parses arguments and calls the library.
 
 mod cli;
-use cli::out;
+use cli::decode::frames_of;
+use cli::{out, partial_path, read, write};
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use ztmesh::bitstream::FrameParts;
 use ztmesh::codec::{info, sequence};
 use ztmesh::container::truncate::{self, Budget};
-use ztmesh::container::{self, ContainerFormat, DemuxedFrame, Demuxer, RateNote, RateTarget, SequenceInfo};
+use ztmesh::container::{ContainerFormat, RateNote, RateTarget};
 use ztmesh::io::frames;
 use ztmesh::metrics;
 use ztmesh::remesh::BaseTarget;
 use ztmesh::wavelet::DisplacementFrame;
 use ztmesh::{DecodeOptions, EncoderConfig, Error, Result, decode_frame, mesh};
-
-/// The longest `--segment-seconds` accepted (about 115 days).
-const MAX_SEGMENT_SECONDS: f64 = 1e7;
 
 #[derive(Parser)]
 #[command(name = "ztmesh", version, about = "Zerotree codec for dynamic meshes (subdivision-wavelet displacements)")]
@@ -50,17 +47,7 @@ enum Command {
     },
     /// Decode a stream into meshes (.ply, .obj or .glb by extension); a sequence needs a pattern
     /// such as out_%04d.ply.
-    Decode {
-        input: PathBuf,
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Decode only the first K passes.
-        #[arg(long)]
-        passes: Option<u32>,
-        /// Output the level-J mesh (J ≤ the stream's levels).
-        #[arg(long)]
-        level: Option<u8>,
-    },
+    Decode(cli::decode::DecodeArgs),
     /// Print a stream's sequence header, its frames, and one frame's per-pass statistics.
     Info {
         input: PathBuf,
@@ -157,64 +144,7 @@ enum Command {
         wait_secs: u64,
     },
     /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
-    Serve {
-        /// Watch this directory for numbered frame files (OBJ, PLY, GLB).
-        #[arg(long)]
-        watch: Option<PathBuf>,
-        /// Accept length-prefixed frames (4-byte big-endian length, then a mesh file) on this address. A connection that opens with the 4 bytes ZTR1 gets a receipt line per frame: `stored N SEGMENT INDEX` once it is in a closed segment, or `rejected N REASON`
-        #[arg(long)]
-        tcp: Option<std::net::SocketAddr>,
-        /// Read length-prefixed frames from stdin.
-        #[arg(long)]
-        stdin: bool,
-        /// Where rolling .ztm segments are written (required, here or in --config).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// HTTP address for /live, /segments and /metrics (port 0 picks one).
-        #[arg(long, default_value = "127.0.0.1:8930")]
-        listen: std::net::SocketAddr,
-        /// Close a segment after this many frames.
-        #[arg(long, default_value_t = 300)]
-        segment_frames: u32,
-        /// Close a segment after this many seconds.
-        #[arg(long)]
-        segment_seconds: Option<f64>,
-        /// Frames in flight per CPU stage (default: the number of cores).
-        #[arg(long)]
-        in_flight: Option<usize>,
-        /// Capacity of each queue between stages.
-        #[arg(long, default_value_t = 4)]
-        queue: usize,
-        /// A watched file must stay unchanged this long before it is taken.
-        #[arg(long, default_value_t = 200)]
-        settle_ms: u64,
-        /// Frames the relay keeps for slow clients.
-        #[arg(long, default_value_t = 32)]
-        relay_buffer: usize,
-        /// Live clients served at once; one more is answered 503.
-        #[arg(long, default_value_t = 256)]
-        max_clients: usize,
-        /// TCP ingest connections read at once; one more is closed at once.
-        #[arg(long, default_value_t = 16)]
-        max_ingest_connections: usize,
-        /// The largest frame taken from any source, in MiB (1..=256); a larger one is counted
-        /// as failed.
-        #[arg(long, default_value_t = 256)]
-        max_frame_mib: u32,
-        /// Seconds (1..=3600) a relay HTTP connection may wait for a request (the first, or the
-        /// next on a kept-alive connection), or have its client take none of a response, before
-        /// it is closed.
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
-        http_timeout_secs: u64,
-        #[arg(long, default_value_t = 30)]
-        fps: u32,
-        /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the
-        /// command line override it.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        #[command(flatten)]
-        codec: CodecArgs,
-    },
+    Serve(cli::serve::ServeArgs),
     /// Encode and decode a generated animated surface, pass by pass, and write the results.
     Demo {
         /// Where to write the demo's files.
@@ -352,148 +282,6 @@ impl CodecArgs {
     }
 }
 
-/// `OUTPUT.partial` beside `OUTPUT` (`out.ztm` → `out.ztm.partial`): the name an output is
-/// written under until it is complete.
-fn partial_path(output: &Path) -> PathBuf {
-    let mut name = output.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".partial");
-    output.with_file_name(name)
-}
-
-fn read(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
-}
-
-/// Writes `bytes` to `path` by way of [`partial_path`] and a rename, so that `path` holds its
-/// old contents or the new ones, never a part: `truncate s.ztm -o s.ztm` on a full disk must
-/// not lose the stream it is cutting.
-fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = partial_path(path);
-    // Errors name the output asked for: the temporary name is ours, not the user's.
-    let written = std::fs::write(&tmp, bytes)
-        .map_err(|e| Error::io(path, e))
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
-}
-
-/// `decode - -o OUT`: a `.ztm` stream read from standard input as it arrives, such as a relay's
-/// live stream piped in (`curl -N …/live | ztmesh decode - -o live_%06d.ply`). Each frame is
-/// decoded and written as soon as its frame-end chunk is in, one at a time, so memory is one
-/// frame's whatever the stream's length, and a live stream is followed until it ends. The rules
-/// are `decode`'s: a frame that does not decode is reported and the rest are still written, and
-/// the command fails if any did not, or if none could be.
-fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -> Result<()> {
-    let stdin_error = |e: Error| match e {
-        Error::Decode(m) => {
-            Error::Decode(format!("standard input: {m} (GLB and bare frames are read from files only)"))
-        }
-        e => e,
-    };
-    let mut demux = container::ztm::ZtmDemuxer::new(src);
-    let (mut frames, mut written, mut failed) = (0usize, 0usize, 0usize);
-    while let Some(f) = demux.next_frame().map_err(stdin_error)? {
-        // The sequence header comes first, so it is known by the first frame (unless lost).
-        if frames == 0
-            && let (Some(j), Some(seq)) = (opts.level, demux.sequence())
-            && j > seq.levels
-        {
-            return Err(Error::Config(format!(
-                "--level {j}: the stream has {} subdivision levels (0..={})",
-                seq.levels, seq.levels
-            )));
-        }
-        frames += 1;
-        if frames > 1 && !frames::is_pattern(output) {
-            return Err(Error::Config(
-                "standard input holds more than one frame: give an output pattern such as out_%04d.ply".into(),
-            ));
-        }
-        for issue in &f.issues {
-            eprintln!("warning: {issue}");
-        }
-        match decode_and_write(&f, opts, output)? {
-            FrameOutcome::Written(line) => {
-                eprintln!("{line}");
-                written += 1;
-            }
-            FrameOutcome::Lost => {}
-            FrameOutcome::Failed(why) => {
-                eprintln!("error: {why}");
-                failed += 1;
-            }
-        }
-    }
-    for issue in demux.stream_issues() {
-        eprintln!("warning: {issue}");
-    }
-    if failed > 0 {
-        return Err(Error::Decode(format!(
-            "standard input: {failed} of {frames} frames did not decode (the others were written)"
-        )));
-    }
-    if written == 0 {
-        return Err(Error::Decode(match frames {
-            0 => "standard input: the stream holds no frame".into(),
-            n => format!("standard input: none of its {n} frames can be decoded (see the warnings)"),
-        }));
-    }
-    Ok(())
-}
-
-/// What `decode` did with one frame: wrote it (the report line), found nothing to decode (its
-/// header or base was lost; its issues say why), or could not decode it.
-enum FrameOutcome {
-    Written(String),
-    Lost,
-    Failed(String),
-}
-
-/// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
-/// Decodes one demuxed frame and writes it to `output` (a pattern is filled in with its index).
-/// Only a write that fails is an `Err`; a frame that does not decode is an outcome.
-fn decode_and_write(f: &DemuxedFrame, opts: &DecodeOptions, output: &Path) -> Result<FrameOutcome> {
-    let dec = match sequence::decode_demuxed(f, opts) {
-        Ok(Some(dec)) => dec,
-        Ok(None) => return Ok(FrameOutcome::Lost),
-        Err(e) => return Ok(FrameOutcome::Failed(format!("frame {}: {e}", f.index))),
-    };
-    let path = frames::format_pattern(output, f.index)?;
-    mesh::save(&dec.mesh, &path)?;
-    Ok(FrameOutcome::Written(format!(
-        "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
-        path.display(),
-        f.index,
-        dec.passes,
-        dec.total_passes,
-        dec.mesh.positions.len(),
-        dec.mesh.faces.len()
-    )))
-}
-
-fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
-    let bytes = read(input)?;
-    if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
-        let parts = FrameParts::split(&bytes)?;
-        let n = parts.passes.len() as u32;
-        let f = DemuxedFrame {
-            index: 0,
-            parts: Some(parts),
-            declared_passes: Some(n),
-            issues: Vec::new(),
-            rate: None,
-            checked: false,
-        };
-        return Ok((None, vec![f], Vec::new()));
-    }
-    container::read_all(bytes).map_err(|e| match e {
-        Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
-        e => e,
-    })
-}
-
 fn output_format(output: &Path) -> Result<ContainerFormat> {
     ContainerFormat::from_path(output)
         .ok_or_else(|| Error::Config(format!("{}: the output must be .ztm or .glb", output.display())))
@@ -562,88 +350,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             std::fs::rename(&tmp, &output).map_err(|e| removing_on_error(Error::io(&output, e)))?;
             eprintln!("{}: {n} frames, {total} bytes of frame data", output.display());
         }
-        Command::Decode { input, output, passes, level } if input == Path::new("-") => {
-            decode_stream(std::io::stdin().lock(), &output, &DecodeOptions { max_passes: passes, level })?;
-        }
-        Command::Decode { input, output, passes, level } => {
-            let (seq, frames, stream_issues) = frames_of(&input)?;
-            // A level the stream does not have is the command's mistake, not the frames': said
-            // once, before anything is decoded (each frame would otherwise "not decode").
-            if let (Some(j), Some(seq)) = (level, &seq)
-                && j > seq.levels
-            {
-                return Err(Error::Config(format!(
-                    "--level {j}: {} has {} subdivision levels (0..={})",
-                    input.display(),
-                    seq.levels,
-                    seq.levels
-                )));
-            }
-            if frames.len() > 1 && !frames::is_pattern(&output) {
-                return Err(Error::Config(format!(
-                    "{} holds {} frames: give an output pattern such as out_%04d.ply",
-                    input.display(),
-                    frames.len()
-                )));
-            }
-            for issue in &stream_issues {
-                eprintln!("warning: {issue}");
-            }
-            let opts = DecodeOptions { max_passes: passes, level };
-            // Frames are independent: decoded and written on one thread per core, reported in
-            // order. A frame that does not decode is reported and the others are still written;
-            // the command then fails, naming how many. Writing a file that fails stops the run.
-            // A stream in which no frame decodes at all (cut before its first base mesh, say)
-            // fails too: a run that writes nothing is not a success.
-            let (mut result, mut failed, mut written) = (Ok(()), 0usize, 0usize);
-            ztmesh::parallel::run_jobs_in_order(
-                frames.len(),
-                ztmesh::parallel::default_workers(frames.len()),
-                |i| decode_and_write(&frames[i], &opts, &output),
-                |i, r| {
-                    for issue in &frames[i].issues {
-                        eprintln!("warning: {issue}");
-                    }
-                    match r {
-                        Ok(FrameOutcome::Written(line)) => {
-                            eprintln!("{line}");
-                            written += 1;
-                        }
-                        Ok(FrameOutcome::Lost) => {}
-                        Ok(FrameOutcome::Failed(why)) => {
-                            eprintln!("error: {why}");
-                            failed += 1;
-                        }
-                        Err(e) => {
-                            result = Err(e);
-                            return std::ops::ControlFlow::Break(());
-                        }
-                    }
-                    std::ops::ControlFlow::Continue(())
-                },
-            );
-            result?;
-            if failed > 0 {
-                return Err(Error::Decode(format!(
-                    "{}: {failed} of {} frames did not decode (the others were written)",
-                    input.display(),
-                    frames.len()
-                )));
-            }
-            if written == 0 {
-                return Err(Error::Decode(match frames.len() {
-                    0 => format!("{}: the stream holds no frame", input.display()),
-                    1 => format!(
-                        "{}: its one frame cannot be decoded (it lost its base mesh or header: see the warnings)",
-                        input.display()
-                    ),
-                    n => format!(
-                        "{}: none of its {n} frames can be decoded (each lost its base mesh or header: see the warnings)",
-                        input.display()
-                    ),
-                }));
-            }
-        }
+        Command::Decode(a) => cli::decode::run(a)?,
         Command::Info { input, frame, json } => {
             let (seq, frames, stream_issues) = frames_of(&input)?;
             let list: Vec<serde_json::Value> = frames
@@ -888,172 +595,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 );
             }
         }
-        Command::Serve {
-            watch,
-            tcp,
-            stdin,
-            out,
-            listen,
-            segment_frames,
-            segment_seconds,
-            in_flight,
-            queue,
-            settle_ms,
-            relay_buffer,
-            max_clients,
-            max_ingest_connections,
-            max_frame_mib,
-            http_timeout_secs,
-            fps,
-            config,
-            codec,
-        } => {
-            let (mut watch, mut tcp, mut stdin, mut out, mut listen) = (watch, tcp, stdin, out, listen);
-            let (mut segment_frames, mut segment_seconds, mut in_flight, mut queue) =
-                (segment_frames, segment_seconds, in_flight, queue);
-            let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
-            let (mut max_clients, mut max_ingest_connections) = (max_clients, max_ingest_connections);
-            let (mut max_frame_mib, mut http_timeout_secs) = (max_frame_mib, http_timeout_secs);
-            if let Some(path) = &config {
-                let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-                let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
-                let explicit = |id: &str| {
-                    matches.as_ref().is_some_and(|m| m.value_source(id) == Some(clap::parser::ValueSource::CommandLine))
-                };
-                let bad =
-                    |k: &str, v: &toml::Value| Error::Config(format!("{}: bad value for {k}: {v}", path.display()));
-                for (key, v) in &table {
-                    let k = key.replace('-', "_");
-                    if explicit(&k) {
-                        continue;
-                    }
-                    let s = || v.as_str().map(str::to_string).ok_or_else(|| bad(&k, v));
-                    let n = || v.as_integer().filter(|n| *n >= 0).ok_or_else(|| bad(&k, v));
-                    let f = || v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(&k, v));
-                    match k.as_str() {
-                        "watch" => watch = Some(PathBuf::from(s()?)),
-                        "tcp" => tcp = Some(s()?.parse().map_err(|_| bad(&k, v))?),
-                        "stdin" => stdin = v.as_bool().ok_or_else(|| bad(&k, v))?,
-                        "out" => out = Some(PathBuf::from(s()?)),
-                        "listen" => listen = s()?.parse().map_err(|_| bad(&k, v))?,
-                        "segment_frames" => segment_frames = n()? as u32,
-                        "segment_seconds" => segment_seconds = Some(f()?),
-                        "in_flight" => in_flight = Some(n()? as usize),
-                        "queue" => queue = n()? as usize,
-                        "settle_ms" => settle_ms = n()? as u64,
-                        "relay_buffer" => relay_buffer = n()? as usize,
-                        "max_clients" => max_clients = n()? as usize,
-                        "max_ingest_connections" => max_ingest_connections = n()? as usize,
-                        "max_frame_mib" => max_frame_mib = n()?.min(u32::MAX as i64) as u32,
-                        "http_timeout_secs" => http_timeout_secs = n()? as u64,
-                        "fps" => fps = n()? as u32,
-                        "levels" => codec.levels = n()? as u8,
-                        "bitdepth" => codec.bitdepth = n()? as u8,
-                        "qp" => {
-                            codec.qp = match v {
-                                toml::Value::Array(a) => a
-                                    .iter()
-                                    .map(|q| q.as_integer().map(|q| q as i32).ok_or_else(|| bad(&k, v)))
-                                    .collect::<Result<_>>()?,
-                                _ => vec![n()? as i32],
-                            }
-                        }
-                        "base_ratio" => codec.base_ratio = Some(f()?),
-                        "base_faces" => codec.base_faces = Some(n()? as usize),
-                        "passes" => codec.passes = Some(n()? as u32),
-                        "update_weight" => codec.update_weight = f()? as f32,
-                        "fit_iterations" => codec.fit_iterations = n()? as u8,
-                        "tangent_delay" => match n()? {
-                            d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => codec.tangent_delay = d as u8,
-                            _ => return Err(bad(&k, v)),
-                        },
-                        "frame_threads" => match n()? {
-                            t @ 1..=256 => codec.frame_threads = Some(t as u16),
-                            _ => return Err(bad(&k, v)),
-                        },
-                        "fit_level" => match n()? {
-                            l @ 1..=6 => codec.fit_level = l as u8,
-                            _ => return Err(bad(&k, v)),
-                        },
-                        "displace" => {
-                            codec.displace = match s()?.as_str() {
-                                "normal" => DisplaceArg::Normal,
-                                "closest" => DisplaceArg::Closest,
-                                _ => return Err(bad(&k, v)),
-                            }
-                        }
-                        "frame" => {
-                            codec.frame = match s()?.as_str() {
-                                "global" => FrameArg::Global,
-                                "local" => FrameArg::Local,
-                                "normal" => FrameArg::Normal,
-                                _ => return Err(bad(&k, v)),
-                            }
-                        }
-                        _ => return Err(Error::Config(format!("{}: unknown setting {key:?}", path.display()))),
-                    }
-                }
-            }
-            let out =
-                out.ok_or_else(|| Error::Config("serve needs --out DIR (or out = \"DIR\" in --config)".into()))?;
-            if watch.is_none() && tcp.is_none() && !stdin {
-                return Err(Error::Config("serve needs a source: --watch DIR, --tcp ADDR or --stdin".into()));
-            }
-            tracing_subscriber::fmt()
-                .with_env_filter(
-                    tracing_subscriber::EnvFilter::try_from_default_env()
-                        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-                )
-                .with_writer(std::io::stderr)
-                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-                .init();
-            let mut cfg = ztmesh::daemon::ServeConfig::new(out, listen);
-            cfg.watch = watch;
-            cfg.tcp_ingest = tcp;
-            cfg.stdin = stdin;
-            cfg.segments.frames = segment_frames;
-            // Checked here, where it is still seconds: a Duration from 1e30 or infinity panics.
-            cfg.segments.max_age = match segment_seconds {
-                None => None,
-                Some(t) if t > 0.0 && t <= MAX_SEGMENT_SECONDS => Some(std::time::Duration::from_secs_f64(t)),
-                Some(t) => {
-                    return Err(Error::Config(format!(
-                        "serve: segment-seconds {t} is outside (0, {MAX_SEGMENT_SECONDS}]"
-                    )));
-                }
-            };
-            cfg.in_flight = in_flight.unwrap_or(cfg.in_flight);
-            cfg.queue = queue;
-            cfg.settle = std::time::Duration::from_millis(settle_ms);
-            cfg.relay_buffer = relay_buffer;
-            cfg.max_clients = max_clients;
-            cfg.max_ingest_connections = max_ingest_connections;
-            let most = ztmesh::daemon::ingest::MAX_FRAME_BYTES >> 20;
-            if !(1..=most).contains(&max_frame_mib) {
-                return Err(Error::Config(format!("serve: max-frame-mib {max_frame_mib} is outside [1, {most}]")));
-            }
-            cfg.max_frame_bytes = max_frame_mib << 20;
-            cfg.http_timeout = std::time::Duration::from_secs(http_timeout_secs);
-            cfg.fps = fps;
-            cfg.encoder = codec.config()?;
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .enable_all()
-                .build()
-                .map_err(|e| Error::io("tokio runtime", e))?;
-            let report = rt.block_on(async { ztmesh::daemon::run(cfg, shutdown_signal()?).await });
-            // The daemon has drained and closed its segments. A read of stdin still pending
-            // cannot be cancelled (tokio reads it on a blocking thread), and dropping the
-            // runtime would wait for it, so an idle stdin kept the process alive after SIGTERM.
-            rt.shutdown_background();
-            let report = report?;
-            eprintln!(
-                "ztmesh serve: {} frames in, {} coded, {} failed, {} segments",
-                report.frames_in,
-                report.frames_coded,
-                report.frames_failed,
-                report.segments.len()
-            );
-        }
+        Command::Serve(a) => cli::serve::run(a, matches.as_ref())?,
         Command::Bdrate { anchor, test, fit } => {
             use ztmesh::metrics::bdrate::{self, Fit};
             let fit = match fit {
@@ -1208,39 +750,6 @@ fn print_frame(v: &serde_json::Value) {
             );
         }
     }
-}
-
-/// Resolves on SIGINT or SIGTERM.
-/// Installs the SIGINT and SIGTERM handlers now (inside the runtime, before the daemon says it
-/// is listening: a signal that arrived before them would kill the process outright) and
-/// returns a future that resolves at the first of them, which starts the drain. A second one
-/// while the daemon drains ends the process at once, with status 1: the operator's way out of
-/// a long drain. The open segment is then left as its `.partial` file, as after a crash.
-fn shutdown_signal() -> Result<impl std::future::Future<Output = ()> + Send + 'static> {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        let mut term = signal(SignalKind::terminate()).map_err(|e| Error::io("SIGTERM handler", e))?;
-        let mut int = signal(SignalKind::interrupt()).map_err(|e| Error::io("SIGINT handler", e))?;
-        Ok(async move {
-            tokio::select! {
-                _ = int.recv() => {}
-                _ = term.recv() => {}
-            }
-            tokio::spawn(async move {
-                tokio::select! {
-                    _ = int.recv() => {}
-                    _ = term.recv() => {}
-                }
-                eprintln!("ztmesh serve: second signal: exiting without draining");
-                std::process::exit(1);
-            });
-        })
-    }
-    #[cfg(not(unix))]
-    Ok(async {
-        let _ = tokio::signal::ctrl_c().await;
-    })
 }
 
 fn main() -> ExitCode {

@@ -23,8 +23,40 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
     std::process::exit(1);
 }
 
+pub mod decode;
 pub mod eval;
 pub mod memory;
+pub mod serve;
+
+use std::path::{Path, PathBuf};
+use ztmesh::Error;
+
+/// `OUTPUT.partial` beside `OUTPUT` (`out.ztm` → `out.ztm.partial`): the name an output is
+/// written under until it is complete.
+pub fn partial_path(output: &Path) -> PathBuf {
+    let mut name = output.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".partial");
+    output.with_file_name(name)
+}
+
+pub fn read(path: &Path) -> ztmesh::Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// Writes `bytes` to `path` by way of [`partial_path`] and a rename, so that `path` holds its
+/// old contents or the new ones, never a part: `truncate s.ztm -o s.ztm` on a full disk must
+/// not lose the stream it is cutting.
+pub fn write(path: &Path, bytes: &[u8]) -> ztmesh::Result<()> {
+    let tmp = partial_path(path);
+    // Errors name the output asked for: the temporary name is ours, not the user's.
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| Error::io(path, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
 
 /// A flag value that must be a positive, finite number (a PSNR peak, a frame rate): 0, a
 /// negative value, NaN or infinity would make every figure computed from it meaningless.

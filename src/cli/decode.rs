@@ -1,0 +1,227 @@
+//! `ztmesh decode`: a stream's frames to mesh files, from a file (frames in parallel) or from
+//! standard input as the stream arrives.
+
+use super::read;
+use clap::Args;
+use std::path::{Path, PathBuf};
+use ztmesh::bitstream::FrameParts;
+use ztmesh::codec::sequence;
+use ztmesh::container::{self, DemuxedFrame, Demuxer, SequenceInfo};
+use ztmesh::io::frames;
+use ztmesh::{DecodeOptions, Error, Result, mesh};
+
+#[derive(Args)]
+pub struct DecodeArgs {
+    /// A .ztm or GLB stream, or a bare frame; `-` reads a .ztm stream from standard input,
+    /// writing each frame as it arrives.
+    input: PathBuf,
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Decode only the first K passes.
+    #[arg(long)]
+    passes: Option<u32>,
+    /// Output the level-J mesh (J ≤ the stream's levels).
+    #[arg(long)]
+    level: Option<u8>,
+}
+
+/// Runs `decode`.
+pub fn run(a: DecodeArgs) -> Result<()> {
+    let DecodeArgs { input, output, passes, level } = a;
+    if input == Path::new("-") {
+        return decode_stream(std::io::stdin().lock(), &output, &DecodeOptions { max_passes: passes, level });
+    }
+    let (seq, frames, stream_issues) = frames_of(&input)?;
+    // A level the stream does not have is the command's mistake, not the frames': said
+    // once, before anything is decoded (each frame would otherwise "not decode").
+    if let (Some(j), Some(seq)) = (level, &seq)
+        && j > seq.levels
+    {
+        return Err(Error::Config(format!(
+            "--level {j}: {} has {} subdivision levels (0..={})",
+            input.display(),
+            seq.levels,
+            seq.levels
+        )));
+    }
+    if frames.len() > 1 && !frames::is_pattern(&output) {
+        return Err(Error::Config(format!(
+            "{} holds {} frames: give an output pattern such as out_%04d.ply",
+            input.display(),
+            frames.len()
+        )));
+    }
+    for issue in &stream_issues {
+        eprintln!("warning: {issue}");
+    }
+    let opts = DecodeOptions { max_passes: passes, level };
+    // Frames are independent: decoded and written on one thread per core, reported in
+    // order. A frame that does not decode is reported and the others are still written;
+    // the command then fails, naming how many. Writing a file that fails stops the run.
+    // A stream in which no frame decodes at all (cut before its first base mesh, say)
+    // fails too: a run that writes nothing is not a success.
+    let (mut result, mut failed, mut written) = (Ok(()), 0usize, 0usize);
+    ztmesh::parallel::run_jobs_in_order(
+        frames.len(),
+        ztmesh::parallel::default_workers(frames.len()),
+        |i| decode_and_write(&frames[i], &opts, &output),
+        |i, r| {
+            for issue in &frames[i].issues {
+                eprintln!("warning: {issue}");
+            }
+            match r {
+                Ok(FrameOutcome::Written(line)) => {
+                    eprintln!("{line}");
+                    written += 1;
+                }
+                Ok(FrameOutcome::Lost) => {}
+                Ok(FrameOutcome::Failed(why)) => {
+                    eprintln!("error: {why}");
+                    failed += 1;
+                }
+                Err(e) => {
+                    result = Err(e);
+                    return std::ops::ControlFlow::Break(());
+                }
+            }
+            std::ops::ControlFlow::Continue(())
+        },
+    );
+    result?;
+    if failed > 0 {
+        return Err(Error::Decode(format!(
+            "{}: {failed} of {} frames did not decode (the others were written)",
+            input.display(),
+            frames.len()
+        )));
+    }
+    if written == 0 {
+        return Err(Error::Decode(match frames.len() {
+            0 => format!("{}: the stream holds no frame", input.display()),
+            1 => format!(
+                "{}: its one frame cannot be decoded (it lost its base mesh or header: see the warnings)",
+                input.display()
+            ),
+            n => format!(
+                "{}: none of its {n} frames can be decoded (each lost its base mesh or header: see the warnings)",
+                input.display()
+            ),
+        }));
+    }
+    Ok(())
+}
+
+/// `decode - -o OUT`: a `.ztm` stream read from standard input as it arrives, such as a relay's
+/// live stream piped in (`curl -N …/live | ztmesh decode - -o live_%06d.ply`). Each frame is
+/// decoded and written as soon as its frame-end chunk is in, one at a time, so memory is one
+/// frame's whatever the stream's length, and a live stream is followed until it ends. The rules
+/// are `decode`'s: a frame that does not decode is reported and the rest are still written, and
+/// the command fails if any did not, or if none could be.
+fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -> Result<()> {
+    let stdin_error = |e: Error| match e {
+        Error::Decode(m) => {
+            Error::Decode(format!("standard input: {m} (GLB and bare frames are read from files only)"))
+        }
+        e => e,
+    };
+    let mut demux = container::ztm::ZtmDemuxer::new(src);
+    let (mut frames, mut written, mut failed) = (0usize, 0usize, 0usize);
+    while let Some(f) = demux.next_frame().map_err(stdin_error)? {
+        // The sequence header comes first, so it is known by the first frame (unless lost).
+        if frames == 0
+            && let (Some(j), Some(seq)) = (opts.level, demux.sequence())
+            && j > seq.levels
+        {
+            return Err(Error::Config(format!(
+                "--level {j}: the stream has {} subdivision levels (0..={})",
+                seq.levels, seq.levels
+            )));
+        }
+        frames += 1;
+        if frames > 1 && !frames::is_pattern(output) {
+            return Err(Error::Config(
+                "standard input holds more than one frame: give an output pattern such as out_%04d.ply".into(),
+            ));
+        }
+        for issue in &f.issues {
+            eprintln!("warning: {issue}");
+        }
+        match decode_and_write(&f, opts, output)? {
+            FrameOutcome::Written(line) => {
+                eprintln!("{line}");
+                written += 1;
+            }
+            FrameOutcome::Lost => {}
+            FrameOutcome::Failed(why) => {
+                eprintln!("error: {why}");
+                failed += 1;
+            }
+        }
+    }
+    for issue in demux.stream_issues() {
+        eprintln!("warning: {issue}");
+    }
+    if failed > 0 {
+        return Err(Error::Decode(format!(
+            "standard input: {failed} of {frames} frames did not decode (the others were written)"
+        )));
+    }
+    if written == 0 {
+        return Err(Error::Decode(match frames {
+            0 => "standard input: the stream holds no frame".into(),
+            n => format!("standard input: none of its {n} frames can be decoded (see the warnings)"),
+        }));
+    }
+    Ok(())
+}
+
+/// What `decode` did with one frame: wrote it (the report line), found nothing to decode (its
+/// header or base was lost; its issues say why), or could not decode it.
+enum FrameOutcome {
+    Written(String),
+    Lost,
+    Failed(String),
+}
+
+/// A stream on disk: a container (.ztm or ztmesh GLB), or one bare frame bitstream.
+/// Decodes one demuxed frame and writes it to `output` (a pattern is filled in with its index).
+/// Only a write that fails is an `Err`; a frame that does not decode is an outcome.
+fn decode_and_write(f: &DemuxedFrame, opts: &DecodeOptions, output: &Path) -> Result<FrameOutcome> {
+    let dec = match sequence::decode_demuxed(f, opts) {
+        Ok(Some(dec)) => dec,
+        Ok(None) => return Ok(FrameOutcome::Lost),
+        Err(e) => return Ok(FrameOutcome::Failed(format!("frame {}: {e}", f.index))),
+    };
+    let path = frames::format_pattern(output, f.index)?;
+    mesh::save(&dec.mesh, &path)?;
+    Ok(FrameOutcome::Written(format!(
+        "{}: frame {}, {} of {} passes -> {} vertices, {} faces",
+        path.display(),
+        f.index,
+        dec.passes,
+        dec.total_passes,
+        dec.mesh.positions.len(),
+        dec.mesh.faces.len()
+    )))
+}
+
+pub fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
+    let bytes = read(input)?;
+    if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
+        let parts = FrameParts::split(&bytes)?;
+        let n = parts.passes.len() as u32;
+        let f = DemuxedFrame {
+            index: 0,
+            parts: Some(parts),
+            declared_passes: Some(n),
+            issues: Vec::new(),
+            rate: None,
+            checked: false,
+        };
+        return Ok((None, vec![f], Vec::new()));
+    }
+    container::read_all(bytes).map_err(|e| match e {
+        Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
+        e => e,
+    })
+}
