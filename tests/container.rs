@@ -146,6 +146,31 @@ fn corrupted_pass_is_reported_its_frame_keeps_earlier_passes_and_decoding_resume
     assert_eq!(v.frames[0].passes as usize, frames[0].passes.len());
 }
 
+/// A stream cut inside a chunk reports that once, as the cut, and not the rest of the chunk's
+/// bytes as damage as well (it used to add "no sync marker; N bytes skipped" for them).
+#[test]
+fn a_stream_cut_inside_a_chunk_reports_the_cut_once() {
+    let frames = generated_frames(3);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let lay = layout(&bytes);
+    // Inside a pass chunk whose kept part holds an A5 byte after its sync (where damage would
+    // resume): its last 10 bytes are missing.
+    let k = (1..lay.len())
+        .filter(|&k| lay[k].1 == ChunkType::Pass && lay[k].0 - lay[k - 1].0 > 20)
+        .find(|&k| bytes[lay[k - 1].0 + 4..lay[k].0 - 10].contains(&chunk::SYNC[0]))
+        .expect("a pass chunk with an A5 byte in it");
+    let (start, end) = (lay[k - 1].0, lay[k].0);
+    let cut = end - 10;
+    let mut d = ZtmDemuxer::new(Cursor::new(bytes[..cut].to_vec()));
+    let mut issues = Vec::new();
+    while let Some(f) = d.next_frame().unwrap() {
+        issues.extend(f.issues);
+    }
+    issues.extend(d.stream_issues().iter().cloned());
+    assert_eq!(issues.len(), 1, "{issues:?}");
+    assert_eq!(issues[0], format!("stream ends inside a chunk: {} bytes of an incomplete chunk ignored", cut - start));
+}
+
 #[test]
 fn damaged_header_loses_only_its_frame() {
     let frames = generated_frames(3);

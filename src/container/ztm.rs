@@ -476,8 +476,14 @@ impl<R: Read> ZtmDemuxer<R> {
             }
             Parsed::Incomplete => {
                 self.end_skip();
+                // Up to the next whole sync pattern: a chunk can start nowhere else, so resuming
+                // at every A5 byte of the cut chunk's payload (as damage does, §11.5) would find
+                // nothing and only report the rest of it a second time, as damage.
                 let rest = self.buf.len() - self.pos;
-                let skip = self.buf[self.pos + 1..].iter().position(|&b| b == chunk::SYNC[0]).map_or(rest, |p| p + 1);
+                let skip = self.buf[self.pos + 1..]
+                    .windows(chunk::SYNC.len())
+                    .position(|w| w == chunk::SYNC)
+                    .map_or(rest, |p| p + 1);
                 self.note(format!("stream ends inside a chunk: {skip} bytes of an incomplete chunk ignored"));
                 (skip, None)
             }
