@@ -77,7 +77,11 @@ enum Command {
         fps: Option<f64>,
     },
     /// Check every CRC and report, per frame, what decodes. Exits non-zero on any damage.
-    Verify { input: PathBuf },
+    Verify {
+        /// A .ztm or GLB stream; `-` reads a .ztm stream from standard input, reporting each
+        /// frame as it arrives.
+        input: PathBuf,
+    },
     /// Write one frame's quantized coefficients, parent edges and base faces as NumPy .npz.
     DumpCoeffs {
         /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front end).
@@ -496,37 +500,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 )));
             }
         }
-        Command::Verify { input } => {
-            let bytes = read(&input)?;
-            // Named as `frames_of` names the file for the other commands.
-            let v = sequence::verify(bytes).map_err(|e| match e {
-                Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
-                e => e,
-            })?;
-            for f in &v.frames {
-                let status = if f.decodes { "decodes" } else { "DOES NOT DECODE" };
-                let total = f.total_passes.map_or("?".to_string(), |t| t.to_string());
-                out!("frame {}: {status}, {} of {total} passes, {} bytes", f.index, f.passes, f.bytes);
-                for i in &f.issues {
-                    out!("  {i}");
-                }
-            }
-            for i in &v.stream_issues {
-                out!("stream: {i}");
-            }
-            let bad = v.frames.iter().filter(|f| !f.issues.is_empty() || !f.decodes).count();
-            out!("{} frames, {bad} with damage, {} stream issues", v.frames.len(), v.stream_issues.len());
-            let unchecked = v.frames.iter().filter(|f| !f.checked).count();
-            if unchecked > 0 {
-                // Not a clean bill of health: there was nothing to check those bytes against.
-                out!(
-                    "note: {unchecked} frames carry no CRCs (a GLB from before version 2 of its extension, spec §12): only damage that stops a frame decoding is found in them"
-                );
-            }
-            if !v.is_clean() {
-                return Err(Error::Decode(format!("{}: damaged", input.display())));
-            }
-        }
+        Command::Verify { input } => cli::verify::run(input)?,
         Command::DumpCoeffs { input, output, index: frame, codec } => {
             let is_stream = ContainerFormat::from_path(&input).is_some()
                 || read(&input)?.starts_with(&ztmesh::bitstream::header::MAGIC);

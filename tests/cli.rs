@@ -501,3 +501,55 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
     assert!(!d.join("lv_0.ply").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `verify -` checks a `.ztm` stream on standard input frame by frame as it arrives (a relay's
+/// live stream can be watched): the first frame's line comes out while the rest has not been
+/// sent, and damage fails the command as `verify FILE` does.
+#[test]
+fn verify_from_standard_input_reports_each_frame_as_it_arrives() {
+    use std::io::{BufRead, Write};
+    use std::process::{Command, Stdio};
+    let d = blob_stream("cli_verify_stdin", 3);
+    let bytes = std::fs::read(d.join("s.ztm")).unwrap();
+    let lay = ztmesh::container::ztm::chunk_layout(&bytes);
+    let first_end = lay.iter().find(|c| c.kind == ztmesh::container::chunk::ChunkType::FrameEnd).unwrap().end;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["verify", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout).lines() {
+            let _ = tx.send(line.unwrap());
+        }
+    });
+    stdin.write_all(&bytes[..first_end]).unwrap();
+    stdin.flush().unwrap();
+    let line = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("no line while the stream was open");
+    assert!(line.starts_with("frame 0: decodes"), "{line}");
+    stdin.write_all(&bytes[first_end..]).unwrap();
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+    reader.join().unwrap();
+    let rest: Vec<String> = rx.try_iter().collect();
+    assert_eq!(rest.last().map(String::as_str), Some("3 frames, 0 with damage, 0 stream issues"), "{rest:?}");
+    // A flipped bit in the last frame's chunks: reported, and the command fails.
+    let mut bad = bytes.clone();
+    let at = lay[lay.len() - 3].end - 6;
+    bad[at] ^= 0x10;
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["verify", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    c.stdin.take().unwrap().write_all(&bad).unwrap();
+    let o = c.wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success() && log.contains("3 frames, 1 with damage"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}

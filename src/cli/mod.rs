@@ -27,6 +27,7 @@ pub mod decode;
 pub mod eval;
 pub mod memory;
 pub mod serve;
+pub mod verify;
 
 use std::path::{Path, PathBuf};
 use ztmesh::Error;

@@ -110,11 +110,40 @@ pub struct Verification {
 impl Verification {
     /// No CRC failure, no lost chunk, every frame decodes with every pass it declared.
     pub fn is_clean(&self) -> bool {
-        self.stream_issues.is_empty()
-            && self
-                .frames
-                .iter()
-                .all(|f| f.issues.is_empty() && f.decodes && f.declared_passes.is_none_or(|d| d == f.passes))
+        self.stream_issues.is_empty() && self.frames.iter().all(FrameCheck::is_clean)
+    }
+}
+
+impl FrameCheck {
+    /// No issue, and the frame decodes with every pass it declared.
+    pub fn is_clean(&self) -> bool {
+        self.issues.is_empty() && self.decodes && self.declared_passes.is_none_or(|d| d == self.passes)
+    }
+}
+
+/// Checks one demuxed frame as [`verify`] does (its chunk issues, then a decode of all its
+/// passes); `extra` issues are added to its own (a GLB's preview damage).
+pub fn check_frame(f: &DemuxedFrame, extra: impl IntoIterator<Item = String>) -> FrameCheck {
+    let mut issues = f.issues.clone();
+    issues.extend(extra);
+    let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
+    let (passes, total_passes, decodes) = match decode_demuxed(f, &DecodeOptions::default()) {
+        Ok(Some(d)) => (d.passes, Some(d.total_passes), true),
+        Ok(None) => (0, None, false),
+        Err(e) => {
+            issues.push(format!("frame {}: {e}", f.index));
+            (0, None, false)
+        }
+    };
+    FrameCheck {
+        index: f.index,
+        passes,
+        total_passes,
+        declared_passes: f.declared_passes,
+        bytes,
+        decodes,
+        issues,
+        checked: f.checked,
     }
 }
 
@@ -138,29 +167,8 @@ pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
     };
     let (sequence, frames, stream_issues) = container::read_all(bytes)?;
     let mut out = Vec::with_capacity(frames.len());
-    let check = |f: &DemuxedFrame| {
-        let mut issues = f.issues.clone();
-        issues.extend(previews.iter().filter(|(i, _)| *i == f.index).map(|(_, what)| what.clone()));
-        let bytes = f.parts.as_ref().map_or(0, |p| truncate::frame_bytes(f.index, p, p.passes.len()));
-        let (passes, total_passes, decodes) = match decode_demuxed(f, &DecodeOptions::default()) {
-            Ok(Some(d)) => (d.passes, Some(d.total_passes), true),
-            Ok(None) => (0, None, false),
-            Err(e) => {
-                issues.push(format!("frame {}: {e}", f.index));
-                (0, None, false)
-            }
-        };
-        FrameCheck {
-            index: f.index,
-            passes,
-            total_passes,
-            declared_passes: f.declared_passes,
-            bytes,
-            decodes,
-            issues,
-            checked: f.checked,
-        }
-    };
+    let check =
+        |f: &DemuxedFrame| check_frame(f, previews.iter().filter(|(i, _)| *i == f.index).map(|(_, what)| what.clone()));
     crate::parallel::run_jobs_in_order(
         frames.len(),
         crate::parallel::default_workers(frames.len()),
