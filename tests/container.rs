@@ -171,6 +171,31 @@ fn a_stream_cut_inside_a_chunk_reports_the_cut_once() {
     assert_eq!(issues[0], format!("stream ends inside a chunk: {} bytes of an incomplete chunk ignored", cut - start));
 }
 
+/// A demuxer with a frame limit keeps each frame's passes while they fit and drops the rest, as
+/// a lost pass is dropped, reporting it; the frame decodes with the passes it kept.
+#[test]
+fn a_frame_limit_drops_the_passes_past_it() {
+    let frames = generated_frames(2);
+    let bytes = mux(&frames, ContainerFormat::Ztm);
+    let f = &frames[1];
+    // Room for the header, the base mesh and the first two passes.
+    let limit = f.header.len() + f.base.len() + f.passes[0].len() + f.passes[1].len();
+    assert!(f.passes.len() > 3);
+    let mut d = ZtmDemuxer::new(Cursor::new(bytes.clone())).with_frame_limit(limit);
+    let mut got = Vec::new();
+    while let Some(fr) = d.next_frame().unwrap() {
+        got.push(fr);
+    }
+    let g = &got[1];
+    assert_eq!(g.parts.as_ref().unwrap().passes.len(), 2, "{:?}", g.issues);
+    assert!(g.issues.iter().any(|i| i.contains("pass 2 would take the frame past")), "{:?}", g.issues);
+    let dec = sequence::decode_demuxed(g, &DecodeOptions::default()).unwrap().unwrap();
+    assert_eq!(dec.passes, 2);
+    // Without a limit nothing is dropped.
+    let (_, all, _) = container::read_all(bytes).unwrap();
+    assert_eq!(all[1].parts.as_ref().unwrap().passes.len(), f.passes.len());
+}
+
 #[test]
 fn damaged_header_loses_only_its_frame() {
     let frames = generated_frames(3);

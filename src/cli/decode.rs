@@ -124,7 +124,7 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
         }
         e => e,
     };
-    let mut demux = container::ztm::ZtmDemuxer::new(src);
+    let mut demux = container::ztm::ZtmDemuxer::new(src).with_frame_limit(super::STREAM_FRAME_LIMIT);
     let (mut frames, mut written, mut failed) = (0usize, 0usize, 0usize);
     while let Some(f) = demux.next_frame().map_err(stdin_error)? {
         // The sequence header comes first, so it is known by the first frame (unless lost).

@@ -23,6 +23,12 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
     std::process::exit(1);
 }
 
+/// The most payload bytes one frame of a stream read from standard input may hold
+/// (`decode -`, `verify -`): the size the daemon takes for a whole input mesh, and far more than
+/// a coded frame needs; without it a hostile stream could make one frame hold about 2 GiB
+/// before its end arrives.
+pub const STREAM_FRAME_LIMIT: usize = 256 << 20;
+
 pub mod decode;
 pub mod eval;
 pub mod memory;

@@ -33,7 +33,7 @@ pub fn run(input: PathBuf) -> Result<()> {
 /// `verify -`: the frames of a `.ztm` stream on standard input, each checked and reported once
 /// its frame-end chunk is in. Only counts are kept, so a live stream can be followed for days.
 fn verify_stream(src: impl std::io::Read) -> Result<()> {
-    let mut demux = ZtmDemuxer::new(src);
+    let mut demux = ZtmDemuxer::new(src).with_frame_limit(super::STREAM_FRAME_LIMIT);
     let mut tally = Tally::default();
     while let Some(f) = demux.next_frame().map_err(|e| match e {
         Error::Decode(m) => Error::Decode(format!("standard input: {m} (GLB is verified from files only)")),

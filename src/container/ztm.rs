@@ -235,6 +235,8 @@ struct Assembly {
     broken: bool,
     issues: Vec<String>,
     rate: Option<RateNote>,
+    /// Payload bytes held: header, base mesh and passes.
+    held: usize,
 }
 
 impl Assembly {
@@ -274,6 +276,8 @@ pub struct ZtmDemuxer<R: Read> {
     /// so far. One issue per damaged stretch, not one per false start: a damaged pass used to
     /// give a "no sync marker" line for every 0xA5 byte in it.
     skipping: Option<(String, usize)>,
+    /// The most payload bytes one frame may hold ([`ZtmDemuxer::with_frame_limit`]).
+    frame_limit: usize,
 }
 
 impl<R: Read> ZtmDemuxer<R> {
@@ -301,7 +305,18 @@ impl<R: Read> ZtmDemuxer<R> {
             ready: VecDeque::new(),
             issues: Vec::new(),
             skipping: None,
+            frame_limit: usize::MAX,
         }
+    }
+
+    /// Holds at most `bytes` of one frame's payloads (header, base mesh and passes): a pass
+    /// that would pass it is dropped with the frame's later passes, as a lost pass is, and
+    /// reported. Without it a frame may hold up to [`MAX_PASS_INDEX`] + 1 passes of
+    /// [`chunk::MAX_PAYLOAD`] bytes each (about 2 GiB), which only a stream read as it arrives
+    /// (standard input, a socket), rather than a file already in memory, needs to bound.
+    pub fn with_frame_limit(mut self, bytes: usize) -> Self {
+        self.frame_limit = bytes;
+        self
     }
 
     fn fill(&mut self) -> Result<()> {
@@ -378,6 +393,7 @@ impl<R: Read> ZtmDemuxer<R> {
                 self.finish_current();
                 self.lost = None;
                 self.current = Some(Assembly {
+                    held: c.payload.len(),
                     index: c.frame,
                     header: c.payload.to_vec(),
                     base: None,
@@ -389,7 +405,10 @@ impl<R: Read> ZtmDemuxer<R> {
                 });
             }
             ChunkType::BaseMesh => match &mut self.current {
-                Some(a) if a.index == c.frame && a.base.is_none() => a.base = Some(c.payload.to_vec()),
+                Some(a) if a.index == c.frame && a.base.is_none() => {
+                    a.held += c.payload.len();
+                    a.base = Some(c.payload.to_vec())
+                }
                 Some(a) if a.index == c.frame => {
                     a.issues.push(format!("frame {}: second base-mesh chunk ignored", c.frame))
                 }
@@ -406,7 +425,14 @@ impl<R: Read> ZtmDemuxer<R> {
                     } else if a.base.is_none() {
                         a.broken = true;
                         a.issues.push(format!("frame {}: pass {} before the base mesh", c.frame, c.pass));
+                    } else if a.held.saturating_add(c.payload.len()) > self.frame_limit {
+                        a.broken = true;
+                        a.issues.push(format!(
+                            "frame {}: pass {} would take the frame past {} bytes; it and later passes dropped",
+                            c.frame, c.pass, self.frame_limit
+                        ));
                     } else if c.pass as usize == a.passes.len() {
+                        a.held += c.payload.len();
                         a.passes.push(c.payload.to_vec());
                     } else {
                         a.broken = true;
