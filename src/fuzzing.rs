@@ -111,5 +111,8 @@ pub fn demux(data: &[u8]) {
         drain(d.as_mut());
     }
     drain(&mut ZtmDemuxer::resume(std::io::Cursor::new(data)));
+    // With a frame limit from the input's length, as `decode -` reads (its passes past the
+    // limit dropped).
+    drain(&mut ZtmDemuxer::new(std::io::Cursor::new(data)).with_frame_limit(data.len() / 2));
     let _ = container::glb::preview_issues(data);
 }
