@@ -73,31 +73,25 @@ pub struct ServeArgs {
 /// there, which overrides the config file, from a default, which does not.
 pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
     let ServeArgs {
-        watch,
-        tcp,
-        stdin,
-        out,
-        listen,
-        segment_frames,
-        segment_seconds,
-        in_flight,
-        queue,
-        settle_ms,
-        relay_buffer,
-        max_clients,
-        max_ingest_connections,
-        max_frame_mib,
-        http_timeout_secs,
-        fps,
+        mut watch,
+        mut tcp,
+        mut stdin,
+        mut out,
+        mut listen,
+        mut segment_frames,
+        mut segment_seconds,
+        mut in_flight,
+        mut queue,
+        mut settle_ms,
+        mut relay_buffer,
+        mut max_clients,
+        mut max_ingest_connections,
+        mut max_frame_mib,
+        mut http_timeout_secs,
+        mut fps,
         config,
-        codec,
+        mut codec,
     } = a;
-    let (mut watch, mut tcp, mut stdin, mut out, mut listen) = (watch, tcp, stdin, out, listen);
-    let (mut segment_frames, mut segment_seconds, mut in_flight, mut queue) =
-        (segment_frames, segment_seconds, in_flight, queue);
-    let (mut settle_ms, mut relay_buffer, mut fps, mut codec) = (settle_ms, relay_buffer, fps, codec);
-    let (mut max_clients, mut max_ingest_connections) = (max_clients, max_ingest_connections);
-    let (mut max_frame_mib, mut http_timeout_secs) = (max_frame_mib, http_timeout_secs);
     if let Some(path) = &config {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
