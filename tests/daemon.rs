@@ -245,7 +245,23 @@ fn serve_codes_every_good_frame_reports_bad_ones_and_relays_budgets() {
             "{name} is reported:\n{log}"
         );
     }
-    for (client, want) in [(one.join().unwrap(), Some(1usize)), (all.join().unwrap(), None)] {
+    let (one, all) = (one.join().unwrap(), all.join().unwrap());
+    // What a viewer piping the live stream into `ztmesh decode -` gets: every frame, at its budget.
+    let dec = out.join("live_dec");
+    std::fs::create_dir_all(&dec).unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["decode", "-", "-o", dec.join("f_%04d.ply").to_str().unwrap()])
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    c.stdin.take().unwrap().write_all(&one).unwrap();
+    let o = c.wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert_eq!(log.lines().filter(|l| l.contains(", 1 of ")).count(), good.len(), "{log}");
+    assert_eq!(std::fs::read_dir(&dec).unwrap().count(), good.len());
+    for (client, want) in [(one, Some(1usize)), (all, None)] {
         let (_, got, issues) = container::read_all(client).unwrap();
         assert!(issues.is_empty());
         assert_eq!(got.len(), good.len(), "a live client sees every frame");
