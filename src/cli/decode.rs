@@ -88,27 +88,7 @@ pub fn run(a: DecodeArgs) -> Result<()> {
         },
     );
     result?;
-    if failed > 0 {
-        return Err(Error::Decode(format!(
-            "{}: {failed} of {} frames did not decode (the others were written)",
-            input.display(),
-            frames.len()
-        )));
-    }
-    if written == 0 {
-        return Err(Error::Decode(match frames.len() {
-            0 => format!("{}: the stream holds no frame", input.display()),
-            1 => format!(
-                "{}: its one frame cannot be decoded (it lost its base mesh or header: see the warnings)",
-                input.display()
-            ),
-            n => format!(
-                "{}: none of its {n} frames can be decoded (each lost its base mesh or header: see the warnings)",
-                input.display()
-            ),
-        }));
-    }
-    Ok(())
+    outcome(&input.display().to_string(), frames.len(), written, failed)
 }
 
 /// `decode - -o OUT`: a `.ztm` stream read from standard input as it arrives, such as a relay's
@@ -161,15 +141,27 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
     for issue in demux.stream_issues() {
         eprintln!("warning: {issue}");
     }
+    outcome("standard input", frames, written, failed)
+}
+
+/// The end of a decode of `source` (a file's name, or standard input): it fails if any frame
+/// did not decode, naming how many (the others were written), or if none could be decoded at
+/// all (cut before its first base mesh, say): a run that writes nothing is not a success.
+fn outcome(source: &str, frames: usize, written: usize, failed: usize) -> Result<()> {
     if failed > 0 {
         return Err(Error::Decode(format!(
-            "standard input: {failed} of {frames} frames did not decode (the others were written)"
+            "{source}: {failed} of {frames} frames did not decode (the others were written)"
         )));
     }
     if written == 0 {
         return Err(Error::Decode(match frames {
-            0 => "standard input: the stream holds no frame".into(),
-            n => format!("standard input: none of its {n} frames can be decoded (see the warnings)"),
+            0 => format!("{source}: the stream holds no frame"),
+            1 => {
+                format!("{source}: its one frame cannot be decoded (it lost its base mesh or header: see the warnings)")
+            }
+            n => format!(
+                "{source}: none of its {n} frames can be decoded (each lost its base mesh or header: see the warnings)"
+            ),
         }));
     }
     Ok(())

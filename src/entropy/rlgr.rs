@@ -9,9 +9,9 @@
 //!   GR(|x| − 1); then `kp −= 6`.
 //! - No-run mode (k = 0): u = 2x (x ≥ 0) or −2x − 1 (x < 0); GR(u); `kp += 3` if u = 0, else
 //!   `kp −= 3`.
-//! - End of input (our convention, spec §9.4, "End convention"): the decoder knows the value count n. A run that
-//!   reaches the end is written as its full-run zeros, then, if r > 0, a 1 and r in k bits, with
-//!   no sign and no GR part. The decoder stops as soon as it has n values.
+//! - End of input (our convention, spec §9.4, "End convention"): the decoder knows the value
+//!   count n. A run that reaches the end is written as its full-run zeros, then, if r > 0, a 1
+//!   and r in k bits, with no sign and no GR part. The decoder stops as soon as it has n values.
 //!
 //! This work is based on: H. S. Malvar, "Adaptive Run-Length/Golomb-Rice Encoding of Quantized
 //! Generalized Gaussian Sources with Unknown Statistics", DCC 2006.
