@@ -481,22 +481,11 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
         assert!(!m.faces.is_empty());
     }
     // Several frames need a pattern; something that is not a .ztm stream is named as such.
-    let pipe = |input: &[u8], args: &[&str]| {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
-            .args(args)
-            .stdin(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let _ = c.stdin.take().unwrap().write_all(input);
-        let o = c.wait_with_output().unwrap();
-        (o.status.success(), String::from_utf8_lossy(&o.stderr).to_string())
-    };
-    let (ok, log) = pipe(&bytes, &["decode", "-", "-o", &p("one.ply")]);
+    let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("one.ply")], &bytes);
     assert!(!ok && log.contains("more than one frame") && log.contains("pattern"), "{log}");
-    let (ok, log) = pipe(b"garbage", &["decode", "-", "-o", &p("g.ply")]);
+    let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("g.ply")], b"garbage");
     assert!(!ok && log.contains("standard input") && log.contains("signature"), "{log}");
-    let (ok, log) = pipe(&bytes, &["decode", "-", "-o", &p("lv_%d.ply"), "--level", "3"]);
+    let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("lv_%d.ply"), "--level", "3"], &bytes);
     assert!(!ok && log.contains("--level 3") && log.contains("2 subdivision levels"), "{log}");
     assert!(!d.join("lv_0.ply").exists());
     let _ = std::fs::remove_dir_all(&d);
@@ -541,15 +530,7 @@ fn verify_from_standard_input_reports_each_frame_as_it_arrives() {
     let mut bad = bytes.clone();
     let at = lay[lay.len() - 3].end - 6;
     bad[at] ^= 0x10;
-    let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
-        .args(["verify", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    c.stdin.take().unwrap().write_all(&bad).unwrap();
-    let o = c.wait_with_output().unwrap();
-    let log = String::from_utf8_lossy(&o.stdout);
-    assert!(!o.status.success() && log.contains("3 frames, 1 with damage"), "{log}");
+    let (ok, log) = common::ztmesh_with_stdin(&["verify", "-"], &bad);
+    assert!(!ok && log.contains("3 frames, 1 with damage"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -249,16 +249,8 @@ fn serve_codes_every_good_frame_reports_bad_ones_and_relays_budgets() {
     // What a viewer piping the live stream into `ztmesh decode -` gets: every frame, at its budget.
     let dec = out.join("live_dec");
     std::fs::create_dir_all(&dec).unwrap();
-    let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
-        .args(["decode", "-", "-o", dec.join("f_%04d.ply").to_str().unwrap()])
-        .stdin(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    c.stdin.take().unwrap().write_all(&one).unwrap();
-    let o = c.wait_with_output().unwrap();
-    let log = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{log}");
+    let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", dec.join("f_%04d.ply").to_str().unwrap()], &one);
+    assert!(ok, "{log}");
     assert_eq!(log.lines().filter(|l| l.contains(", 1 of ")).count(), good.len(), "{log}");
     assert_eq!(std::fs::read_dir(&dec).unwrap().count(), good.len());
     for (client, want) in [(one, Some(1usize)), (all, None)] {

@@ -32,6 +32,29 @@ pub fn anchors() -> Option<PathBuf> {
     shared_data().map(|d| d.join("../anchors/vdmc-tm-v4"))
 }
 
+/// [`ztmesh`] with `input` on its standard input, written from a second thread so that a
+/// child busy writing its output never waits on us (an input it stops reading is fine).
+#[cfg(feature = "cli")]
+pub fn ztmesh_with_stdin(args: &[&str], input: &[u8]) -> (bool, String) {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run ztmesh");
+    let mut stdin = c.stdin.take().expect("piped stdin");
+    let input = input.to_vec();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(&input);
+    });
+    let out = c.wait_with_output().expect("run ztmesh");
+    writer.join().expect("stdin writer");
+    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
 /// Runs the `ztmesh` binary: (exit status success, stdout then stderr). The binary is built with
 /// the `cli` feature (a default one); the suites that call this require it in Cargo.toml.
 #[cfg(feature = "cli")]
