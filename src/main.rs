@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use ztmesh::codec::{info, sequence};
-use ztmesh::container::truncate::{self, Budget};
+use ztmesh::container::truncate::{self, Budget, BudgetRequest};
 use ztmesh::container::{ContainerFormat, RateNote, RateTarget};
 use ztmesh::io::frames;
 use ztmesh::metrics;
@@ -71,9 +71,10 @@ enum Command {
         #[arg(long, conflicts_with = "kbps")]
         bytes_per_frame: Option<u64>,
         /// Keep what fits R kbit/s at --fps frames per second.
-        #[arg(long, requires = "fps", value_parser = cli::non_negative_finite)]
+        #[arg(long, value_parser = cli::non_negative_finite)]
         kbps: Option<f64>,
-        #[arg(long, value_parser = cli::positive_finite)]
+        /// The frame rate for --kbps (default: the one the stream's sequence header records).
+        #[arg(long, requires = "kbps", value_parser = cli::positive_finite)]
         fps: Option<f64>,
     },
     /// Check every CRC and report, per frame, what decodes. Exits non-zero on any damage.
@@ -402,17 +403,13 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             }
         }
         Command::Truncate { input, output, passes, bytes_per_frame, kbps, fps } => {
-            let budget = match (passes, bytes_per_frame, kbps, fps) {
-                (Some(k), _, _, _) => Budget::Passes(k),
-                (_, Some(b), _, _) => Budget::BytesPerFrame(b),
-                (_, _, Some(r), Some(f)) => Budget::from_rate(r, f),
-                _ => {
-                    return Err(Error::Config(
-                        "truncate needs --passes, --bytes-per-frame, or --kbps with --fps > 0".into(),
-                    ));
-                }
+            let request = match (passes, bytes_per_frame, kbps) {
+                (Some(k), _, _) => BudgetRequest::Budget(Budget::Passes(k)),
+                (_, Some(b), _) => BudgetRequest::Budget(Budget::BytesPerFrame(b)),
+                (_, _, Some(kbps)) => BudgetRequest::Rate { kbps, fps },
+                _ => return Err(Error::Config("truncate needs --passes, --bytes-per-frame or --kbps".into())),
             };
-            let (bytes, report) = sequence::truncate_container(read(&input)?, budget, output_format(&output)?)?;
+            let (bytes, report) = sequence::truncate_container(read(&input)?, request, output_format(&output)?)?;
             write(&output, &bytes)?;
             for (index, kept, sections, had, b) in &report.frames {
                 let sub = if *sections > 0 {
@@ -427,7 +424,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
             }
             // A frame's header and base mesh are kept whatever the budget: say where that alone
             // was more than asked for, rather than let the sizes above be the only sign.
-            if let Budget::BytesPerFrame(limit) = budget {
+            if let Some(Budget::BytesPerFrame(limit)) = report.budget {
                 let over: Vec<String> = report.frames.iter().filter(|f| f.4 > limit).map(|f| f.0.to_string()).collect();
                 if !over.is_empty() {
                     eprintln!(

@@ -7,6 +7,39 @@ use common::ztmesh;
 use std::path::Path;
 use ztmesh::mesh::{self, synth};
 
+/// `truncate --kbps R` without `--fps` cuts at the frame rate the stream records (its
+/// sequence header; `encode --fps`), and `--fps` still overrides it: each gives the bytes of
+/// the per-frame byte budget that rate comes to.
+#[test]
+fn truncate_at_a_bit_rate_takes_the_streams_frame_rate() {
+    let d = common::fresh_dir("cli-kbps");
+    std::fs::create_dir_all(d.join("in")).unwrap();
+    for i in 0..2u32 {
+        mesh::save(&synth::remeshed_blob(3, i), &d.join(format!("in/f_{i}.ply"))).unwrap();
+    }
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (ok, log) = ztmesh(&["encode", &p("in"), "-o", &p("s.ztm"), "--levels", "2", "--fps", "10"]);
+    assert!(ok, "{log}");
+    let frame = std::fs::metadata(p("s.ztm")).unwrap().len() / 2;
+    // A budget of about half a frame: 1/2 frame at 10 frames/s, 1/4 at 20.
+    let kbps = (frame * 8 * 10 / 2 / 1000).to_string();
+    let bytes_at = |fps: u64| (kbps.parse::<u64>().unwrap() * 1000 / 8 / fps).to_string();
+    let cut = |name: &str, args: &[&str]| {
+        let out = p(name);
+        let (ok, log) = ztmesh(&[&["truncate", &p("s.ztm"), "-o", &out][..], args].concat());
+        assert!(ok, "{args:?}: {log}");
+        std::fs::read(out).unwrap()
+    };
+    let at_stream = cut("r.ztm", &["--kbps", &kbps]);
+    assert_eq!(at_stream, cut("b10.ztm", &["--bytes-per-frame", &bytes_at(10)]));
+    let at_20 = cut("r20.ztm", &["--kbps", &kbps, "--fps", "20"]);
+    assert_eq!(at_20, cut("b20.ztm", &["--bytes-per-frame", &bytes_at(20)]));
+    assert!(at_20.len() < at_stream.len(), "twice the frame rate, half the bytes a frame");
+    // --fps alone is no budget.
+    let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("x.ztm"), "--fps", "20"]);
+    assert!(!ok && log.contains("--kbps"), "{log}");
+}
+
 #[test]
 fn sequence_encode_verify_truncate_decode() {
     let d = common::fresh_dir("cli");

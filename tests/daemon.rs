@@ -892,14 +892,19 @@ fn live_clients_beyond_the_limit_are_refused() {
     let (watch, out) = dirs("clients");
     let (mut d, mut s) = start_tcp(&watch, &out, &["--max-clients", "2"]);
     let addr = d.addr.clone();
-    let live = |addr: &str| {
+    let live_at = |addr: &str, path: &str| {
         let mut c = TcpStream::connect(addr).unwrap();
-        write!(c, "GET /live HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+        write!(c, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
         let mut head = [0u8; 12];
         c.read_exact(&mut head).unwrap();
         (c, String::from_utf8_lossy(&head).to_string())
     };
-    let (first, h1) = live(&addr);
+    let live = |addr: &str| live_at(addr, "/live");
+    // A bit rate alone is at the stream's frame rate (`--fps`, 30 by default); a frame rate of
+    // 0 is refused, and takes no slot.
+    let (_, h0) = live_at(&addr, "/live?kbps=800&fps=0");
+    assert!(h0.ends_with("400"), "{h0}");
+    let (first, h1) = live_at(&addr, "/live?kbps=800");
     let (_second, h2) = live(&addr);
     assert!(h1.ends_with("200") && h2.ends_with("200"), "{h1} {h2}");
     let (_, h3) = live(&addr);

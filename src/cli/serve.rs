@@ -59,6 +59,8 @@ pub struct ServeArgs {
     /// it is closed.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
     http_timeout_secs: u64,
+    /// Frame rate recorded in the segments' and the live stream's sequence header (1..=1000);
+    /// a live client's `kbps=R` with no `fps` goes by it.
     #[arg(long, default_value_t = 30)]
     fps: u32,
     /// A TOML file with any of these settings (same names, `-` or `_`); flags given on the

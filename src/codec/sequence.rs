@@ -189,21 +189,26 @@ pub struct TruncateReport {
     pub frames: Vec<(u32, usize, usize, usize, u64)>,
     /// Frames that could not be carried over (lost header or base), with the reasons.
     pub lost: Vec<String>,
+    /// The budget applied: a bit rate given without a frame rate is at the stream's.
+    pub budget: Option<truncate::Budget>,
 }
 
-/// Drops passes per frame to fit `budget`, without re-encoding; writes `format`.
+/// Drops passes per frame to fit `budget`, without re-encoding; writes `format`. A bit rate
+/// with no frame rate is at the one the stream's sequence header records (a
+/// [`crate::Error::Config`] when it records none).
 ///
 /// Frames whose header or base mesh is lost are left out and listed in
 /// [`TruncateReport::lost`]; when that leaves no frame at all, though the input had some,
 /// this is an [`crate::Error::Decode`] naming why, not an empty stream.
 pub fn truncate_container(
     bytes: Vec<u8>,
-    budget: truncate::Budget,
+    budget: impl Into<truncate::BudgetRequest>,
     format: ContainerFormat,
 ) -> Result<(Vec<u8>, TruncateReport)> {
     let (seq, frames, _) = container::read_all(bytes)?;
     let seq = seq.unwrap_or_default();
-    let mut report = TruncateReport::default();
+    let budget = budget.into().resolve(seq.frame_rate()).map_err(|e| crate::Error::Config(format!("truncate: {e}")))?;
+    let mut report = TruncateReport { budget: Some(budget), ..Default::default() };
     let out = SharedBuf::default();
     let mut mux = format.muxer(out.clone(), &seq)?;
     for f in frames {

@@ -36,6 +36,13 @@ pub struct SequenceInfo {
     pub qp: Vec<u8>,
 }
 
+impl SequenceInfo {
+    /// The frame rate in frames per second; `None` when the stream records none.
+    pub fn frame_rate(&self) -> Option<f64> {
+        (self.fps_num > 0 && self.fps_den > 0).then(|| self.fps_num as f64 / self.fps_den as f64)
+    }
+}
+
 /// What rate control was asked for a frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RateTarget {

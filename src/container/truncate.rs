@@ -22,6 +22,40 @@ impl Budget {
     }
 }
 
+/// A budget as a user asks for it: a bit rate may leave the frame rate to the stream, whose
+/// sequence header records the rate it was captured at (§11.4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BudgetRequest {
+    Budget(Budget),
+    /// `kbps` kbit/s at `fps` frames per second, or at the stream's frame rate where `None`.
+    Rate {
+        kbps: f64,
+        fps: Option<f64>,
+    },
+}
+
+impl From<Budget> for BudgetRequest {
+    fn from(b: Budget) -> Self {
+        BudgetRequest::Budget(b)
+    }
+}
+
+impl BudgetRequest {
+    /// The budget, for a stream whose frame rate is `stream_fps`; an error where a bit rate
+    /// has no positive frame rate to go with.
+    pub fn resolve(self, stream_fps: Option<f64>) -> Result<Budget, String> {
+        match self {
+            BudgetRequest::Budget(b) => Ok(b),
+            BudgetRequest::Rate { kbps, fps: Some(f) } if f > 0.0 && f.is_finite() => Ok(Budget::from_rate(kbps, f)),
+            BudgetRequest::Rate { fps: Some(f), .. } => Err(format!("a bit rate needs a frame rate above 0, not {f}")),
+            BudgetRequest::Rate { kbps, fps: None } => match stream_fps.filter(|f| *f > 0.0 && f.is_finite()) {
+                Some(f) => Ok(Budget::from_rate(kbps, f)),
+                None => Err("the stream records no frame rate: give one with the bit rate".into()),
+            },
+        }
+    }
+}
+
 /// Container bytes of a frame with its first `k` passes.
 pub fn frame_bytes(index: u32, parts: &FrameParts, k: usize) -> u64 {
     let mut n = chunk::encoded_len(index, 0, parts.header.len()) + chunk::encoded_len(index, 0, parts.base.len());
@@ -86,5 +120,22 @@ pub fn cut_to_budget(index: u32, parts: &FrameParts, budget: Budget) -> Cut {
             Cut { parts: out, passes: k, sections: i + 1 }
         }
         None => whole,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verify_a_bit_rate_takes_the_given_or_the_streams_frame_rate() {
+        let rate = |fps| BudgetRequest::Rate { kbps: 800.0, fps };
+        assert_eq!(rate(Some(10.0)).resolve(Some(25.0)), Ok(Budget::BytesPerFrame(10_000)));
+        assert_eq!(rate(None).resolve(Some(25.0)), Ok(Budget::BytesPerFrame(4_000)));
+        assert!(rate(None).resolve(None).unwrap_err().contains("no frame rate"));
+        assert!(rate(None).resolve(Some(0.0)).is_err());
+        assert!(rate(Some(0.0)).resolve(Some(25.0)).is_err());
+        assert!(rate(Some(f64::NAN)).resolve(Some(25.0)).is_err());
+        assert_eq!(BudgetRequest::from(Budget::Passes(2)).resolve(None), Ok(Budget::Passes(2)));
     }
 }

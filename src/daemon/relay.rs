@@ -6,6 +6,7 @@
 //! | `GET /live?passes=K` | the live `.ztm` stream, each frame cut to K passes |
 //! | `GET /live?bytes=B` | each frame cut to the whole passes that fit B bytes |
 //! | `GET /live?kbps=R&fps=F` | each frame cut to what fits R kbit/s at F frames/s |
+//! | `GET /live?kbps=R` | the same at the stream's frame rate (`serve --fps`) |
 //! | `GET /live` | every pass |
 //! | `GET /segments` | the closed segments, one name per line |
 //! | `GET /segments/NAME` | a closed segment, with `Range: bytes=…` support |
@@ -36,7 +37,7 @@ use super::stats::Stats;
 use super::{ACCEPT_RETRY, AcceptFailures, LiveFrame};
 use crate::container::SequenceInfo;
 use crate::container::chunk::{self, ChunkType, SIGNATURE};
-use crate::container::truncate::{self, Budget};
+use crate::container::truncate::{self, Budget, BudgetRequest};
 use crate::container::ztm::{ZtmMuxer, sequence_payload};
 use axum::Router;
 use axum::body::Body;
@@ -320,10 +321,11 @@ pub async fn serve(listener: LimitedListener, relay: RelayState, stop: watch::Re
 }
 
 /// A client's budget from its query string: one of `passes=K` (a whole number, or `all`),
-/// `bytes=B` (a whole number) and `kbps=R&fps=F`. Two budgets at once, a key given twice or an
-/// `fps` with no `kbps` is refused rather than read one way silently (`passes=1&bytes=100`
-/// used to mean `passes=1`, and `passes=2.5` meant 2).
-pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
+/// `bytes=B` (a whole number) and `kbps=R`, with `fps=F` or else at `stream_fps`, the live
+/// stream's frame rate. Two budgets at once, a key given twice or an `fps` with no `kbps` is
+/// refused rather than read one way silently (`passes=1&bytes=100` used to mean `passes=1`,
+/// and `passes=2.5` meant 2).
+pub fn parse_budget(query: Option<&str>, stream_fps: Option<f64>) -> Result<Option<Budget>, String> {
     let mut passes = None;
     let mut bytes = None;
     let (mut kbps, mut fps) = (None, None);
@@ -347,7 +349,7 @@ pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
         }
     }
     if [passes.is_some() || all, bytes.is_some(), kbps.is_some()].iter().filter(|&&b| b).count() > 1 {
-        return Err("give one budget: passes, bytes, or kbps with fps".into());
+        return Err("give one budget: passes, bytes, or kbps (with fps)".into());
     }
     if fps.is_some() && kbps.is_none() {
         return Err("fps goes with kbps".into());
@@ -355,7 +357,7 @@ pub fn parse_budget(query: Option<&str>) -> Result<Option<Budget>, String> {
     Ok(match (passes, bytes, kbps) {
         (Some(k), _, _) => Some(Budget::Passes(k)),
         (_, Some(b), _) => Some(Budget::BytesPerFrame(b)),
-        (_, _, Some(r)) => Some(Budget::from_rate(r, fps.filter(|f| *f > 0.0).ok_or("kbps needs fps > 0")?)),
+        (_, _, Some(kbps)) => Some(BudgetRequest::Rate { kbps, fps }.resolve(stream_fps)?),
         _ => None,
     })
 }
@@ -378,7 +380,7 @@ impl Drop for ClientGuard {
 }
 
 async fn live(State(app): State<AppState>, ConnectInfo(connection): ConnectInfo<LiveConnection>, uri: Uri) -> Response {
-    let budget = match parse_budget(uri.query()) {
+    let budget = match parse_budget(uri.query(), app.relay.seq.frame_rate()) {
         Ok(b) => b,
         Err(e) => return (StatusCode::BAD_REQUEST, e).into_response(),
     };
@@ -551,21 +553,25 @@ mod tests {
 
     #[test]
     fn verify_budgets() {
-        assert_eq!(parse_budget(Some("passes=1")), Ok(Some(Budget::Passes(1))));
-        assert_eq!(parse_budget(Some("passes=all")), Ok(None));
-        assert_eq!(parse_budget(None), Ok(None));
-        assert_eq!(parse_budget(Some("bytes=5000")), Ok(Some(Budget::BytesPerFrame(5000))));
-        assert_eq!(parse_budget(Some("kbps=800&fps=10")), Ok(Some(Budget::BytesPerFrame(10000))));
-        assert!(parse_budget(Some("kbps=800")).is_err());
-        assert!(parse_budget(Some("bogus=1")).is_err());
+        let parse = |q: Option<&str>| parse_budget(q, Some(30.0));
+        assert_eq!(parse(Some("passes=1")), Ok(Some(Budget::Passes(1))));
+        assert_eq!(parse(Some("passes=all")), Ok(None));
+        assert_eq!(parse(None), Ok(None));
+        assert_eq!(parse(Some("bytes=5000")), Ok(Some(Budget::BytesPerFrame(5000))));
+        assert_eq!(parse(Some("kbps=800&fps=10")), Ok(Some(Budget::BytesPerFrame(10000))));
+        // A bit rate alone is at the stream's frame rate: 800 kbit/s at 20 frames/s.
+        assert_eq!(parse_budget(Some("kbps=800"), Some(20.0)), Ok(Some(Budget::BytesPerFrame(5000))));
+        assert!(parse_budget(Some("kbps=800"), None).unwrap_err().contains("no frame rate"));
+        assert!(parse(Some("kbps=800&fps=0")).unwrap_err().contains("frame rate above 0"));
+        assert!(parse(Some("bogus=1")).is_err());
         // One budget, each key once, whole numbers where a count is asked for.
         for q in
             ["passes=1&bytes=100", "passes=all&kbps=8&fps=1", "bytes=1&kbps=8&fps=1", "passes=1&passes=2", "fps=30"]
         {
-            assert!(parse_budget(Some(q)).is_err(), "{q}");
+            assert!(parse(Some(q)).is_err(), "{q}");
         }
         for q in ["passes=2.5", "bytes=1e3", "passes=-1", "bytes="] {
-            assert!(parse_budget(Some(q)).unwrap_err().starts_with("bad value"), "{q}");
+            assert!(parse(Some(q)).unwrap_err().starts_with("bad value"), "{q}");
         }
     }
 
@@ -611,7 +617,7 @@ mod tests {
         /// Any query string: a budget or an error naming the parameter, never a panic.
         #[test]
         fn any_query_gives_a_budget_or_an_error(q in "[a-z=&0-9.eE+-]{0,40}|\\PC{0,40}") {
-            if let Err(e) = parse_budget(Some(&q)) {
+            if let Err(e) = parse_budget(Some(&q), Some(30.0)) {
                 proptest::prop_assert!(!e.is_empty());
             }
         }
