@@ -22,6 +22,16 @@
 //! reaches (66.1 against 65.9 ms for the 75,782 points: the sphere around a point reaches
 //! several leaves anyway, and in a BVH, unlike a grid, no box's region is its own).
 //!
+//! Also measured and not kept (twenty-eighth session): for a normal displacement, the line
+//! first (to `NORMAL_REACH` times the hint's distance, which bounds the closest distance from
+//! above), then only a test that no triangle lies within the hit's distance over
+//! `NORMAL_REACH`, where the closest-point query searches the larger ball of the closest
+//! distance. The same vectors for all 75,782 points of a basketball_player frame, and the test
+//! let 99% of the hits through, but 85.6–88.5 ms against 62.8–64.5 ms for
+//! [`Bvh::closest_and_line`] (seven alternating runs): the line query without the closest
+//! query's box distances of the home cell, over a longer segment, costs more than the
+//! closest-point query it saves.
+//!
 //! This work is based on: C. Ericson, *Real-Time Collision Detection*, §5.1.5 (closest point on
 //! a triangle, Voronoi-region tests).
 
