@@ -476,7 +476,9 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
     // The same stream, with the offset where the first frame's chunks end.
     let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
-    let mut mux = container::ztm::ZtmMuxer::new(Vec::new(), &seq.unwrap(), false).unwrap();
+    let seq_info = seq.unwrap();
+    assert_eq!(seq_info.frame_count, 3);
+    let mut mux = container::ztm::ZtmMuxer::new(Vec::new(), &seq_info, false).unwrap();
     let mut first_end = 0;
     for f in &frames {
         mux.write_frame(f.index, f.parts.as_ref().unwrap()).unwrap();
@@ -513,9 +515,22 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
         let m = mesh::load(&d.join(format!("live_{i:02}.ply"))).unwrap();
         assert!(!m.faces.is_empty());
     }
-    // Several frames need a pattern; something that is not a .ztm stream is named as such.
+    // Several frames need a pattern: refused before any is written where the sequence header
+    // gives the count, at the second frame where it does not (a live stream); something that
+    // is not a .ztm stream is named as such.
     let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("one.ply")], &bytes);
+    assert!(!ok && log.contains("holds 3 frames") && log.contains("pattern"), "{log}");
+    assert!(!d.join("one.ply").exists(), "a frame was written before the refusal");
+    let mut live_seq = seq_info.clone();
+    live_seq.frame_count = 0;
+    let mut live = container::ztm::ZtmMuxer::new(Vec::new(), &live_seq, false).unwrap();
+    for f in &frames {
+        live.write_frame(f.index, f.parts.as_ref().unwrap()).unwrap();
+    }
+    live.finish().unwrap();
+    let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("one.ply")], &live.into_inner());
     assert!(!ok && log.contains("more than one frame") && log.contains("pattern"), "{log}");
+    assert!(d.join("one.ply").exists(), "the live stream's first frame is written");
     let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("g.ply")], b"garbage");
     assert!(!ok && log.contains("standard input") && log.contains("signature"), "{log}");
     let (ok, log) = common::ztmesh_with_stdin(&["decode", "-", "-o", &p("lv_%d.ply"), "--level", "3"], &bytes);

@@ -109,13 +109,22 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
     while let Some(f) = demux.next_frame().map_err(stdin_error)? {
         // The sequence header comes first, so it is known by the first frame (unless lost).
         if frames == 0
-            && let (Some(j), Some(seq)) = (opts.level, demux.sequence())
-            && j > seq.levels
+            && let Some(seq) = demux.sequence()
         {
-            return Err(Error::Config(format!(
-                "--level {j}: the stream has {} subdivision levels (0..={})",
-                seq.levels, seq.levels
-            )));
+            if let Some(j) = opts.level.filter(|&j| j > seq.levels) {
+                return Err(Error::Config(format!(
+                    "--level {j}: the stream has {} subdivision levels (0..={})",
+                    seq.levels, seq.levels
+                )));
+            }
+            // A stream that says how many frames it holds is refused before any is written,
+            // as a file is; a live one (count 0, unknown) only at its second frame.
+            if seq.frame_count > 1 && !frames::is_pattern(output) {
+                return Err(Error::Config(format!(
+                    "standard input holds {} frames: give an output pattern such as out_%04d.ply",
+                    seq.frame_count
+                )));
+            }
         }
         frames += 1;
         if frames > 1 && !frames::is_pattern(output) {
