@@ -29,12 +29,16 @@ fn start_with_fd_limit(watch: &Path, out: &Path, extra: &[&str], nofile: u32) ->
     launch(Command::new("sh").args(["-c", &script, env!("CARGO_BIN_EXE_ztmesh")]).args(serve_args(watch, out, extra)))
 }
 
+/// The daemon's flags: the tests' defaults (4 frames a segment unless `extra` says), then `extra`.
 fn serve_args(watch: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
     let mut args: Vec<String> = ["serve", "--watch", watch.to_str().unwrap(), "--out", out.to_str().unwrap()]
         .into_iter()
-        .chain(["--listen", "127.0.0.1:0", "--levels", "2", "--settle-ms", "150", "--segment-frames", "4"])
+        .chain(["--listen", "127.0.0.1:0", "--levels", "2", "--settle-ms", "150"])
         .map(String::from)
         .collect();
+    if !extra.contains(&"--segment-frames") {
+        args.extend(["--segment-frames".to_string(), "4".to_string()]);
+    }
     args.extend(extra.iter().map(|a| a.to_string()));
     args
 }
@@ -885,6 +889,39 @@ fn segments_are_served_whole_and_by_range() {
     sigterm(&mut d);
 }
 
+/// `--segment-frames 1 --keep-segments 2`: after each close the oldest finished segments go,
+/// an earlier run's first, until two are left; a crash's `.partial` file is not touched; the
+/// metrics count the deletions and the bytes left, and `/segments` lists what is left.
+#[test]
+fn old_segments_are_deleted_beyond_keep_segments() {
+    let (watch, out) = dirs("keep");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("segment_000000.ztm"), b"an earlier run's segment").unwrap();
+    std::fs::write(out.join(".segment_000001.ztm.partial"), b"a crash's leftover").unwrap();
+    let (mut d, mut s) = start_tcp(&watch, &out, &["--segment-frames", "1", "--keep-segments", "2"]);
+    for i in 0..4u32 {
+        send_frame(&mut s, &ztmesh::mesh::synth::remeshed_blob(2, i));
+    }
+    let addr = d.addr.clone();
+    wait_for("four segments", Duration::from_secs(60), || metric(&addr, "segments_written_total") == 4);
+    assert_eq!(metric(&addr, "segments_deleted_total"), 3);
+    let mut left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains("segment_"))
+        .collect();
+    left.sort();
+    assert_eq!(left, [".segment_000001.ztm.partial", "segment_000004.ztm", "segment_000005.ztm"]);
+    let bytes: u64 = left[1..].iter().map(|n| std::fs::metadata(out.join(n)).unwrap().len()).sum();
+    assert_eq!(metric(&addr, "segment_bytes"), bytes);
+    let (_, _, list) = http_raw(&addr, "/segments", "");
+    assert_eq!(String::from_utf8(list).unwrap(), "segment_000004.ztm\nsegment_000005.ztm");
+    drop(s);
+    sigterm(&mut d);
+    // Nothing was open at the drain, so nothing more was closed or deleted.
+    assert!(out.join("segment_000004.ztm").exists() && out.join("segment_000005.ztm").exists());
+}
+
 /// `--max-clients 2`: a third live client is answered 503 and counted; once a client leaves
 /// (noticed at the next frame it would have been sent), a new one is served again.
 #[test]
@@ -1201,6 +1238,8 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--max-ingest-connections", "0"),
         ("--max-frame-mib", "0"),
         ("--max-frame-mib", "5000"),
+        ("--keep-segments", "0"),
+        ("--keep-mib", "0"),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
             .args([
@@ -1269,4 +1308,15 @@ fn config_file_is_read_and_flags_override_it() {
     let o =
         Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("frame_threads"), "{o:?}");
+    // The retention keys are read (0 is refused by name, as the flag is).
+    for key in ["keep-segments", "keep_mib"] {
+        std::fs::write(&cfg, format!("{key} = 0\nout = {out:?}\nwatch = {watch:?}\nlisten = \"127.0.0.1:0\"\n"))
+            .unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+            .args(["serve", "--config", cfg.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&key.replace('_', "-")) && err.contains("outside"), "{key}: {err}");
+    }
 }

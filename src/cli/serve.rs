@@ -8,6 +8,8 @@ use ztmesh::{Error, Result};
 
 /// The longest `--segment-seconds` accepted (about 115 days).
 const MAX_SEGMENT_SECONDS: f64 = 1e7;
+/// The largest `--keep-mib` (1 PiB): MiB to bytes must not overflow.
+const MAX_KEEP_MIB: u64 = 1 << 30;
 
 #[derive(Args)]
 pub struct ServeArgs {
@@ -32,6 +34,14 @@ pub struct ServeArgs {
     /// Close a segment after this many seconds.
     #[arg(long)]
     segment_seconds: Option<f64>,
+    /// Keep only the newest N closed segments in --out (an earlier run's count too), deleting
+    /// the oldest after each close (default: keep all).
+    #[arg(long)]
+    keep_segments: Option<u32>,
+    /// Keep at most this many MiB of closed segments in --out, deleting the oldest after each
+    /// close; the newest is kept whatever its size (default: no limit).
+    #[arg(long)]
+    keep_mib: Option<u64>,
     /// Frames in flight per CPU stage (default: the number of cores).
     #[arg(long)]
     in_flight: Option<usize>,
@@ -82,6 +92,8 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
         mut listen,
         mut segment_frames,
         mut segment_seconds,
+        mut keep_segments,
+        mut keep_mib,
         mut in_flight,
         mut queue,
         mut settle_ms,
@@ -116,6 +128,8 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
                 "listen" => listen = s()?.parse().map_err(|_| bad(&k, v))?,
                 "segment_frames" => segment_frames = n()? as u32,
                 "segment_seconds" => segment_seconds = Some(f()?),
+                "keep_segments" => keep_segments = Some(n()?.min(u32::MAX as i64) as u32),
+                "keep_mib" => keep_mib = Some(n()? as u64),
                 "in_flight" => in_flight = Some(n()? as usize),
                 "queue" => queue = n()? as usize,
                 "settle_ms" => settle_ms = n()? as u64,
@@ -197,6 +211,12 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
             return Err(Error::Config(format!("serve: segment-seconds {t} is outside (0, {MAX_SEGMENT_SECONDS}]")));
         }
     };
+    if let Some(mib) = keep_mib
+        && !(1..=MAX_KEEP_MIB).contains(&mib)
+    {
+        return Err(Error::Config(format!("serve: keep-mib {mib} is outside [1, {MAX_KEEP_MIB}]")));
+    }
+    cfg.segments.keep = ztmesh::daemon::Retention { segments: keep_segments, bytes: keep_mib.map(|m| m << 20) };
     cfg.in_flight = in_flight.unwrap_or(cfg.in_flight);
     cfg.queue = queue;
     cfg.settle = std::time::Duration::from_millis(settle_ms);
@@ -220,11 +240,15 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
     rt.shutdown_background();
     let report = report?;
     eprintln!(
-        "ztmesh serve: {} frames in, {} coded, {} failed, {} segments",
+        "ztmesh serve: {} frames in, {} coded, {} failed, {} segments{}",
         report.frames_in,
         report.frames_coded,
         report.frames_failed,
-        report.segments.len()
+        report.segments_closed,
+        match report.segments_deleted {
+            0 => String::new(),
+            n => format!(" ({n} old ones deleted under --keep-segments / --keep-mib)"),
+        }
     );
     Ok(())
 }

@@ -32,7 +32,8 @@ use crate::codec::sequence::sequence_info;
 use crate::error::{Error, Result};
 use crate::{EncoderConfig, mesh};
 use ingest::RawFrame;
-use segment::{SegmentPolicy, SegmentWriter};
+use segment::SegmentWriter;
+pub use segment::{Retention, SegmentPolicy};
 use stats::Stats;
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -89,7 +90,7 @@ impl ServeConfig {
             tcp_ingest: None,
             stdin: false,
             out_dir,
-            segments: SegmentPolicy { frames: 300, max_age: None },
+            segments: SegmentPolicy { frames: 300, max_age: None, keep: Retention::default() },
             listen,
             encoder: EncoderConfig::default(),
             in_flight: std::thread::available_parallelism().map_or(2, |n| n.get()),
@@ -124,6 +125,12 @@ impl ServeConfig {
         check("max-ingest-connections", self.max_ingest_connections, 4096)?;
         check("max-frame-bytes", self.max_frame_bytes as usize, ingest::MAX_FRAME_BYTES as usize)?;
         check("segment-frames", self.segments.frames as usize, 1 << 24)?;
+        if let Some(n) = self.segments.keep.segments {
+            check("keep-segments", n as usize, u32::MAX as usize)?;
+        }
+        if self.segments.keep.bytes == Some(0) {
+            return Err(Error::Config("serve: keep-bytes 0 is outside [1, inf)".into()));
+        }
         check("fps", self.fps as usize, 1000)?;
         if !(Duration::from_secs(1)..=Duration::from_secs(3600)).contains(&self.http_timeout) {
             return Err(Error::Config(format!("serve: http-timeout {:?} is outside [1 s, 3600 s]", self.http_timeout)));
@@ -171,7 +178,9 @@ pub struct ServeReport {
     pub frames_in: u64,
     pub frames_coded: u64,
     pub frames_failed: u64,
-    pub segments: Vec<PathBuf>,
+    /// Segments this run closed, and finished ones it deleted under [`Retention`].
+    pub segments_closed: u64,
+    pub segments_deleted: u64,
 }
 
 /// How many frames may be between ingest and the mux at once: enough to keep every CPU stage
@@ -437,7 +446,7 @@ pub async fn run(
             item = zt_rx.recv() => item,
             _ = tokio::time::sleep_until(deadline.unwrap_or_else(Instant::now).into()), if deadline.is_some() => {
                 match tokio::task::block_in_place(|| segments.close_if_old()) {
-                    Ok(_) => stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed),
+                    Ok(_) => stats.segments(&segments),
                     Err(e) => {
                         tracing::error!(error = %e, "segment close failed; stopping");
                         first_error.get_or_insert(e);
@@ -465,7 +474,7 @@ pub async fn run(
                         break;
                     }
                     stats.stage(3, t.elapsed());
-                    stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
+                    stats.segments(&segments);
                     stats.frames_coded.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     stats.latency(meta.arrived.elapsed());
                     tracing::info!(seq = meta.seq, index, name = %meta.name, bytes, passes = parts.passes.len(), "frame coded");
@@ -497,7 +506,7 @@ pub async fn run(
     if let Err(e) = tokio::task::block_in_place(|| segments.close()) {
         first_error.get_or_insert(e);
     }
-    stats.segments_written.store(segments.closed.len() as u64, std::sync::atomic::Ordering::Relaxed);
+    stats.segments(&segments);
     for s in sources {
         let _ = s.await;
     }
@@ -531,6 +540,7 @@ pub async fn run(
         frames_in: load(&stats.frames_in),
         frames_coded: load(&stats.frames_coded),
         frames_failed: load(&stats.frames_failed),
-        segments: segments.closed.clone(),
+        segments_closed: segments.closed(),
+        segments_deleted: segments.deleted(),
     })
 }

@@ -10,6 +10,13 @@
 //! `.partial`, so a restarted daemon neither replaces the segments of an earlier run nor
 //! truncates what a crash left. With a [`Journal`], the watched files whose frames a segment
 //! holds are journaled once it is closed, so a restarted watcher does not take them again.
+//!
+//! **Retention** ([`Retention`]): a daemon beside a capture rig writes a few GB an hour, so it
+//! can keep only the newest closed segments, by count and by bytes. After each close the
+//! oldest finished segments (an earlier run's included) are deleted until both limits hold;
+//! the segment just closed is always kept, and `.partial` files are never touched (a crash's
+//! leftovers are for the operator to look at). A relay client still reading a deleted segment
+//! reads it to its end (the open file outlives its name); `/segments` no longer lists it.
 
 use super::ingest::Receipt;
 use super::journal::{FileId, Journal};
@@ -22,13 +29,31 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// When a segment closes.
+/// When a segment closes, and which closed ones stay on disk.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentPolicy {
     /// Close after this many frames. Default: 300 (10 s at 30 frames/s).
     pub frames: u32,
     /// Close once the segment is this old, if set.
     pub max_age: Option<Duration>,
+    /// Which closed segments are kept. Default: all.
+    pub keep: Retention,
+}
+
+/// How many closed segments stay on disk: the newest ones within both limits (an unset limit
+/// keeps any number). The segment just closed is kept whatever its size.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Retention {
+    /// At most this many finished segments.
+    pub segments: Option<u32>,
+    /// At most this many bytes of finished segments.
+    pub bytes: Option<u64>,
+}
+
+/// A finished segment on disk.
+struct Finished {
+    path: PathBuf,
+    bytes: u64,
 }
 
 struct Open {
@@ -51,18 +76,54 @@ pub struct SegmentWriter {
     next: u32,
     open: Option<Open>,
     journal: Option<Journal>,
-    /// Final paths of the closed segments.
-    pub closed: Vec<PathBuf>,
+    /// The finished segments on disk, oldest first: an earlier run's, then this one's.
+    finished: std::collections::VecDeque<Finished>,
+    finished_bytes: u64,
+    /// Segments this run closed, and finished segments it deleted under [`Retention`].
+    closed: u64,
+    deleted: u64,
 }
 
 impl SegmentWriter {
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let next = first_free_number(dir)?;
+        let (next, finished) = scan(dir)?;
         if next > 0 {
             tracing::info!(dir = %dir.display(), next, "segments of an earlier run found; numbering after them");
         }
-        Ok(SegmentWriter { dir: dir.to_path_buf(), seq, policy, next, open: None, journal: None, closed: Vec::new() })
+        let finished_bytes = finished.iter().map(|f| f.bytes).sum();
+        Ok(SegmentWriter {
+            dir: dir.to_path_buf(),
+            seq,
+            policy,
+            next,
+            open: None,
+            journal: None,
+            finished: finished.into(),
+            finished_bytes,
+            closed: 0,
+            deleted: 0,
+        })
+    }
+
+    /// Segments closed by this writer.
+    pub fn closed(&self) -> u64 {
+        self.closed
+    }
+
+    /// Finished segments deleted under the retention limits.
+    pub fn deleted(&self) -> u64 {
+        self.deleted
+    }
+
+    /// The finished segments on disk (as far as this writer knows), oldest first.
+    pub fn on_disk(&self) -> impl Iterator<Item = &Path> {
+        self.finished.iter().map(|f| f.path.as_path())
+    }
+
+    /// Their bytes, in all.
+    pub fn bytes_on_disk(&self) -> u64 {
+        self.finished_bytes
     }
 
     /// Journals the watched files of the frames written from now on, as their segments close.
@@ -150,7 +211,11 @@ impl SegmentWriter {
         if let Ok(d) = File::open(&self.dir) {
             let _ = d.sync_all();
         }
-        self.closed.push(o.path.clone());
+        self.closed += 1;
+        let bytes = std::fs::metadata(&o.path).map_or(0, |m| m.len());
+        self.finished.push_back(Finished { path: o.path.clone(), bytes });
+        self.finished_bytes += bytes;
+        self.prune();
         self.journal_files(&o.files);
         // Only now is every frame of it safe: its senders may let go of them.
         let name = o.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -158,6 +223,31 @@ impl SegmentWriter {
             r.stored(&name, index);
         }
         Ok(Some(o.path))
+    }
+}
+
+impl SegmentWriter {
+    /// Deletes the oldest finished segments until [`Retention`]'s limits hold, keeping the
+    /// newest. A segment that cannot be deleted is logged and forgotten, not retried: the
+    /// daemon goes on (its disk use is then the operator's to see to).
+    fn prune(&mut self) {
+        let Retention { segments, bytes } = self.policy.keep;
+        while self.finished.len() > 1
+            && (segments.is_some_and(|n| self.finished.len() > n as usize)
+                || bytes.is_some_and(|b| self.finished_bytes > b))
+        {
+            let old = self.finished.pop_front().expect("more than one");
+            self.finished_bytes -= old.bytes;
+            match std::fs::remove_file(&old.path) {
+                Ok(()) => {
+                    self.deleted += 1;
+                    tracing::info!(segment = %old.path.display(), bytes = old.bytes, "segment deleted (retention)");
+                }
+                // Deleted by someone else: it is gone, as it was to be.
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => tracing::warn!(segment = %old.path.display(), error = %e, "old segment not deleted"),
+            }
+        }
     }
 }
 
@@ -172,9 +262,11 @@ fn segment_number(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
-/// One past the highest segment number among the files in `dir` (0 for none).
-fn first_free_number(dir: &Path) -> Result<u32> {
+/// One past the highest segment number among the files in `dir` (0 for none), and the finished
+/// segments there, oldest (lowest number) first.
+fn scan(dir: &Path) -> Result<(u32, Vec<Finished>)> {
     let mut next = 0u32;
+    let mut finished = Vec::new();
     for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let e = e.map_err(|e| Error::io(dir, e))?;
         // Files only: a directory under a segment's name holds no segment (and writing one
@@ -182,19 +274,66 @@ fn first_free_number(dir: &Path) -> Result<u32> {
         if e.file_type().is_ok_and(|t| t.is_dir()) {
             continue;
         }
-        if let Some(n) = e.file_name().to_str().and_then(segment_number) {
+        let Some(name) = e.file_name().to_str().map(str::to_string) else { continue };
+        if let Some(n) = segment_number(&name) {
             next = next.max(
                 n.checked_add(1)
                     .ok_or_else(|| Error::Config(format!("{}: segment numbers exhausted", dir.display())))?,
             );
+            if !name.starts_with('.') {
+                finished.push((n, Finished { path: e.path(), bytes: e.metadata().map_or(0, |m| m.len()) }));
+            }
         }
     }
-    Ok(next)
+    finished.sort_by_key(|f| f.0);
+    Ok((next, finished.into_iter().map(|f| f.1).collect()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn frame(bytes: usize) -> FrameParts {
+        FrameParts { header: vec![1; 16], base: vec![2; bytes], passes: vec![vec![3; 8]] }
+    }
+
+    /// `Retention::bytes`: after each close the oldest finished segments go until the rest fit
+    /// (an earlier run's counts); the newest stays even alone over the limit; `.partial` files
+    /// are left alone, and with no limits nothing is deleted.
+    #[test]
+    fn retention_keeps_the_newest_segments_within_the_byte_limit() {
+        let dir = std::env::temp_dir().join(format!("ztmesh-retention-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("segment_000000.ztm"), vec![0u8; 5000]).unwrap();
+        std::fs::write(dir.join(".segment_000001.ztm.partial"), b"left by a crash").unwrap();
+        let policy = |keep| SegmentPolicy { frames: 1, max_age: None, keep };
+        let names = |w: &SegmentWriter| -> Vec<String> {
+            w.on_disk().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect()
+        };
+        let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy(Retention::default())).unwrap();
+        w.write(0, &frame(1000), None, None).unwrap();
+        assert_eq!(names(&w), ["segment_000000.ztm", "segment_000002.ztm"]);
+        assert_eq!(w.deleted(), 0);
+        let one = std::fs::metadata(dir.join("segment_000002.ztm")).unwrap().len();
+        // Room for two segments of this size, not for the earlier run's 5000 bytes as well.
+        let keep = Retention { segments: None, bytes: Some(2 * one + one / 2) };
+        let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy(keep)).unwrap();
+        w.write(0, &frame(1000), None, None).unwrap();
+        assert_eq!(names(&w), ["segment_000002.ztm", "segment_000003.ztm"]);
+        assert_eq!((w.deleted(), w.bytes_on_disk()), (1, 2 * one));
+        w.write(1, &frame(1000), None, None).unwrap();
+        assert_eq!(names(&w), ["segment_000003.ztm", "segment_000004.ztm"]);
+        // A segment larger than the limit is kept, alone.
+        w.write(2, &frame(20_000), None, None).unwrap();
+        assert_eq!(names(&w), ["segment_000005.ztm"]);
+        assert_eq!(w.deleted(), 4);
+        let mut on_disk: Vec<String> =
+            std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        on_disk.sort();
+        assert_eq!(on_disk, [".segment_000001.ztm.partial", "segment_000005.ztm"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn segment_numbers_are_read_from_both_names_only() {

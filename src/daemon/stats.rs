@@ -15,6 +15,9 @@ pub struct Stats {
     /// Frames a relay client skipped because it fell behind.
     pub frames_dropped: AtomicU64,
     pub segments_written: AtomicU64,
+    /// Finished segments deleted under the retention limits, and the bytes of those on disk.
+    pub segments_deleted: AtomicU64,
+    pub segment_bytes: AtomicU64,
     pub clients: AtomicU64,
     /// Live clients answered 503 because `--max-clients` were connected.
     pub clients_refused: AtomicU64,
@@ -57,6 +60,13 @@ pub fn bucket_bound_us(k: usize) -> f64 {
 }
 
 impl Stats {
+    /// The segment counters, from the writer.
+    pub fn segments(&self, w: &super::segment::SegmentWriter) {
+        self.segments_written.store(w.closed(), Relaxed);
+        self.segments_deleted.store(w.deleted(), Relaxed);
+        self.segment_bytes.store(w.bytes_on_disk(), Relaxed);
+    }
+
     pub fn stage(&self, i: usize, d: std::time::Duration) {
         self.stage_us[i].fetch_add(d.as_micros() as u64, Relaxed);
         self.stage_n[i].fetch_add(1, Relaxed);
@@ -117,6 +127,18 @@ impl Stats {
             "segments_written_total",
             "Segments closed and renamed into place.",
             self.segments_written.load(Relaxed),
+        );
+        counter(
+            &mut s,
+            "segments_deleted_total",
+            "Old segments deleted to keep within --keep-segments and --keep-mib.",
+            self.segments_deleted.load(Relaxed),
+        );
+        gauge(
+            &mut s,
+            "segment_bytes",
+            "Bytes of the finished segments on disk (an earlier run's included).",
+            self.segment_bytes.load(Relaxed),
         );
         counter(&mut s, "relay_bytes_total", "Bytes sent to relay clients.", self.bytes_out.load(Relaxed));
         gauge(&mut s, "relay_clients", "Connected live clients.", self.clients.load(Relaxed));
