@@ -287,6 +287,41 @@ fn sigterm_mid_stream_loses_no_frame_taken() {
     assert_eq!(frames.len(), taken, "every frame taken before SIGTERM is in a closed segment:\n{log}");
 }
 
+/// `--remove-ingested`: a watched file is removed once its frame is in a closed segment, the
+/// last ones at SIGTERM's drain; a malformed file stays (reported, for the operator).
+#[test]
+fn remove_ingested_removes_each_watched_file_once_its_segment_is_closed() {
+    let (watch, out) = dirs("remove");
+    let mut d = start(&watch, &out, &["--segment-frames", "2", "--remove-ingested"]);
+    let addr = d.addr.clone();
+    for i in 0..3u32 {
+        ztmesh::mesh::save(&ztmesh::mesh::synth::remeshed_blob(2, i), &watch.join(format!("f_{i:03}.ply"))).unwrap();
+    }
+    std::fs::write(watch.join("f_003.ply"), b"not a mesh").unwrap();
+    wait_for("three frames and the bad one", Duration::from_secs(60), || {
+        metric(&addr, "frames_coded_total") == 3 && metric(&addr, "frames_failed_total") == 1
+    });
+    // f_000 and f_001 are in the closed segment; f_002 waits in the open one.
+    assert_eq!(metric(&addr, "ingest_files_removed_total"), 2);
+    let left = || {
+        let mut v: Vec<String> =
+            std::fs::read_dir(&watch).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(left(), ["f_002.ply", "f_003.ply"]);
+    sigterm(&mut d);
+    assert_eq!(left(), ["f_003.ply"]);
+    assert_eq!(segment_frames(&out).len(), 3, "every frame is in a segment");
+    // Without a watched directory there is nothing to remove: refused, by name.
+    let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--tcp", "127.0.0.1:0", "--out", out.to_str().unwrap(), "--remove-ingested"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("remove-ingested needs a watched directory"), "{err}");
+}
+
 /// A second SIGTERM while the daemon drains a large frame ends it at once, with status 1 (a
 /// single SIGTERM waits for the frame: the tests above). `/health` is 200 before the first
 /// signal and 503 during the drain.
@@ -1240,6 +1275,7 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--max-frame-mib", "5000"),
         ("--keep-segments", "0"),
         ("--keep-mib", "0"),
+        ("--keep-mib", "2000000000"),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
             .args([

@@ -42,6 +42,10 @@ pub struct ServeArgs {
     /// close; the newest is kept whatever its size (default: no limit).
     #[arg(long)]
     keep_mib: Option<u64>,
+    /// Remove each watched file once its frame is in a closed segment (if unchanged since it
+    /// was taken); malformed files stay.
+    #[arg(long)]
+    remove_ingested: bool,
     /// Frames in flight per CPU stage (default: the number of cores).
     #[arg(long)]
     in_flight: Option<usize>,
@@ -94,6 +98,7 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
         mut segment_seconds,
         mut keep_segments,
         mut keep_mib,
+        mut remove_ingested,
         mut in_flight,
         mut queue,
         mut settle_ms,
@@ -130,6 +135,7 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
                 "segment_seconds" => segment_seconds = Some(f()?),
                 "keep_segments" => keep_segments = Some(n()?.min(u32::MAX as i64) as u32),
                 "keep_mib" => keep_mib = Some(n()? as u64),
+                "remove_ingested" => remove_ingested = v.as_bool().ok_or_else(|| bad(&k, v))?,
                 "in_flight" => in_flight = Some(n()? as usize),
                 "queue" => queue = n()? as usize,
                 "settle_ms" => settle_ms = n()? as u64,
@@ -217,6 +223,7 @@ pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
         return Err(Error::Config(format!("serve: keep-mib {mib} is outside [1, {MAX_KEEP_MIB}]")));
     }
     cfg.segments.keep = ztmesh::daemon::Retention { segments: keep_segments, bytes: keep_mib.map(|m| m << 20) };
+    cfg.remove_ingested = remove_ingested;
     cfg.in_flight = in_flight.unwrap_or(cfg.in_flight);
     cfg.queue = queue;
     cfg.settle = std::time::Duration::from_millis(settle_ms);

@@ -48,6 +48,26 @@ pub struct FileId {
 }
 
 impl FileId {
+    /// Removes the file `dir/name` if it is still the one this identifies (same size and
+    /// modification time): a frame written again under that name since is a new frame, and
+    /// stays. Whether it was removed; a file already gone is not an error.
+    pub fn remove_if_unchanged(&self, dir: &Path) -> std::io::Result<bool> {
+        let path = dir.join(&self.name);
+        let meta = match std::fs::metadata(&path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+            Err(e) => return Err(e),
+        };
+        if !meta.is_file() || meta.len() != self.len || meta.modified()? != self.modified {
+            return Ok(false);
+        }
+        match std::fs::remove_file(&path) {
+            Ok(()) => Ok(true),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
     /// The journal line, or `None` for a name that a line cannot hold (a tab or a newline in
     /// it) or a time before 1970: such a file is never journaled, so after a restart it is
     /// taken again.
@@ -158,6 +178,24 @@ mod tests {
         let (watch, out) = (root.join("watch"), root.join("out"));
         std::fs::create_dir_all(&watch).unwrap();
         (watch, out)
+    }
+
+    /// A file is removed only while it is still the one its `FileId` names: written again
+    /// (another size or time) it stays, and a file already gone is no error.
+    #[test]
+    fn remove_if_unchanged_removes_only_the_file_taken() {
+        let (watch, _) = dirs("remove");
+        let id = |name: &str| id_of(&watch, name);
+        std::fs::write(watch.join("a.ply"), b"frame a").unwrap();
+        let a = id("a.ply");
+        assert!(a.remove_if_unchanged(&watch).unwrap());
+        assert!(!watch.join("a.ply").exists());
+        assert!(!a.remove_if_unchanged(&watch).unwrap(), "already gone");
+        std::fs::write(watch.join("b.ply"), b"frame b").unwrap();
+        let b = id("b.ply");
+        std::fs::write(watch.join("b.ply"), b"frame b, written again").unwrap();
+        assert!(!b.remove_if_unchanged(&watch).unwrap());
+        assert!(watch.join("b.ply").exists());
     }
 
     fn id_of(watch: &Path, name: &str) -> FileId {

@@ -14,7 +14,9 @@
 //! pool, each with [`ServeConfig::in_flight`] frames at once. Frames carry a sequence number
 //! and the mux puts them back in order. A malformed frame is logged with its name and the
 //! reason, counted, and skipped. A TCP sender that asks for receipts ([`ingest::Receipt`]) is
-//! told when each frame is in a closed segment, or why it was rejected. On shutdown (SIGINT or
+//! told when each frame is in a closed segment, or why it was rejected. Closed segments can be
+//! kept to the newest N or M bytes ([`Retention`]), and watched files removed once their frames
+//! are in a closed segment ([`ServeConfig::remove_ingested`]). On shutdown (SIGINT or
 //! SIGTERM in the CLI) ingest stops, the frames in flight drain, the open segment closes, and
 //! [`run`] returns, waiting for no peer: a frame still arriving is dropped (it was never taken)
 //! and relay responses get [`RELAY_SHUTDOWN_GRACE`].
@@ -81,6 +83,10 @@ pub struct ServeConfig {
     pub http_timeout: Duration,
     /// Frame rate recorded in the segments' sequence headers. Default: 30.
     pub fps: u32,
+    /// Remove each watched file once its frame is in a closed segment (if it is unchanged
+    /// since it was taken); malformed ones stay. Default: false (the files are the capture
+    /// system's).
+    pub remove_ingested: bool,
 }
 
 impl ServeConfig {
@@ -102,6 +108,7 @@ impl ServeConfig {
             max_frame_bytes: ingest::MAX_FRAME_BYTES,
             http_timeout: relay::DEFAULT_HTTP_TIMEOUT,
             fps: 30,
+            remove_ingested: false,
         }
     }
 }
@@ -127,6 +134,9 @@ impl ServeConfig {
         check("segment-frames", self.segments.frames as usize, 1 << 24)?;
         if let Some(n) = self.segments.keep.segments {
             check("keep-segments", n as usize, u32::MAX as usize)?;
+        }
+        if self.remove_ingested && self.watch.is_none() {
+            return Err(Error::Config("serve: remove-ingested needs a watched directory (--watch)".into()));
         }
         if self.segments.keep.bytes == Some(0) {
             return Err(Error::Config("serve: keep-bytes 0 is outside [1, inf)".into()));
@@ -434,6 +444,9 @@ pub async fn run(
     let mut segments = SegmentWriter::new(&cfg.out_dir, seq_info, cfg.segments)?;
     if let Some(j) = journal {
         segments = segments.with_journal(j);
+    }
+    if let (true, Some(dir)) = (cfg.remove_ingested, &cfg.watch) {
+        segments = segments.with_removal(dir);
     }
     let mut pending: BTreeMap<u64, Item<(FrameParts, usize)>> = BTreeMap::new();
     let mut next = 0u64;

@@ -76,6 +76,10 @@ pub struct SegmentWriter {
     next: u32,
     open: Option<Open>,
     journal: Option<Journal>,
+    /// The watched directory whose frame files are removed once their segment is closed
+    /// (`serve --remove-ingested`), and how many were.
+    remove_from: Option<PathBuf>,
+    removed: u64,
     /// The finished segments on disk, oldest first: an earlier run's, then this one's.
     finished: std::collections::VecDeque<Finished>,
     finished_bytes: u64,
@@ -99,11 +103,25 @@ impl SegmentWriter {
             next,
             open: None,
             journal: None,
+            remove_from: None,
+            removed: 0,
             finished: finished.into(),
             finished_bytes,
             closed: 0,
             deleted: 0,
         })
+    }
+
+    /// Removes the watched files (in `dir`) of the frames written from now on once their
+    /// segment is closed, each only if it is unchanged since it was taken.
+    pub fn with_removal(mut self, dir: &Path) -> Self {
+        self.remove_from = Some(dir.to_path_buf());
+        self
+    }
+
+    /// Watched files removed (see [`SegmentWriter::with_removal`]).
+    pub fn removed(&self) -> u64 {
+        self.removed
     }
 
     /// Segments closed by this writer.
@@ -217,6 +235,7 @@ impl SegmentWriter {
         self.finished_bytes += bytes;
         self.prune();
         self.journal_files(&o.files);
+        self.remove_ingested(&o.files);
         // Only now is every frame of it safe: its senders may let go of them.
         let name = o.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         for (r, index) in o.receipts {
@@ -227,6 +246,19 @@ impl SegmentWriter {
 }
 
 impl SegmentWriter {
+    /// With [`SegmentWriter::with_removal`], removes the watched files of a closed segment's
+    /// frames: their frames are durable now. One that cannot be removed is logged and left.
+    fn remove_ingested(&mut self, files: &[FileId]) {
+        let Some(dir) = &self.remove_from else { return };
+        for f in files {
+            match f.remove_if_unchanged(dir) {
+                Ok(true) => self.removed += 1,
+                Ok(false) => tracing::debug!(file = %f.name, "ingested file changed or gone since taken; not removed"),
+                Err(e) => tracing::warn!(file = %f.name, error = %e, "ingested file not removed"),
+            }
+        }
+    }
+
     /// Deletes the oldest finished segments until [`Retention`]'s limits hold, keeping the
     /// newest. A segment that cannot be deleted is logged and forgotten, not retried: the
     /// daemon goes on (its disk use is then the operator's to see to).

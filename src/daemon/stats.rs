@@ -18,6 +18,8 @@ pub struct Stats {
     /// Finished segments deleted under the retention limits, and the bytes of those on disk.
     pub segments_deleted: AtomicU64,
     pub segment_bytes: AtomicU64,
+    /// Watched files removed once their frames were in closed segments (`--remove-ingested`).
+    pub ingest_files_removed: AtomicU64,
     pub clients: AtomicU64,
     /// Live clients answered 503 because `--max-clients` were connected.
     pub clients_refused: AtomicU64,
@@ -65,6 +67,7 @@ impl Stats {
         self.segments_written.store(w.closed(), Relaxed);
         self.segments_deleted.store(w.deleted(), Relaxed);
         self.segment_bytes.store(w.bytes_on_disk(), Relaxed);
+        self.ingest_files_removed.store(w.removed(), Relaxed);
     }
 
     pub fn stage(&self, i: usize, d: std::time::Duration) {
@@ -133,6 +136,12 @@ impl Stats {
             "segments_deleted_total",
             "Old segments deleted to keep within --keep-segments and --keep-mib.",
             self.segments_deleted.load(Relaxed),
+        );
+        counter(
+            &mut s,
+            "ingest_files_removed_total",
+            "Watched files removed once their frames were in closed segments (--remove-ingested).",
+            self.ingest_files_removed.load(Relaxed),
         );
         gauge(
             &mut s,
