@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use ztmesh::codec::{info, sequence};
-use ztmesh::container::truncate::{self, Budget, BudgetRequest};
+use ztmesh::container::truncate;
 use ztmesh::container::{ContainerFormat, RateNote, RateTarget};
 use ztmesh::io::frames;
 use ztmesh::metrics;
@@ -60,23 +60,7 @@ enum Command {
         json: bool,
     },
     /// Drop passes per frame without re-encoding.
-    Truncate {
-        input: PathBuf,
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Keep at most K passes per frame.
-        #[arg(long, conflicts_with_all = ["bytes_per_frame", "kbps"])]
-        passes: Option<u32>,
-        /// Keep at most B container bytes per frame (header and base mesh always stay).
-        #[arg(long, conflicts_with = "kbps")]
-        bytes_per_frame: Option<u64>,
-        /// Keep what fits R kbit/s at --fps frames per second.
-        #[arg(long, value_parser = cli::non_negative_finite)]
-        kbps: Option<f64>,
-        /// The frame rate for --kbps (default: the one the stream's sequence header records).
-        #[arg(long, requires = "kbps", value_parser = cli::positive_finite)]
-        fps: Option<f64>,
-    },
+    Truncate(cli::truncate::TruncateArgs),
     /// Check every CRC and report, per frame, what decodes. Exits non-zero on any damage.
     Verify {
         /// A .ztm or GLB stream; `-` reads a .ztm stream from standard input, reporting each
@@ -402,41 +386,7 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
                 print_info(&v);
             }
         }
-        Command::Truncate { input, output, passes, bytes_per_frame, kbps, fps } => {
-            let request = match (passes, bytes_per_frame, kbps) {
-                (Some(k), _, _) => BudgetRequest::Budget(Budget::Passes(k)),
-                (_, Some(b), _) => BudgetRequest::Budget(Budget::BytesPerFrame(b)),
-                (_, _, Some(kbps)) => BudgetRequest::Rate { kbps, fps },
-                _ => return Err(Error::Config("truncate needs --passes, --bytes-per-frame or --kbps".into())),
-            };
-            let (bytes, report) = sequence::truncate_container(read(&input)?, request, output_format(&output)?)?;
-            write(&output, &bytes)?;
-            for (index, kept, sections, had, b) in &report.frames {
-                let sub = if *sections > 0 {
-                    format!(" and {sections} sections of pass {}", kept + 1)
-                } else {
-                    String::new()
-                };
-                eprintln!("frame {index}: {kept} of {had} passes{sub}, {b} bytes");
-            }
-            for l in &report.lost {
-                eprintln!("warning: {l}");
-            }
-            // A frame's header and base mesh are kept whatever the budget: say where that alone
-            // was more than asked for, rather than let the sizes above be the only sign.
-            if let Some(Budget::BytesPerFrame(limit)) = report.budget {
-                let over: Vec<String> = report.frames.iter().filter(|f| f.4 > limit).map(|f| f.0.to_string()).collect();
-                if !over.is_empty() {
-                    eprintln!(
-                        "warning: {} of {} frames are over the {limit}-byte budget with no pass: a frame's header and base mesh are always kept (frames {})",
-                        over.len(),
-                        report.frames.len(),
-                        if over.len() > 10 { format!("{}, …", over[..10].join(", ")) } else { over.join(", ") }
-                    );
-                }
-            }
-            eprintln!("{}: {} frames, {} bytes", output.display(), report.frames.len(), bytes.len());
-        }
+        Command::Truncate(a) => cli::truncate::run(a)?,
         Command::Send { addr, input, wait_secs } => {
             use ztmesh::daemon::send::{Outcome, Progress, send_frames};
             let files = frames::expand_inputs(&input)?;

@@ -539,6 +539,89 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `truncate -` cuts a `.ztm` stream from standard input frame by frame as it arrives, and `-o -`
+/// writes standard output: a file cut to a file, to standard output, and standard input cut to
+/// a file give the same bytes; standard input to standard output gives the same frames without
+/// the trailing index (a live stream may never end), and frame 0 comes out before the rest of
+/// the input is sent.
+#[test]
+fn truncate_reads_standard_input_and_writes_standard_output() {
+    use std::io::{Read, Write};
+    use std::process::{Command, Stdio};
+    use ztmesh::container;
+    let d = blob_stream("cli_truncate_pipe", 3);
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let input = std::fs::read(p("s.ztm")).unwrap();
+    let (ok, log) = ztmesh(&["truncate", &p("s.ztm"), "-o", &p("t.ztm"), "--passes", "2"]);
+    assert!(ok, "{log}");
+    let want = std::fs::read(p("t.ztm")).unwrap();
+    let (ok, out, log) = common::ztmesh_piped(&["truncate", &p("s.ztm"), "-o", "-", "--passes", "2"], &[]);
+    assert!(ok && out == want, "file to standard output: {log}");
+    let (ok, _, log) = common::ztmesh_piped(&["truncate", "-", "-o", &p("u.ztm"), "--passes", "2"], &input);
+    assert!(ok && log.contains("frame 2: 2 of"), "{log}");
+    assert!(std::fs::read(p("u.ztm")).unwrap() == want, "standard input to a file");
+    assert!(!d.join("u.ztm.partial").exists());
+    let (ok, out, log) = common::ztmesh_piped(&["truncate", "-", "-o", "-", "--passes", "2"], &input);
+    assert!(ok && log.contains("standard output: 3 frames"), "{log}");
+    let frames = |b: Vec<u8>| container::read_all(b).unwrap().1;
+    assert_eq!(frames(out.clone()), frames(want.clone()));
+    assert!(out.len() < want.len() && want.starts_with(&out), "the same stream, less the index");
+    // Frame 0 is written while the rest of the input is still to come.
+    let (_, all, _) = container::read_all(input.clone()).unwrap();
+    // Where frame 0's chunks end: the stream's first bytes are its signature, sequence header
+    // and frame 0, as a muxer writes them.
+    let head = {
+        let seq = container::read_all(input.clone()).unwrap().0.unwrap();
+        let mut m = container::ztm::ZtmMuxer::new(Vec::new(), &seq, false).unwrap();
+        container::Muxer::write_frame_noted(&mut m, all[0].index, all[0].parts.as_ref().unwrap(), all[0].rate.as_ref())
+            .unwrap();
+        m.into_inner()
+    };
+    let first_end = head.len();
+    assert!(input.starts_with(&head));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["truncate", "-", "-o", "-", "--passes", "1"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let got = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink = got.clone();
+    let reader = std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = stdout.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            sink.lock().unwrap().extend_from_slice(&buf[..n]);
+        }
+    });
+    stdin.write_all(&input[..first_end]).unwrap();
+    stdin.flush().unwrap();
+    let t = std::time::Instant::now();
+    let one_frame = || container::read_all(got.lock().unwrap().clone()).is_ok_and(|r| r.1.len() == 1);
+    while !one_frame() && t.elapsed() < std::time::Duration::from_secs(60) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(one_frame(), "frame 0 was not written while the input was still open");
+    stdin.write_all(&input[first_end..]).unwrap();
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+    reader.join().unwrap();
+    assert_eq!(frames(got.lock().unwrap().clone()).len(), 3);
+    // GLB cannot be written as frames arrive; input that is not a .ztm stream is named as
+    // standard input, and leaves no output behind.
+    let (ok, _, log) = common::ztmesh_piped(&["truncate", "-", "-o", &p("x.glb"), "--passes", "1"], &input);
+    assert!(!ok && log.contains("GLB"), "{log}");
+    let (ok, _, log) = common::ztmesh_piped(&["truncate", "-", "-o", &p("g.ztm"), "--passes", "1"], b"garbage");
+    assert!(!ok && log.contains("standard input") && log.contains("signature"), "{log}");
+    assert!(!d.join("g.ztm").exists() && !d.join("g.ztm.partial").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// `verify -` checks a `.ztm` stream on standard input frame by frame as it arrives (a relay's
 /// live stream can be watched): the first frame's line comes out while the rest has not been
 /// sent, and damage fails the command as `verify FILE` does.

@@ -33,6 +33,7 @@ pub mod decode;
 pub mod eval;
 pub mod memory;
 pub mod serve;
+pub mod truncate;
 pub mod verify;
 
 use std::path::{Path, PathBuf};

@@ -1,7 +1,9 @@
 //! Sequences: frames in, container out, and back; `verify` and `truncate` over containers.
 
 use crate::bitstream::FrameParts;
-use crate::container::{self, ContainerFormat, DemuxedFrame, Muxer, RateNote, RateTarget, SequenceInfo, truncate};
+use crate::container::{
+    self, ContainerFormat, DemuxedFrame, Demuxer, Muxer, RateNote, RateTarget, SequenceInfo, truncate,
+};
 use crate::error::{Result, decode_error};
 use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
 use std::ops::ControlFlow;
@@ -181,12 +183,15 @@ pub fn verify(bytes: Vec<u8>) -> Result<Verification> {
     Ok(Verification { sequence, frames: out, stream_issues })
 }
 
+/// A frame a truncate carried over: (index, whole passes kept, sections kept of the next pass
+/// (a sub-pass cut, 0 for none), passes before, bytes after).
+pub type TruncatedFrame = (u32, usize, usize, usize, u64);
+
 /// What `truncate` did.
 #[derive(Clone, Debug, Default)]
 pub struct TruncateReport {
-    /// Per kept frame: (index, whole passes kept, sections kept of the next pass (a sub-pass
-    /// cut, 0 for none), passes before, bytes after).
-    pub frames: Vec<(u32, usize, usize, usize, u64)>,
+    /// Per kept frame, in stream order.
+    pub frames: Vec<TruncatedFrame>,
     /// Frames that could not be carried over (lost header or base), with the reasons.
     pub lost: Vec<String>,
     /// The budget applied: a bit rate given without a frame rate is at the stream's.
@@ -207,30 +212,139 @@ pub fn truncate_container(
 ) -> Result<(Vec<u8>, TruncateReport)> {
     let (seq, frames, _) = container::read_all(bytes)?;
     let seq = seq.unwrap_or_default();
-    let budget = budget.into().resolve(seq.frame_rate()).map_err(|e| crate::Error::Config(format!("truncate: {e}")))?;
+    let budget = resolve_budget(budget.into(), &seq)?;
     let mut report = TruncateReport { budget: Some(budget), ..Default::default() };
     let out = SharedBuf::default();
     let mut mux = format.muxer(out.clone(), &seq)?;
     for f in frames {
-        let Some(parts) = &f.parts else {
-            report.lost.extend(f.issues);
-            continue;
-        };
-        let cut = truncate::cut_to_budget(f.index, parts, budget);
-        // The rate note says what the encoder chose; it goes along unchanged.
-        mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
-        let bytes = truncate::frame_bytes(f.index, &cut.parts, cut.parts.passes.len());
-        report.frames.push((f.index, cut.passes, cut.sections, parts.passes.len(), bytes));
+        match carry_over(f, budget, mux.as_mut())? {
+            Ok(kept) => report.frames.push(kept),
+            Err(issues) => report.lost.extend(issues),
+        }
     }
     if report.frames.is_empty() && !report.lost.is_empty() {
-        let n = report.lost.len();
-        let shown = report.lost.iter().take(3).cloned().collect::<Vec<_>>().join("; ");
-        let more = if n > 3 { format!("; and {} more", n - 3) } else { String::new() };
-        return decode_error(format!("truncate: no frame of the stream can be carried over ({shown}{more})"));
+        return nothing_carried_over(&report.lost);
     }
     mux.finish()?;
     drop(mux);
     Ok((out.take(), report))
+}
+
+/// The budget for a stream with sequence header `seq`.
+fn resolve_budget(request: truncate::BudgetRequest, seq: &SequenceInfo) -> Result<truncate::Budget> {
+    request.resolve(seq.frame_rate()).map_err(|e| crate::Error::Config(format!("truncate: {e}")))
+}
+
+/// One frame of a truncate: cut to `budget` and written, giving its [`TruncatedFrame`], or,
+/// where its header or base mesh was lost, left out, giving its issues.
+fn carry_over(
+    f: DemuxedFrame,
+    budget: truncate::Budget,
+    mux: &mut dyn Muxer,
+) -> Result<std::result::Result<TruncatedFrame, Vec<String>>> {
+    let Some(parts) = &f.parts else { return Ok(Err(f.issues)) };
+    let cut = truncate::cut_to_budget(f.index, parts, budget);
+    // The rate note says what the encoder chose; it goes along unchanged.
+    mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
+    let bytes = truncate::frame_bytes(f.index, &cut.parts, cut.parts.passes.len());
+    Ok(Ok((f.index, cut.passes, cut.sections, parts.passes.len(), bytes)))
+}
+
+/// The error of a truncate that could carry over none of the stream's frames.
+fn nothing_carried_over<T>(lost: &[String]) -> Result<T> {
+    let n = lost.len();
+    let shown = lost.iter().take(3).cloned().collect::<Vec<_>>().join("; ");
+    let more = if n > 3 { format!("; and {} more", n - 3) } else { String::new() };
+    decode_error(format!("truncate: no frame of the stream can be carried over ({shown}{more})"))
+}
+
+/// What [`truncate_stream`] did, in all (each frame is told to its caller as it goes).
+#[derive(Clone, Debug, Default)]
+pub struct TruncateSummary {
+    /// Frames carried over, and those left out (their header or base mesh was lost).
+    pub frames: usize,
+    pub lost: usize,
+    /// Bytes written.
+    pub bytes: u64,
+    /// The budget applied.
+    pub budget: Option<truncate::Budget>,
+    /// Damage not attributable to any frame (the demuxer's stream issues).
+    pub stream_issues: Vec<String>,
+}
+
+/// What [`truncate_stream`] tells its caller as it goes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TruncateEvent {
+    /// A frame carried over.
+    Frame(TruncatedFrame),
+    /// What was wrong with a frame left out (its header or base mesh was lost).
+    Lost(String),
+}
+
+/// [`truncate_container`] for a `.ztm` stream read as it arrives (standard input, a relay's
+/// live stream): each frame is cut and written to `out` as soon as its frame-end chunk is in,
+/// and told to `each`, so memory is one frame's (at most `frame_limit` bytes of chunks, as
+/// [`container::ztm::ZtmDemuxer::with_frame_limit`]) and a live stream is followed until it
+/// ends. The output is a `.ztm` stream with the input's sequence header; a bit rate without a
+/// frame rate is at that header's; `index` adds the trailing index (§11.6) at the end (it
+/// holds 12 bytes a frame until then: leave it off for a stream that may never end). As for a
+/// whole stream, one in which no frame can be carried over is an error.
+pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
+    src: R,
+    budget: impl Into<truncate::BudgetRequest>,
+    out: W,
+    index: bool,
+    frame_limit: usize,
+    mut each: impl FnMut(TruncateEvent),
+) -> Result<TruncateSummary> {
+    let request = budget.into();
+    // A budget that does not wait for the stream's frame rate is checked before any byte.
+    let mut budget = match request {
+        truncate::BudgetRequest::Rate { fps: None, .. } => None,
+        r => Some(resolve_budget(r, &SequenceInfo::default())?),
+    };
+    let mut demux = container::ztm::ZtmDemuxer::new(src).with_frame_limit(frame_limit);
+    let mut mux: Option<container::ztm::ZtmMuxer<W>> = None;
+    let mut out = Some(out);
+    let mut summary = TruncateSummary::default();
+    let mut lost = Vec::new();
+    loop {
+        let f = demux.next_frame()?;
+        // The sequence header comes first, so it is known by the first frame (or never).
+        if mux.is_none() {
+            let seq = demux.sequence().cloned().unwrap_or_default();
+            if budget.is_none() {
+                budget = Some(resolve_budget(request, &seq)?);
+            }
+            mux = Some(container::ztm::ZtmMuxer::new(out.take().expect("once"), &seq, index)?);
+        }
+        let (Some(f), Some(m), Some(b)) = (f, mux.as_mut(), budget) else { break };
+        match carry_over(f, b, m)? {
+            Ok(kept) => {
+                summary.frames += 1;
+                each(TruncateEvent::Frame(kept));
+            }
+            Err(issues) => {
+                summary.lost += 1;
+                for i in &issues {
+                    each(TruncateEvent::Lost(i.clone()));
+                }
+                // Kept for the error below only while no frame has been carried over.
+                if summary.frames == 0 && lost.len() < 3 {
+                    lost.extend(issues);
+                }
+            }
+        }
+    }
+    summary.stream_issues = demux.stream_issues().to_vec();
+    summary.budget = budget;
+    if summary.frames == 0 && summary.lost > 0 {
+        return nothing_carried_over(&lost);
+    }
+    let mut mux = mux.expect("made at the first frame or the end");
+    mux.finish()?;
+    summary.bytes = mux.position();
+    Ok(summary)
 }
 
 /// A `Write` into a shared buffer, so a boxed muxer's output can be taken back.

@@ -36,6 +36,13 @@ pub fn anchors() -> Option<PathBuf> {
 /// child busy writing its output never waits on us (an input it stops reading is fine).
 #[cfg(feature = "cli")]
 pub fn ztmesh_with_stdin(args: &[&str], input: &[u8]) -> (bool, String) {
+    let (ok, out, err) = ztmesh_piped(args, input);
+    (ok, format!("{}{err}", String::from_utf8_lossy(&out)))
+}
+
+/// [`ztmesh_with_stdin`], with standard output as bytes apart from the standard error text.
+#[cfg(feature = "cli")]
+pub fn ztmesh_piped(args: &[&str], input: &[u8]) -> (bool, Vec<u8>, String) {
     use std::io::Write;
     use std::process::{Command, Stdio};
     let mut c = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
@@ -52,7 +59,7 @@ pub fn ztmesh_with_stdin(args: &[&str], input: &[u8]) -> (bool, String) {
     });
     let out = c.wait_with_output().expect("run ztmesh");
     writer.join().expect("stdin writer");
-    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+    (out.status.success(), out.stdout, String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 /// Runs the `ztmesh` binary: (exit status success, stdout then stderr). The binary is built with
