@@ -50,6 +50,8 @@ enum Command {
     Decode(cli::decode::DecodeArgs),
     /// Print a stream's sequence header, its frames, and one frame's per-pass statistics.
     Info {
+        /// A .ztm or GLB stream, or a bare frame; `-` reads one from standard input (at most
+        /// 1 GiB, as the whole stream is read first).
         input: PathBuf,
         /// The frame whose passes to detail (default: the first); one the stream does not
         /// hold is an error.
@@ -341,7 +343,11 @@ fn run(cli: Cli, matches: Option<clap::ArgMatches>) -> Result<()> {
         }
         Command::Decode(a) => cli::decode::run(a)?,
         Command::Info { input, frame, json } => {
-            let (seq, frames, stream_issues) = frames_of(&input)?;
+            let (seq, frames, stream_issues) = match input == Path::new("-") {
+                true => cli::decode::frames_in(cli::read_stdin()?, "standard input")?,
+                false => frames_of(&input)?,
+            };
+            let input = if input == Path::new("-") { PathBuf::from("standard input") } else { input };
             let list: Vec<serde_json::Value> = frames
                 .iter()
                 .map(|f| {

@@ -539,6 +539,26 @@ fn decode_from_standard_input_writes_each_frame_as_it_arrives() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `info -` reads the stream from standard input: the same report as `info FILE`, text and
+/// JSON, and input that is not a stream is named as standard input.
+#[test]
+fn info_reads_standard_input() {
+    let d = blob_stream("cli_info_stdin", 2);
+    let s = d.join("s.ztm");
+    let bytes = std::fs::read(&s).unwrap();
+    for extra in [&[][..], &["--json"][..], &["--frame", "1"][..]] {
+        let file_args = [&["info", s.to_str().unwrap()][..], extra].concat();
+        let (ok, want) = ztmesh(&file_args);
+        assert!(ok, "{want}");
+        let (ok, got, log) = common::ztmesh_piped(&[&["info", "-"][..], extra].concat(), &bytes);
+        assert!(ok, "{log}");
+        assert_eq!(String::from_utf8(got).unwrap(), want, "{extra:?}");
+    }
+    let (ok, log) = common::ztmesh_with_stdin(&["info", "-"], b"garbage");
+    assert!(!ok && log.contains("standard input") && log.contains("signature"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// `truncate -` cuts a `.ztm` stream from standard input frame by frame as it arrives, and `-o -`
 /// writes standard output: a file cut to a file, to standard output, and standard input cut to
 /// a file give the same bytes; standard input to standard output gives the same frames without

@@ -207,7 +207,11 @@ fn decode_and_write(f: &DemuxedFrame, opts: &DecodeOptions, output: &Path) -> Re
 }
 
 pub fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
-    let bytes = read(input)?;
+    frames_in(read(input)?, &input.display().to_string())
+}
+
+/// [`frames_of`] for a stream already read, `name` naming it in errors.
+pub fn frames_in(bytes: Vec<u8>, name: &str) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
         let parts = FrameParts::split(&bytes)?;
         let n = parts.passes.len() as u32;
@@ -222,7 +226,7 @@ pub fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame
         return Ok((None, vec![f], Vec::new()));
     }
     container::read_all(bytes).map_err(|e| match e {
-        Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
+        Error::Decode(m) => Error::Decode(format!("{name}: {m}")),
         e => e,
     })
 }

@@ -29,6 +29,46 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
 /// before its end arrives.
 pub const STREAM_FRAME_LIMIT: usize = 256 << 20;
 
+/// The most [`read_stdin`] takes: a command that needs a whole stream (`info -`) reads it into
+/// memory, and a live stream piped in would never end.
+pub const STDIN_LIMIT: u64 = 1 << 30;
+
+/// All of standard input, at most [`STDIN_LIMIT`] bytes (more is a [`Error::Limit`] that says
+/// what to do instead).
+pub fn read_stdin() -> ztmesh::Result<Vec<u8>> {
+    read_at_most(std::io::stdin().lock(), STDIN_LIMIT)
+}
+
+/// All of `src` as standard input, if it holds at most `limit` bytes.
+fn read_at_most(src: impl std::io::Read, limit: u64) -> ztmesh::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    src.take(limit + 1).read_to_end(&mut bytes).map_err(|e| Error::io("standard input", e))?;
+    if bytes.len() as u64 > limit {
+        return Err(Error::Limit(format!(
+            "standard input holds more than {} MiB: save it to a file (decode -, verify - and truncate - read it frame by frame)",
+            limit >> 20
+        )));
+    }
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Standard input is read whole up to the limit, and refused past it, having read no more
+    /// than one byte beyond it.
+    #[test]
+    fn standard_input_is_read_up_to_its_limit() {
+        let limit = 3 << 20;
+        let exactly = vec![7u8; limit as usize];
+        assert_eq!(super::read_at_most(&exactly[..], limit).unwrap(), exactly);
+        let mut src = std::io::Cursor::new(vec![7u8; 2 * limit as usize]);
+        let e = super::read_at_most(&mut src, limit).unwrap_err().to_string();
+        assert!(e.contains("more than 3 MiB") && e.contains("save it to a file"), "{e}");
+        assert_eq!(src.position(), limit + 1);
+    }
+}
+
 pub mod decode;
 pub mod eval;
 pub mod memory;
