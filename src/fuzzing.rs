@@ -93,8 +93,8 @@ pub fn entropy_round_trip(data: &[u8]) {
 }
 
 /// The container demuxers (.ztm, resumed mid-stream, GLB, and the GLB preview check of
-/// `verify`), and the frame decoder on whatever frames come out. Under `cfg(fuzzing)` chunk CRCs are not checked, so mutations reach the
-/// code behind them.
+/// `verify`), the frame decoder on whatever frames come out, and `truncate` (whole and as it arrives).
+/// Under `cfg(fuzzing)` chunk CRCs are not checked, so mutations reach the code behind them.
 pub fn demux(data: &[u8]) {
     use crate::container::{self, Demuxer, ztm::ZtmDemuxer};
     let drain = |d: &mut dyn Demuxer| {
@@ -115,4 +115,39 @@ pub fn demux(data: &[u8]) {
     // limit dropped).
     drain(&mut ZtmDemuxer::new(std::io::Cursor::new(data)).with_frame_limit(data.len() / 2));
     let _ = container::glb::preview_issues(data);
+    truncate(data);
+}
+
+/// `truncate` of any stream, whole (`truncate FILE`) and as it arrives (`truncate -`), to a
+/// byte budget from the first byte (sub-pass cuts read the hostile pass units' sections): no
+/// panic; what is written demuxes with every frame whole; and a `.ztm` stream gives the same
+/// frames both ways, or an error both ways. The bytes are the same too where the two sequence
+/// headers are: the stream's is the one known at its first frame, and a damaged stream's first
+/// whole sequence header may come only after that (the whole stream's is the first whole one).
+fn truncate(data: &[u8]) {
+    use crate::codec::sequence;
+    use crate::container::{self, ContainerFormat, truncate::Budget};
+    let budget = Budget::BytesPerFrame(data.first().map_or(0, |&b| b as u64 * 16));
+    let whole = sequence::truncate_container(data.to_vec(), budget, ContainerFormat::Ztm);
+    if let Ok((out, report)) = &whole {
+        let (_, frames, issues) = container::read_all(out.clone()).expect("truncate output demuxes");
+        assert!(issues.is_empty(), "truncate output has stream damage: {issues:?}");
+        assert_eq!(frames.len(), report.frames.len(), "truncate output frame count");
+        assert!(frames.iter().all(|f| f.parts.is_some() && f.issues.is_empty()), "truncate output frame damage");
+    }
+    if !data.starts_with(&container::chunk::SIGNATURE) {
+        return;
+    }
+    let mut out = Vec::new();
+    let streamed = sequence::truncate_stream(std::io::Cursor::new(data), budget, &mut out, true, usize::MAX, |_| {});
+    match (&whole, &streamed) {
+        (Ok((w, _)), Ok(_)) => {
+            let (a, b) = (container::read_all(w.clone()), container::read_all(out.clone()));
+            let ((seq_a, frames_a, _), (seq_b, frames_b, _)) = (a.expect("demuxes"), b.expect("demuxes"));
+            assert!(frames_a == frames_b, "truncate - and truncate FILE give different frames");
+            assert!(seq_a != seq_b || *w == out, "truncate - and truncate FILE differ");
+        }
+        (Err(_), Err(_)) => {}
+        _ => panic!("truncate FILE and truncate - disagree: {:?} against {:?}", whole.is_ok(), streamed.is_ok()),
+    }
 }
