@@ -285,7 +285,9 @@ pub enum TruncateEvent {
 /// live stream): each frame is cut and written to `out` as soon as its frame-end chunk is in,
 /// and told to `each`, so memory is one frame's (at most `frame_limit` bytes of chunks, as
 /// [`container::ztm::ZtmDemuxer::with_frame_limit`]) and a live stream is followed until it
-/// ends. The output is a `.ztm` stream with the input's sequence header; a bit rate without a
+/// ends. The output is a `.ztm` stream with the input's sequence header, the one known when the
+/// first frame is in (none known, as in a damaged stream whose first whole header comes later:
+/// an empty one, where [`truncate_container`] takes that later one); a bit rate without a
 /// frame rate is at that header's; `index` adds the trailing index (§11.6) at the end (it
 /// holds 12 bytes a frame until then: leave it off for a stream that may never end). As for a
 /// whole stream, one in which no frame can be carried over is an error.
