@@ -92,10 +92,23 @@ impl SegmentWriter {
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let (next, finished) = scan(dir)?;
-        if next > 0 {
-            tracing::info!(dir = %dir.display(), next, "segments of an earlier run found; numbering after them");
-        }
         let finished_bytes = finished.iter().map(|f| f.bytes).sum();
+        if next > 0 {
+            tracing::info!(
+                dir = %dir.display(),
+                next,
+                finished = finished.len(),
+                bytes = finished_bytes,
+                "segments of an earlier run found; numbering after them"
+            );
+        }
+        if policy.keep != Retention::default() {
+            tracing::info!(
+                segments = ?policy.keep.segments,
+                bytes = ?policy.keep.bytes,
+                "retention: the newest finished segments are kept within these limits, the oldest deleted after each close"
+            );
+        }
         Ok(SegmentWriter {
             dir: dir.to_path_buf(),
             seq,
