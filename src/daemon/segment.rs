@@ -80,7 +80,9 @@ pub struct SegmentWriter {
     /// (`serve --remove-ingested`), and how many were.
     remove_from: Option<PathBuf>,
     removed: u64,
-    /// The finished segments on disk, oldest first: an earlier run's, then this one's.
+    /// The finished segments on disk, oldest first, an earlier run's, then this one's: listed
+    /// only under a retention limit (a daemon that keeps every segment need not remember them),
+    /// and counted in bytes always.
     finished: std::collections::VecDeque<Finished>,
     finished_bytes: u64,
     /// Segments this run closed, and finished segments it deleted under [`Retention`].
@@ -91,18 +93,21 @@ pub struct SegmentWriter {
 impl SegmentWriter {
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let (next, finished) = scan(dir)?;
+        let (next, mut finished) = scan(dir)?;
         let finished_bytes = finished.iter().map(|f| f.bytes).sum();
+        let n_finished = finished.len();
         if next > 0 {
             tracing::info!(
                 dir = %dir.display(),
                 next,
-                finished = finished.len(),
+                finished = n_finished,
                 bytes = finished_bytes,
                 "segments of an earlier run found; numbering after them"
             );
         }
-        if policy.keep != Retention::default() {
+        if policy.keep == Retention::default() {
+            finished.clear();
+        } else {
             tracing::info!(
                 segments = ?policy.keep.segments,
                 bytes = ?policy.keep.bytes,
@@ -147,7 +152,8 @@ impl SegmentWriter {
         self.deleted
     }
 
-    /// The finished segments on disk (as far as this writer knows), oldest first.
+    /// The finished segments on disk (as far as this writer knows), oldest first; listed only
+    /// under a retention limit (none otherwise).
     pub fn on_disk(&self) -> impl Iterator<Item = &Path> {
         self.finished.iter().map(|f| f.path.as_path())
     }
@@ -244,7 +250,9 @@ impl SegmentWriter {
         }
         self.closed += 1;
         let bytes = std::fs::metadata(&o.path).map_or(0, |m| m.len());
-        self.finished.push_back(Finished { path: o.path.clone(), bytes });
+        if self.policy.keep != Retention::default() {
+            self.finished.push_back(Finished { path: o.path.clone(), bytes });
+        }
         self.finished_bytes += bytes;
         self.prune();
         self.journal_files(&o.files);
@@ -358,9 +366,10 @@ mod tests {
         };
         let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy(Retention::default())).unwrap();
         w.write(0, &frame(1000), None, None).unwrap();
-        assert_eq!(names(&w), ["segment_000000.ztm", "segment_000002.ztm"]);
-        assert_eq!(w.deleted(), 0);
+        // With no limit nothing is deleted, nor listed (only counted in bytes).
         let one = std::fs::metadata(dir.join("segment_000002.ztm")).unwrap().len();
+        assert_eq!((w.deleted(), w.bytes_on_disk(), names(&w).len()), (0, 5000 + one, 0));
+        assert!(dir.join("segment_000000.ztm").exists());
         // Room for two segments of this size, not for the earlier run's 5000 bytes as well.
         let keep = Retention { segments: None, bytes: Some(2 * one + one / 2) };
         let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy(keep)).unwrap();
