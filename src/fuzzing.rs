@@ -115,11 +115,16 @@ pub fn demux(data: &[u8]) {
     // limit dropped).
     drain(&mut ZtmDemuxer::new(std::io::Cursor::new(data)).with_frame_limit(data.len() / 2));
     let _ = container::glb::preview_issues(data);
-    truncate(data);
+    // For the inputs whose last byte is odd (a stream's first byte is its signature's):
+    // truncation demuxes the input twice more and its output twice, which cut the target's
+    // executions to about a third when it ran on all.
+    if data.last().is_some_and(|b| b & 1 == 1) {
+        truncate(data);
+    }
 }
 
 /// `truncate` of any stream, whole (`truncate FILE`) and as it arrives (`truncate -`), to a
-/// byte budget from the first byte (sub-pass cuts read the hostile pass units' sections): no
+/// byte budget from the last byte (sub-pass cuts read the hostile pass units' sections): no
 /// panic; what is written demuxes with every frame whole; and a `.ztm` stream gives the same
 /// frames both ways, or an error both ways. The bytes are the same too where the two sequence
 /// headers are: the stream's is the one known at its first frame, and a damaged stream's first
@@ -127,7 +132,7 @@ pub fn demux(data: &[u8]) {
 fn truncate(data: &[u8]) {
     use crate::codec::sequence;
     use crate::container::{self, ContainerFormat, truncate::Budget};
-    let budget = Budget::BytesPerFrame(data.first().map_or(0, |&b| b as u64 * 16));
+    let budget = Budget::BytesPerFrame(data.last().map_or(0, |&b| (b >> 1) as u64 * 32));
     let whole = sequence::truncate_container(data.to_vec(), budget, ContainerFormat::Ztm);
     if let Ok((out, report)) = &whole {
         let (_, frames, issues) = container::read_all(out.clone()).expect("truncate output demuxes");
