@@ -586,6 +586,12 @@ fn truncate_reads_standard_input_and_writes_standard_output() {
     let frames = |b: Vec<u8>| container::read_all(b).unwrap().1;
     assert_eq!(frames(out.clone()), frames(want.clone()));
     assert!(out.len() < want.len() && want.starts_with(&out), "the same stream, less the index");
+    // Frames whose header and base alone are over a byte budget are named, as for a file.
+    let (ok, _, log) = common::ztmesh_piped(&["truncate", "-", "-o", "-", "--bytes-per-frame", "10"], &input);
+    assert!(
+        ok && log.contains("3 of 3 frames are over the 10-byte budget") && log.contains("(frames 0, 1, 2)"),
+        "{log}"
+    );
     // Frame 0 is written while the rest of the input is still to come.
     let (_, all, _) = container::read_all(input.clone()).unwrap();
     // Where frame 0's chunks end: the stream's first bytes are its signature, sequence header

@@ -76,7 +76,7 @@ pub fn run(a: TruncateArgs) -> Result<()> {
     for l in &report.lost {
         eprintln!("warning: {l}");
     }
-    warn_over_budget(report.budget, &over, report.frames.len());
+    warn_over_budget(report.budget, over.len(), &over, report.frames.len());
     eprintln!("{name}: {} frames, {} bytes", report.frames.len(), bytes.len());
     Ok(())
 }
@@ -86,12 +86,8 @@ pub fn run(a: TruncateArgs) -> Result<()> {
 /// the run fails).
 fn truncate_stream(request: BudgetRequest, output: &Path, name: &str) -> Result<()> {
     let src = std::io::stdin().lock();
-    let mut over = Vec::new();
     let mut each = |e: TruncateEvent| match e {
-        TruncateEvent::Frame((index, kept, sections, had, b)) => {
-            print_frame(index, kept, sections, had, b);
-            over.push((index, b));
-        }
+        TruncateEvent::Frame((index, kept, sections, had, b)) => print_frame(index, kept, sections, had, b),
         TruncateEvent::Lost(why) => eprintln!("warning: {why}"),
     };
     let named = |r: Result<sequence::TruncateSummary>| {
@@ -130,11 +126,8 @@ fn truncate_stream(request: BudgetRequest, output: &Path, name: &str) -> Result<
     for i in &summary.stream_issues {
         eprintln!("warning: {i}");
     }
-    let over: Vec<u32> = match summary.budget {
-        Some(Budget::BytesPerFrame(limit)) => over.iter().filter(|f| f.1 > limit).map(|f| f.0).collect(),
-        _ => Vec::new(),
-    };
-    warn_over_budget(summary.budget, &over, summary.frames);
+    // Counted as the frames went by: a live stream's frames are not kept.
+    warn_over_budget(summary.budget, summary.over_budget, &summary.over_budget_first, summary.frames);
     eprintln!("{name}: {} frames, {} bytes", summary.frames, summary.bytes);
     Ok(())
 }
@@ -146,17 +139,17 @@ fn print_frame(index: u32, kept: usize, sections: usize, had: usize, bytes: u64)
 
 /// A frame's header and base mesh are kept whatever the budget: says where that alone was more
 /// than asked for, rather than let the sizes be the only sign.
-fn warn_over_budget(budget: Option<Budget>, over: &[u32], frames: usize) {
+/// `over` frames were (the first of them `first`, at least ten where there are).
+fn warn_over_budget(budget: Option<Budget>, over: usize, first: &[u32], frames: usize) {
     let Some(Budget::BytesPerFrame(limit)) = budget else { return };
-    if over.is_empty() {
+    if over == 0 {
         return;
     }
-    let list: Vec<String> = over.iter().take(10).map(u32::to_string).collect();
+    let list: Vec<String> = first.iter().take(10).map(u32::to_string).collect();
     eprintln!(
-        "warning: {} of {frames} frames are over the {limit}-byte budget with no pass: a frame's header and base mesh are always kept (frames {}{})",
-        over.len(),
+        "warning: {over} of {frames} frames are over the {limit}-byte budget with no pass: a frame's header and base mesh are always kept (frames {}{})",
         list.join(", "),
-        if over.len() > 10 { ", …" } else { "" }
+        if over > 10 { ", …" } else { "" }
     );
 }
 

@@ -268,6 +268,10 @@ pub struct TruncateSummary {
     pub bytes: u64,
     /// The budget applied.
     pub budget: Option<truncate::Budget>,
+    /// Frames over a byte budget with no pass (their header and base mesh alone exceed it),
+    /// and the indices of the first ten of them.
+    pub over_budget: usize,
+    pub over_budget_first: Vec<u32>,
     /// Damage not attributable to any frame (the demuxer's stream issues).
     pub stream_issues: Vec<String>,
 }
@@ -324,6 +328,14 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
         match carry_over(f, b, m)? {
             Ok(kept) => {
                 summary.frames += 1;
+                if let truncate::Budget::BytesPerFrame(limit) = b
+                    && kept.4 > limit
+                {
+                    summary.over_budget += 1;
+                    if summary.over_budget_first.len() < 10 {
+                        summary.over_budget_first.push(kept.0);
+                    }
+                }
                 each(TruncateEvent::Frame(kept));
             }
             Err(issues) => {
