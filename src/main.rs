@@ -28,7 +28,11 @@ enum Command {
     /// Encode a mesh, a directory of numbered frames or a printf pattern (frame_%04d.ply) into
     /// one stream (.ztm, or .glb carriage).
     Encode {
+        /// A mesh (.obj, .ply, .gltf or .glb), a directory of numbered frame files, or a
+        /// printf pattern such as frame_%04d.ply.
         input: PathBuf,
+        /// The stream to write: .ztm, or .glb for the GLB carriage (written under
+        /// OUTPUT.partial and renamed once every frame is in).
         #[arg(short, long)]
         output: PathBuf,
         /// Frame rate stored in the sequence header (1..=1000).
@@ -73,6 +77,7 @@ enum Command {
     DumpCoeffs {
         /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front end).
         input: PathBuf,
+        /// The NumPy archive to write (.npz).
         #[arg(short, long)]
         output: PathBuf,
         /// Which frame of a stream (its index, as `info` lists them). Not `--frame`, which is
@@ -84,7 +89,9 @@ enum Command {
     },
     /// D1/D2 PSNR and Hausdorff distance between a reference mesh and a distorted one.
     Metrics {
+        /// The reference mesh (the input frame): its bounding box gives the default peak.
         reference: PathBuf,
+        /// The mesh measured against it (a decoded frame, for instance).
         distorted: PathBuf,
         /// Grid steps over the largest bounding-box side (mpeg-pcc-mmetric sampling, 2..=4096).
         #[arg(long, default_value_t = 1024, conflicts_with = "vertices",
@@ -103,13 +110,16 @@ enum Command {
         /// 2 are not used). Default: one per core.
         #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
         threads: Option<u16>,
+        /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
     /// Bjøntegaard delta rate and PSNR of TEST against ANCHOR (CSV files with a rate column
     /// and d1_psnr / d2_psnr / psnr columns).
     Bdrate {
+        /// The anchor's RD points (CSV).
         anchor: PathBuf,
+        /// The tested codec's RD points (CSV); a negative BD-rate means it needs fewer bits.
         test: PathBuf,
         /// Curve fit: the original cubic (4+ points) or piecewise cubic Hermite (2+ points).
         #[arg(long, value_enum, default_value = "pchip")]
@@ -704,5 +714,25 @@ mod tests {
     #[test]
     fn command_line_definition_is_consistent() {
         <super::Cli as clap::CommandFactory>::command().debug_assert();
+    }
+
+    /// Every argument of every subcommand says what it is in `--help` (an argument without a
+    /// doc comment shows a bare name there, as `metrics` and `bdrate` showed their files).
+    #[test]
+    fn every_argument_has_help() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments() {
+                let id = arg.get_id().as_str();
+                if id != "help" && id != "version" && arg.get_help().is_none() && arg.get_long_help().is_none() {
+                    missing.push(format!("{path} {id}"));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&<super::Cli as clap::CommandFactory>::command(), "ztmesh", &mut missing);
+        assert!(missing.is_empty(), "arguments without help: {missing:?}");
     }
 }

@@ -15,6 +15,8 @@ pub struct DecodeArgs {
     /// A .ztm or GLB stream, or a bare frame; `-` reads a .ztm stream from standard input,
     /// writing each frame as it arrives.
     input: PathBuf,
+    /// The mesh to write (.ply, .obj or .glb by extension); for a stream of several frames a
+    /// printf pattern such as out_%04d.ply, given each frame's index.
     #[arg(short, long)]
     output: PathBuf,
     /// Decode only the first K passes.

@@ -71,6 +71,7 @@ pub struct PlotArgs {
     /// The rate column (default: the first of kbps, total_bits, bits, rate, bytes).
     #[arg(long)]
     rate_column: Option<String>,
+    /// The title drawn above the plot.
     #[arg(long, default_value = "RD")]
     title: String,
     /// Plot width in pixels (1..=4096).
