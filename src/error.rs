@@ -14,9 +14,21 @@ pub type Result<T> = std::result::Result<T, Error>;
 #[derive(Debug)]
 pub enum Error {
     /// An I/O error on a named file.
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the system reported.
+        source: std::io::Error,
+    },
     /// A mesh file is malformed: which file, where in it, and what was wrong.
-    Format { path: PathBuf, at: String, what: String },
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// Where in it: `"line 12"`, `"byte 4096"`, `"header"`.
+        at: String,
+        /// What was wrong.
+        what: String,
+    },
     /// A bitstream is malformed (truncated, corrupted or inconsistent).
     Decode(String),
     /// A bitstream or input asks for more than the decoder's limits allow (see [`crate::limits`]).
@@ -29,13 +41,24 @@ pub enum Error {
     Mesh(String),
     /// Any other error, raised while working on a named file (one frame of a sequence, say):
     /// the file the message would otherwise not name.
-    InFile { path: PathBuf, source: Box<Error> },
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: Box<Error>,
+    },
     /// Any other error, raised while doing `what` (one frame at one rate point of an
     /// evaluation, say): the cause keeps its own kind.
-    During { what: String, source: Box<Error> },
+    During {
+        /// What was being done.
+        what: String,
+        /// The error.
+        source: Box<Error>,
+    },
 }
 
 impl Error {
+    /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
     }

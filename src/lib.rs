@@ -49,6 +49,9 @@
 //! ```
 
 #![forbid(unsafe_code)]
+// Every public item says what it is: the daemon, the CLI, tests and benchmarks all call the
+// library, and so may anyone else.
+#![warn(missing_docs)]
 
 pub mod bitstream;
 pub mod codec;

@@ -40,6 +40,7 @@ pub fn check_qp(qp: i32) -> Result<()> {
 /// Quantized coefficients: `comps[c][v]` for component c and vertex v (all levels, LoD 0 first).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Coefficients {
+    /// `comps[c][v]`: component c's coefficient of vertex v.
     pub comps: Vec<Vec<i32>>,
 }
 

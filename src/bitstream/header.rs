@@ -18,20 +18,28 @@ pub const VERSION: u8 = 4;
 /// Everything a decoder needs besides the units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameHeader {
+    /// How dominant symbols and refinement bits are coded (`profile`, §8.1).
     pub profile: Profile,
+    /// Subdivision levels L, 0..=6.
     pub levels: u8,
+    /// Bits per base-mesh coordinate, 6..=16; also the quantization scale's bit depth (§9.6).
     pub bitdepth: u8,
+    /// Displacement coordinates (`frame_mode`): global, local or normal only.
     pub frame: DisplacementFrame,
+    /// The lifting update weight u, in [0, 1] (§9.8).
     pub update_weight: f32,
     /// Grid → world: `world = grid / scale + origin`.
     pub origin: DVec3,
+    /// Grid units per world unit (finite, > 0).
     pub scale: f64,
     /// One per coded component (3, or 1 in normal mode).
     pub qp: Vec<i32>,
+    /// One per coded component: LoD-0 and tree flags, delay, start exponent k0.
     pub plans: Vec<ComponentPlan>,
 }
 
 impl FrameHeader {
+    /// Appends `frame_header()` (spec §7.2).
     pub fn write(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&MAGIC);
         out.push(VERSION);
@@ -53,6 +61,8 @@ impl FrameHeader {
         }
     }
 
+    /// Reads and checks `frame_header()` (spec §7.2, §8.1): a bad magic, an unsupported
+    /// version or a field out of range is an error that names the field.
     pub fn read(r: &mut ByteReader) -> Result<FrameHeader> {
         if r.bytes(4, "header: frame_magic")? != MAGIC {
             return decode_error("header: not a ztmesh frame (bad magic)");

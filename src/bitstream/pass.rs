@@ -21,6 +21,7 @@ use crate::error::{Result, decode_error};
 use crate::zerotree::component::Refinement;
 use crate::zerotree::{ComponentPass, ComponentPlan, PassUnit};
 
+/// Appends `pass_unit(n)` (spec §7.4): the sections the unit holds, each with its size.
 pub fn write(unit: &PassUnit, out: &mut Vec<u8>) {
     for cp in &unit.comps {
         if let Some(b) = &cp.lod0 {

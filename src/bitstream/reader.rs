@@ -27,22 +27,27 @@ pub struct ByteReader<'a> {
 }
 
 impl<'a> ByteReader<'a> {
+    /// A reader at the start of `data`.
     pub fn new(data: &'a [u8]) -> Self {
         ByteReader { data, pos: 0 }
     }
 
+    /// Bytes read so far.
     pub fn pos(&self) -> usize {
         self.pos
     }
 
+    /// Bytes left to read.
     pub fn remaining(&self) -> usize {
         self.data.len() - self.pos
     }
 
+    /// Whether every byte has been read.
     pub fn is_empty(&self) -> bool {
         self.remaining() == 0
     }
 
+    /// The next `n` bytes; an error naming `what` if fewer are left.
     pub fn bytes(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
         if n > self.remaining() {
             return decode_error(format!("{what}: needs {n} bytes, {} left", self.remaining()));
@@ -52,15 +57,18 @@ impl<'a> ByteReader<'a> {
         Ok(s)
     }
 
+    /// One byte (`u8`, §6.2).
     pub fn u8(&mut self, what: &str) -> Result<u8> {
         Ok(self.bytes(1, what)?[0])
     }
 
+    /// A little-endian `f32` (§6.2).
     pub fn f32(&mut self, what: &str) -> Result<f32> {
         let b = self.bytes(4, what)?;
         Ok(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
+    /// A little-endian `f64` (§6.2).
     pub fn f64(&mut self, what: &str) -> Result<f64> {
         let b = self.bytes(8, what)?;
         let mut a = [0u8; 8];

@@ -20,17 +20,23 @@ pub struct DecodeOptions {
 /// A decoded frame.
 #[derive(Clone, Debug)]
 pub struct DecodedFrame {
+    /// The output mesh, in world coordinates, at the level asked for.
     pub mesh: Mesh,
+    /// The frame header as decoded.
     pub header: FrameHeader,
+    /// The decoded base mesh, on the grid.
     pub base: BaseMesh,
-    /// How the base-mesh unit was coded, and its size in bytes.
+    /// How the base-mesh unit was coded.
     pub base_coding: BaseCoding,
+    /// The base-mesh unit's size in bytes.
     pub base_bytes: usize,
+    /// The base mesh's hierarchy, trees and frames.
     pub geometry: Geometry,
     /// The reconstructed coefficients (exact when every pass was decoded).
     pub coefficients: Coefficients,
     /// Passes decoded, the last one partial when [`DecodedFrame::partial`].
     pub passes: u32,
+    /// Passes the frame has in all (§8.1), whether or not they were all present.
     pub total_passes: u32,
     /// The last pass decoded was a sub-pass cut (spec §7.4.1): only its first sections.
     pub partial: bool,

@@ -36,6 +36,7 @@ pub struct EncoderConfig {
     /// passes where D1/D2 PSNR gains most: a tangential error moves a vertex along the surface.
     /// The lossless point is the same. Default: [`DEFAULT_TANGENT_DELAY`].
     pub tangent_delay: u8,
+    /// The zerotree profile. Default: `ctx`.
     pub profile: Profile,
     /// Base-mesh fitting (encoder only). Default: [`FitConfig::default`].
     pub fit: FitConfig,
@@ -83,6 +84,7 @@ impl EncoderConfig {
         }
     }
 
+    /// Checks every setting against its range, with an error that names it.
     pub fn validate(&self) -> Result<()> {
         if self.levels > crate::limits::MAX_LEVELS {
             return config_error(format!("levels {} is outside [0, {}]", self.levels, crate::limits::MAX_LEVELS));
@@ -110,14 +112,20 @@ impl EncoderConfig {
 /// What the encoder did, for logs and `info`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EncodeReport {
+    /// What cleaning the input welded, split and dropped.
     pub clean: CleanReport,
+    /// The input mesh's vertex count, before cleaning.
     pub input_vertices: usize,
+    /// The input mesh's face count, before cleaning.
     pub input_faces: usize,
+    /// The base mesh's vertex count.
     pub base_vertices: usize,
+    /// The base mesh's face count.
     pub base_faces: usize,
     /// How the base-mesh unit was coded (raw is the fallback for meshes the cut-border coder
     /// does not take).
     pub base_coding: Option<BaseCoding>,
+    /// Vertices of the subdivided mesh at the finest level.
     pub subdivided_vertices: usize,
     /// Base-mesh fitting, when on.
     pub fit: Option<FitReport>,
@@ -132,19 +140,26 @@ pub struct EncodeReport {
 /// The front end's result: everything up to the quantized coefficients.
 #[derive(Clone, Debug)]
 pub struct Analysis {
+    /// The frame header the passes will be written under.
     pub header: FrameHeader,
+    /// The base mesh as the decoder decodes it (the displacements are measured from it).
     pub base: BaseMesh,
     /// The coded base-mesh unit that decodes to `base`.
     pub base_unit: Vec<u8>,
+    /// The base mesh's hierarchy, trees and frames.
     pub geometry: Geometry,
+    /// The quantized coefficients, per component and vertex.
     pub coefficients: Coefficients,
+    /// What the front end did.
     pub report: EncodeReport,
 }
 
 /// An encoded frame, with what the encoder knows about it.
 #[derive(Clone, Debug)]
 pub struct EncodedFrame {
+    /// The coded frame (spec §7.1): header, base-mesh unit, pass units.
     pub bytes: Vec<u8>,
+    /// Its frame header.
     pub header: FrameHeader,
     /// `pass_ends[k]`: the byte length of the frame cut after k passes (k = 0: no pass).
     pub pass_ends: Vec<usize>,
@@ -155,8 +170,11 @@ pub struct EncodedFrame {
     pub decoded: Coefficients,
     /// Per pass, per component.
     pub stats: Vec<Vec<PassStats>>,
+    /// The base mesh's hierarchy, trees and frames.
     pub geometry: Geometry,
+    /// The base mesh as the decoder decodes it.
     pub base: BaseMesh,
+    /// What the encoder did.
     pub report: EncodeReport,
 }
 
@@ -177,13 +195,17 @@ impl EncodedFrame {
 /// The remesh stage's result: the base mesh, its hierarchy and the raw displacements.
 #[derive(Clone, Debug)]
 pub struct Remeshed {
+    /// The input's world-to-grid mapping.
     pub grid: GridTransform,
+    /// The base mesh as the decoder decodes it.
     pub base: BaseMesh,
     /// The coded base-mesh unit that decodes to `base`.
     pub base_unit: Vec<u8>,
+    /// The base mesh's hierarchy, trees and frames.
     pub geometry: Geometry,
     /// Displacements to the input surface, global coordinates, grid units, one per vertex.
     pub displacements: Vec<glam::DVec3>,
+    /// What the stage did so far.
     pub report: EncodeReport,
     started: Instant,
 }

@@ -25,7 +25,9 @@ use glam::DVec3;
 /// What encoder and decoder derive from the base mesh alone (spec §9.1, §9.2, §9.7).
 #[derive(Clone, Debug)]
 pub struct Geometry {
+    /// Vertex levels, parent edges and faces per level (§9.1).
     pub hierarchy: Hierarchy,
+    /// The edge trees the zerotree passes walk (§9.2).
     pub tree: EdgeTree,
     /// Undisplaced subdivided positions, in grid units.
     pub positions: Vec<DVec3>,
@@ -34,6 +36,8 @@ pub struct Geometry {
 }
 
 impl Geometry {
+    /// Subdivides `base` `levels` times and builds its trees, and in the local and normal
+    /// modes its frames: what the encoder and the decoder both derive before any pass.
     pub fn build(base: &BaseMesh, levels: u8, mode: DisplacementFrame) -> Result<Geometry> {
         let hierarchy = Hierarchy::build(base.positions.len(), &base.faces, levels)?;
         let grid: Vec<DVec3> =

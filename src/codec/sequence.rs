@@ -84,6 +84,7 @@ pub fn encode_files_to(
 /// What `verify` found for one frame.
 #[derive(Clone, Debug)]
 pub struct FrameCheck {
+    /// The frame's index in the stream.
     pub index: u32,
     /// Passes that arrived whole and decode.
     pub passes: u32,
@@ -104,8 +105,11 @@ pub struct FrameCheck {
 /// The result of checking a whole container.
 #[derive(Clone, Debug)]
 pub struct Verification {
+    /// The sequence header, if one was found.
     pub sequence: Option<SequenceInfo>,
+    /// One check per frame found, in stream order.
     pub frames: Vec<FrameCheck>,
+    /// What was wrong outside any frame (a damaged sequence header or index, stray bytes).
     pub stream_issues: Vec<String>,
 }
 
@@ -261,16 +265,17 @@ fn nothing_carried_over<T>(lost: &[String]) -> Result<T> {
 /// What [`truncate_stream`] did, in all (each frame is told to its caller as it goes).
 #[derive(Clone, Debug, Default)]
 pub struct TruncateSummary {
-    /// Frames carried over, and those left out (their header or base mesh was lost).
+    /// Frames carried over.
     pub frames: usize,
+    /// Frames left out: their header or base mesh was lost.
     pub lost: usize,
     /// Bytes written.
     pub bytes: u64,
     /// The budget applied.
     pub budget: Option<truncate::Budget>,
-    /// Frames over a byte budget with no pass (their header and base mesh alone exceed it),
-    /// and the indices of the first ten of them.
+    /// Frames over a byte budget with no pass (their header and base mesh alone exceed it).
     pub over_budget: usize,
+    /// The indices of the first ten of them.
     pub over_budget_first: Vec<u32>,
     /// Damage not attributable to any frame (the demuxer's stream issues).
     pub stream_issues: Vec<String>,
@@ -366,6 +371,7 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
 pub struct SharedBuf(std::rc::Rc<std::cell::RefCell<Vec<u8>>>);
 
 impl SharedBuf {
+    /// Everything written so far, leaving the buffer empty.
     pub fn take(&self) -> Vec<u8> {
         std::mem::take(&mut self.0.borrow_mut())
     }

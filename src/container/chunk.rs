@@ -34,19 +34,28 @@ pub const CHECKSUM_DISABLED: bool = cfg!(fuzzing);
 /// Chunk types (spec §11.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ChunkType {
+    /// 0x01: the sequence header (§11.4).
     SequenceHeader,
+    /// 0x02: a frame's `frame_header()`.
     FrameHeader,
+    /// 0x03: a frame's `base_mesh_unit()`.
     BaseMesh,
+    /// 0x04: a frame's `pass_unit(n)`.
     Pass,
+    /// 0x05: how many pass chunks the muxer wrote for the frame.
     FrameEnd,
+    /// 0x81: the trailing index of frame offsets (§11.6, ancillary).
     Index,
+    /// 0x82: the offset of the INDEX chunk (ancillary).
     IndexPointer,
     /// Informative rate-control note of a frame (ancillary).
     RateControl,
+    /// A reserved code: skipped, and reported when critical (bit 7 clear).
     Unknown(u8),
 }
 
 impl ChunkType {
+    /// The `chunk_type` byte.
     pub fn code(self) -> u8 {
         match self {
             ChunkType::SequenceHeader => 0x01,
@@ -61,6 +70,7 @@ impl ChunkType {
         }
     }
 
+    /// The type of a `chunk_type` byte; unknown codes are kept as [`ChunkType::Unknown`].
     pub fn from_code(c: u8) -> ChunkType {
         match c {
             0x01 => ChunkType::SequenceHeader,
@@ -75,6 +85,7 @@ impl ChunkType {
         }
     }
 
+    /// Whether a decoder may ignore the chunk without loss (bit 7 set).
     pub fn is_ancillary(self) -> bool {
         self.code() & ANCILLARY != 0
     }
@@ -83,9 +94,13 @@ impl ChunkType {
 /// A parsed chunk, borrowing its payload.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Chunk<'a> {
+    /// What the payload is.
     pub kind: ChunkType,
+    /// The frame it belongs to (0 for stream-level chunks).
     pub frame: u32,
+    /// The pass number of a PASS chunk (0 otherwise).
     pub pass: u32,
+    /// The payload, CRC-checked.
     pub payload: &'a [u8],
 }
 
@@ -112,11 +127,21 @@ pub fn encoded_len(frame: u32, pass: u32, payload: usize) -> usize {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Parsed<'a> {
     /// A whole, CRC-checked chunk of `len` bytes.
-    Chunk { chunk: Chunk<'a>, len: usize },
+    Chunk {
+        /// The chunk.
+        chunk: Chunk<'a>,
+        /// Its size in the buffer, CRC included.
+        len: usize,
+    },
     /// The buffer ends inside what may be a chunk: more bytes are needed.
     Incomplete,
     /// No valid chunk starts here: skip `skip` bytes (≥ 1) and look for the next sync marker.
-    Corrupt { skip: usize, what: String },
+    Corrupt {
+        /// Bytes to skip.
+        skip: usize,
+        /// What was wrong.
+        what: String,
+    },
 }
 
 /// Reads a `uv` from `buf` at `*pos`: `Ok(None)` if the buffer ends first, `Err` if malformed.

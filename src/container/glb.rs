@@ -70,6 +70,7 @@ pub struct GlbMuxer<W: Write> {
 }
 
 impl<W: Write> GlbMuxer<W> {
+    /// A muxer that writes the GLB to `out` at [`Muxer::finish`].
     pub fn new(out: W, seq: &SequenceInfo) -> Self {
         GlbMuxer { out: Some(out), seq: seq.clone(), frames: Vec::new() }
     }
@@ -146,6 +147,7 @@ pub struct GlbDemuxer {
 }
 
 impl GlbDemuxer {
+    /// Parses a whole GLB; one that is not a ztmesh GLB is an error.
     pub fn new(bytes: &[u8]) -> Result<GlbDemuxer> {
         let (json, bin) = crate::mesh::gltf::split_glb(bytes).map_err(|e| Error::Decode(e.what))?;
         let bin = bin.unwrap_or(&[]);

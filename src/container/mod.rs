@@ -25,14 +25,20 @@ use std::path::Path;
 pub struct SequenceInfo {
     /// Frames in the sequence; 0 when unknown (a live stream).
     pub frame_count: u32,
-    /// Frame rate as a fraction; 0/0 when unknown.
+    /// The frame rate's numerator: the rate is `fps_num / fps_den`, 0/0 when unknown.
     pub fps_num: u32,
+    /// The frame rate's denominator (0 when unknown).
     pub fps_den: u32,
-    /// The encoder's settings, for display: profile, levels, bit depth, frame mode, QPs.
+    /// The encoder's settings, for display (decoding never needs them): its profile code
+    /// (§8.1), and in the fields below its levels, bit depth, frame mode and QPs.
     pub profile: u8,
+    /// Subdivision levels.
     pub levels: u8,
+    /// Bits per base-mesh coordinate.
     pub bitdepth: u8,
+    /// `frame_mode` (§8.1): 0 global, 1 local, 2 normal.
     pub frame_mode: u8,
+    /// One QP per component.
     pub qp: Vec<u8>,
 }
 
@@ -56,10 +62,12 @@ pub enum RateTarget {
 /// Informative: decoding never needs it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RateNote {
+    /// What rate control aimed at.
     pub target: RateTarget,
     /// The frame's container bytes (a byte target) or its D1 PSNR in dB (a PSNR target), as
     /// encoded.
     pub achieved: f64,
+    /// The QP chosen.
     pub qp: u8,
     /// Passes the encoder kept.
     pub passes: u32,
@@ -82,6 +90,7 @@ impl RateNote {
         out
     }
 
+    /// Reads a RATE_CONTROL payload (§11.8); a malformed one is an error saying why.
     pub fn parse(p: &[u8]) -> Result<RateNote> {
         let bad = |what: &str| Error::Decode(format!("rate-control chunk: {what}"));
         let mut r = crate::bitstream::ByteReader::new(p);
@@ -109,6 +118,7 @@ impl RateNote {
 /// A frame as a demuxer delivers it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DemuxedFrame {
+    /// The frame's index in the stream.
     pub index: u32,
     /// The frame's parts, with the passes that arrived whole and in order; `None` when the header
     /// or the base mesh was lost, so the frame cannot be decoded at all.
@@ -163,11 +173,14 @@ pub trait Demuxer {
 /// The container formats ztmesh reads and writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ContainerFormat {
+    /// The `.ztm` chunk stream (spec §11).
     Ztm,
+    /// The GLB carriage (spec §12).
     Glb,
 }
 
 impl ContainerFormat {
+    /// The format an output path's extension names (`.ztm`, `.glb`), if any.
     pub fn from_path(path: &Path) -> Option<ContainerFormat> {
         match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
             "ztm" => Some(ContainerFormat::Ztm),

@@ -26,10 +26,13 @@ impl Budget {
 /// sequence header records the rate it was captured at (§11.4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BudgetRequest {
+    /// A budget given directly.
     Budget(Budget),
     /// `kbps` kbit/s at `fps` frames per second, or at the stream's frame rate where `None`.
     Rate {
+        /// The rate, in kbit/s.
         kbps: f64,
+        /// Frames per second; `None` for the stream's own.
         fps: Option<f64>,
     },
 }
@@ -91,6 +94,7 @@ pub fn cut(parts: &FrameParts, k: usize) -> FrameParts {
 /// A frame cut to a budget: whole passes, then possibly a prefix of the next one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cut {
+    /// The frame's parts, cut.
     pub parts: FrameParts,
     /// Whole passes kept.
     pub passes: usize,

@@ -110,6 +110,7 @@ impl<W: Write> ZtmMuxer<W> {
         self.pos
     }
 
+    /// The writer, once the stream is finished.
     pub fn into_inner(self) -> W {
         self.out
     }
@@ -153,7 +154,9 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
 /// One entry of the trailing index: a frame and the offset of its FRAME_HEADER chunk.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct IndexEntry {
+    /// The frame's index.
     pub frame: u32,
+    /// The byte offset of its FRAME_HEADER chunk from the stream's start.
     pub offset: u64,
 }
 
@@ -203,10 +206,15 @@ pub fn read_index<R: Read + Seek>(r: &mut R) -> Result<Option<Vec<IndexEntry>>> 
 /// Where one chunk of a stream lies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ChunkSpan {
+    /// Its first byte's offset.
     pub start: usize,
+    /// The offset just past its last byte.
     pub end: usize,
+    /// Its type.
     pub kind: ChunkType,
+    /// Its frame number.
     pub frame: u32,
+    /// Its pass number.
     pub pass: u32,
 }
 

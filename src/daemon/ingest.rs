@@ -114,8 +114,11 @@ pub async fn write_receipts<W: tokio::io::AsyncWrite + Unpin>(
 pub struct RawFrame {
     /// Where it came from, for logs: a file name or `tcp:ADDR#N`.
     pub name: String,
+    /// The mesh format, from the bytes themselves ([`sniff`]).
     pub format: MeshFormat,
+    /// The file's bytes, unparsed.
     pub bytes: Vec<u8>,
+    /// When ingest took it, for the latency counters.
     pub arrived: Instant,
     /// For a watched file, what the journal records once its frame is finished.
     pub file: Option<FileId>,
@@ -260,6 +263,7 @@ impl DirState {
         self.taken.len() + self.seen.len()
     }
 
+    /// Whether no file is remembered.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

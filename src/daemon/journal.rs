@@ -42,8 +42,11 @@ const MAX_LINE: usize = 4096;
 /// and its modification time.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FileId {
+    /// The file name in the watched directory.
     pub name: String,
+    /// Its size in bytes when it was taken.
     pub len: u64,
+    /// Its modification time when it was taken.
     pub modified: SystemTime,
 }
 

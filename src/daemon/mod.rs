@@ -55,9 +55,11 @@ pub struct ServeConfig {
     pub stdin: bool,
     /// Where segments go.
     pub out_dir: PathBuf,
+    /// When a segment is closed, and how many finished ones are kept.
     pub segments: SegmentPolicy,
     /// HTTP address of the relay, `/metrics` and `/segments`.
     pub listen: SocketAddr,
+    /// How each frame is coded.
     pub encoder: EncoderConfig,
     /// Frames in flight per CPU stage. Default: the number of cores.
     pub in_flight: usize,
@@ -90,6 +92,8 @@ pub struct ServeConfig {
 }
 
 impl ServeConfig {
+    /// A configuration with every default, writing to `out_dir` and serving on `listen`, with
+    /// no ingest source set.
     pub fn new(out_dir: PathBuf, listen: SocketAddr) -> Self {
         ServeConfig {
             watch: None,
@@ -185,11 +189,15 @@ pub const RELAY_SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct ServeReport {
+    /// Frames taken from the ingest sources.
     pub frames_in: u64,
+    /// Frames coded and written to a segment.
     pub frames_coded: u64,
+    /// Frames that could not be read or coded (each was logged with its reason).
     pub frames_failed: u64,
-    /// Segments this run closed, and finished ones it deleted under [`Retention`].
+    /// Segments this run closed.
     pub segments_closed: u64,
+    /// Finished segments it deleted under [`Retention`].
     pub segments_deleted: u64,
 }
 
@@ -258,8 +266,11 @@ where
 /// A coded frame as the relay hands it to clients.
 #[derive(Debug)]
 pub struct LiveFrame {
+    /// The frame's index in the stream.
     pub index: u32,
+    /// Its coded parts: header, base mesh and every pass.
     pub parts: FrameParts,
+    /// When ingest took it, for the latency counters.
     pub arrived: Instant,
 }
 

@@ -279,9 +279,13 @@ impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, Limi
 /// What the HTTP handlers share.
 #[derive(Clone)]
 pub struct RelayState {
+    /// Every coded frame, as it is muxed; each live client subscribes.
     pub live: broadcast::Sender<Arc<LiveFrame>>,
+    /// The counters `/metrics` renders.
     pub stats: Arc<Stats>,
+    /// The sequence header each live stream starts with.
     pub seq: SequenceInfo,
+    /// The segment directory `/segments` serves.
     pub segments: PathBuf,
     /// One permit per live client that may be served (`--max-clients`): each client holds
     /// its memory of the stream, so their number is bounded too.

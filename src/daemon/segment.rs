@@ -91,6 +91,9 @@ pub struct SegmentWriter {
 }
 
 impl SegmentWriter {
+    /// A writer into `dir` (created if missing). The finished and `.partial` segments an
+    /// earlier run left there are counted, so new ones are numbered after them, and the finished ones
+    /// fall under `policy`'s retention limits.
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let (next, mut finished) = scan(dir)?;

@@ -23,14 +23,23 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Outcome {
     /// Stream frame `index` of the closed segment file `segment`.
-    Stored { segment: String, index: u32 },
+    Stored {
+        /// The segment's file name.
+        segment: String,
+        /// The frame's index in the stream.
+        index: u32,
+    },
     /// Not coded, for `reason`.
-    Rejected { reason: String },
+    Rejected {
+        /// Why: the daemon's reason, or the sender's own for a file it could not send.
+        reason: String,
+    },
 }
 
 /// Every file's outcome, in the order given; `None` for a file the daemon has not confirmed.
 #[derive(Clone, Debug, Default)]
 pub struct SendReport {
+    /// Per file, in the order given: what the daemon said, or `None` with no receipt.
     pub outcomes: Vec<Option<Outcome>>,
     /// Connections made (more than one after a daemon restart).
     pub connections: usize,
@@ -43,14 +52,17 @@ pub struct SendReport {
 }
 
 impl SendReport {
+    /// Files the daemon stored in a closed segment.
     pub fn stored(&self) -> usize {
         self.outcomes.iter().filter(|o| matches!(o, Some(Outcome::Stored { .. }))).count()
     }
 
+    /// Files the daemon rejected.
     pub fn rejected(&self) -> usize {
         self.outcomes.iter().filter(|o| matches!(o, Some(Outcome::Rejected { .. }))).count()
     }
 
+    /// Files with no receipt.
     pub fn unconfirmed(&self) -> usize {
         self.outcomes.iter().filter(|o| o.is_none()).count()
     }
@@ -85,9 +97,17 @@ enum Event {
 #[derive(Debug)]
 pub enum Progress<'a> {
     /// Connection `n` (from 1; more after a break) is open, to send `pending` frames.
-    Connected { n: usize, pending: usize },
+    Connected {
+        /// The connection's number, from 1.
+        n: usize,
+        /// Frames to send on it.
+        pending: usize,
+    },
     /// Every frame is sent on this connection; `waiting` of them have no receipt yet.
-    Sent { waiting: usize },
+    Sent {
+        /// Frames sent with no receipt yet.
+        waiting: usize,
+    },
     /// File `i`'s receipt (or the sender's own rejection of a file it cannot send).
     Outcome(usize, &'a Outcome),
 }

@@ -9,45 +9,57 @@ pub const STAGES: [&str; 4] = ["remesh", "wavelet", "zerotree", "mux"];
 /// Shared counters; every field is safe to bump from any task.
 #[derive(Debug, Default)]
 pub struct Stats {
+    /// Frames taken from the ingest sources.
     pub frames_in: AtomicU64,
+    /// Frames coded.
     pub frames_coded: AtomicU64,
+    /// Frames that could not be read or coded.
     pub frames_failed: AtomicU64,
     /// Frames a relay client skipped because it fell behind.
     pub frames_dropped: AtomicU64,
+    /// Segments closed.
     pub segments_written: AtomicU64,
-    /// Finished segments deleted under the retention limits, and the bytes of those on disk.
+    /// Finished segments deleted under the retention limits.
     pub segments_deleted: AtomicU64,
+    /// Bytes of the finished segments on disk.
     pub segment_bytes: AtomicU64,
     /// Watched files removed once their frames were in closed segments (`--remove-ingested`).
     pub ingest_files_removed: AtomicU64,
+    /// Live relay clients connected.
     pub clients: AtomicU64,
     /// Live clients answered 503 because `--max-clients` were connected.
     pub clients_refused: AtomicU64,
-    /// TCP ingest connections open, and those closed at once because
-    /// `--max-ingest-connections` were open.
+    /// TCP ingest connections open.
     pub ingest_connections: AtomicU64,
+    /// TCP ingest connections closed at once because `--max-ingest-connections` were open.
     pub ingest_refused: AtomicU64,
     /// Receipts a TCP ingest client asked for but never got: it read too few of them.
     pub receipts_dropped: AtomicU64,
-    /// Relay HTTP connections open, those closed for sending no request in time, and those
-    /// closed because their client took none of a response in that time.
+    /// Relay HTTP connections open.
     pub http_connections: AtomicU64,
+    /// Relay HTTP connections closed for sending no request in time.
     pub http_timeouts: AtomicU64,
+    /// Relay HTTP connections closed because their client took none of a response in time.
     pub http_stalls: AtomicU64,
+    /// Bytes the relay sent to clients.
     pub bytes_out: AtomicU64,
-    /// Per stage: total microseconds and count.
+    /// Per stage ([`STAGES`]): total microseconds.
     pub stage_us: [AtomicU64; 4],
+    /// Per stage: frames timed.
     pub stage_n: [AtomicU64; 4],
-    /// Frames waiting between stages (ingest → coding, coding → mux).
+    /// Frames waiting between ingest and coding.
     pub queue_ingest: AtomicU64,
+    /// Coded frames waiting for the mux.
     pub queue_mux: AtomicU64,
-    /// The most coded frames the mux has held for reordering at once, and the bound on it
-    /// ([`super::reorder_window`]).
+    /// The most coded frames the mux has held for reordering at once.
     pub queue_mux_max: AtomicU64,
+    /// The bound on it ([`super::reorder_window`]).
     pub reorder_window: AtomicU64,
-    /// Ingest-to-relay latency: total microseconds, count, and the largest.
+    /// Ingest-to-relay latency: total microseconds.
     pub latency_us: AtomicU64,
+    /// Ingest-to-relay latency: frames timed.
     pub latency_n: AtomicU64,
+    /// Ingest-to-relay latency: the largest, microseconds.
     pub latency_max_us: AtomicU64,
     /// Ingest-to-relay latency histogram: bucket k counts latencies ≤ [`bucket_bound_us`]`(k)`.
     pub latency_buckets: [AtomicU64; BUCKETS],
@@ -70,11 +82,13 @@ impl Stats {
         self.ingest_files_removed.store(w.removed(), Relaxed);
     }
 
+    /// Records one frame's time in stage `i` (an index into [`STAGES`]).
     pub fn stage(&self, i: usize, d: std::time::Duration) {
         self.stage_us[i].fetch_add(d.as_micros() as u64, Relaxed);
         self.stage_n[i].fetch_add(1, Relaxed);
     }
 
+    /// Records one frame's ingest-to-relay latency.
     pub fn latency(&self, d: std::time::Duration) {
         let us = d.as_micros() as u64;
         self.latency_us.fetch_add(us, Relaxed);

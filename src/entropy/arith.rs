@@ -33,10 +33,14 @@ impl<const N: usize> Default for AdaptiveModel<N> {
 }
 
 impl<const N: usize> AdaptiveModel<N> {
+    /// Every symbol's count before any is coded (spec §9.5.1).
     pub const INIT: u32 = 4;
+    /// What coding a symbol adds to its count.
     pub const INCREMENT: u32 = 32;
+    /// The total above which every count is halved, rounding up.
     pub const LIMIT: u32 = 1 << 16;
 
+    /// A model with every count at [`Self::INIT`].
     pub fn new() -> Self {
         AdaptiveModel { freq: [Self::INIT; N], total: Self::INIT * N as u32 }
     }
@@ -167,6 +171,7 @@ impl Default for RangeEncoder {
 }
 
 impl RangeEncoder {
+    /// An encoder with nothing written.
     pub fn new() -> Self {
         RangeEncoder { low: 0, range: u32::MAX, cache: 0, cache_size: 1, out: Vec::new() }
     }
@@ -277,6 +282,7 @@ impl SymbolWriter for RangeEncoder {
 /// Counts the bits symbols would cost, adapting the models exactly as the encoder would.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BitCounter {
+    /// Bits counted so far.
     pub bits: f64,
 }
 
@@ -297,6 +303,7 @@ pub struct RangeDecoder<'a> {
 }
 
 impl<'a> RangeDecoder<'a> {
+    /// A decoder over `data`, its first bytes read into the code register (§9.5.2).
     pub fn new(data: &'a [u8]) -> Self {
         let mut d = RangeDecoder { data, pos: 0, range: u32::MAX, code: 0 };
         for _ in 0..4 {

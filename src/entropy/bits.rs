@@ -11,6 +11,7 @@ pub struct BitWriter {
 }
 
 impl BitWriter {
+    /// A writer with nothing written.
     pub fn new() -> Self {
         Self::default()
     }
@@ -29,6 +30,7 @@ impl BitWriter {
         }
     }
 
+    /// Appends one bit, MSB first within each byte.
     pub fn put_bit(&mut self, bit: bool) {
         self.put(bit as u32, 1);
     }
@@ -64,14 +66,17 @@ pub struct BitReader<'a> {
 }
 
 impl<'a> BitReader<'a> {
+    /// A reader at the first bit of `data`.
     pub fn new(data: &'a [u8]) -> Self {
         BitReader { data, pos: 0 }
     }
 
+    /// Bits left to read.
     pub fn bits_left(&self) -> u64 {
         self.data.len() as u64 * 8 - self.pos
     }
 
+    /// The next bit; an error past the end.
     pub fn bit(&mut self) -> Result<bool> {
         if self.pos >= self.data.len() as u64 * 8 {
             return decode_error("bits: read past the end of the unit");

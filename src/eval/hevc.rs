@@ -24,7 +24,9 @@ const BLOCK: usize = 16;
 /// One packed picture: the luma plane, `WIDTH × height`, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Picture {
+    /// Rows.
     pub height: usize,
+    /// The luma samples, row by row.
     pub luma: Vec<u16>,
 }
 

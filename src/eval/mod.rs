@@ -31,9 +31,11 @@ use std::time::Instant;
 /// Evaluation settings.
 #[derive(Clone, Debug)]
 pub struct EvalConfig {
+    /// The rate points to encode every frame at.
     pub rate_points: Vec<RatePoint>,
     /// Settings the rate points do not fix (profile, update weight).
     pub encoder: EncoderConfig,
+    /// How D1/D2 PSNR are measured.
     pub metrics: MetricsConfig,
     /// Frame rate for the kbps column. Default 30.
     pub fps: f64,
@@ -45,6 +47,7 @@ pub struct EvalConfig {
 }
 
 impl EvalConfig {
+    /// Settings for `rate_points`, every other one at its default.
     pub fn new(rate_points: Vec<RatePoint>) -> Self {
         EvalConfig {
             rate_points,
@@ -64,20 +67,28 @@ pub struct PassPoint {
     pub passes: usize,
     /// Container bytes of the frame cut here, times 8.
     pub total_bits: u64,
+    /// The base-mesh unit's bits.
     pub base_bits: u64,
+    /// The pass units' bits.
     pub displacement_bits: u64,
     /// Frame header and chunk framing.
     pub container_bits: u64,
+    /// D1 (point-to-point) PSNR of the decoded frame against the input, dB.
     pub d1_psnr: f64,
+    /// D2 (point-to-plane) PSNR, dB.
     pub d2_psnr: f64,
+    /// Milliseconds to decode this many passes.
     pub decode_ms: f64,
 }
 
 /// One frame at one rate point: every pass.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameResult {
+    /// Index into [`EvalConfig::rate_points`].
     pub rate_point: usize,
+    /// Index into [`EvalReport::frames`].
     pub frame: usize,
+    /// Milliseconds to encode the frame (all passes).
     pub encode_ms: f64,
     /// `points[k - 1]`: cut after k passes. Never empty: a frame with no pass has one point,
     /// the base-only frame.
@@ -89,48 +100,71 @@ pub struct FrameResult {
 /// One (rate point, pass) row of `rd.csv`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
+    /// The rate point's name.
     pub rate_point: String,
+    /// The rate point's QP (every component's).
     pub qp: i32,
+    /// The rate point's base ratio (base faces / input faces).
     pub base_ratio: f64,
+    /// The rate point's subdivision levels.
     pub levels: u8,
+    /// The rate point's bit depth.
     pub bitdepth: u8,
     /// Passes kept per frame (frames with fewer keep all of theirs).
     pub pass: usize,
     /// Every frame is complete at this pass: the rate point's lossless point.
     pub last: bool,
+    /// Frames summed.
     pub frames: usize,
-    /// Sums over the frames.
+    /// Container bits, summed over the frames.
     pub total_bits: u64,
+    /// Base-mesh unit bits, summed.
     pub base_bits: u64,
+    /// Pass unit bits, summed.
     pub displacement_bits: u64,
+    /// Frame header and chunk framing bits, summed.
     pub container_bits: u64,
+    /// The total bits per frame as kbit/s at [`EvalReport::fps`].
     pub kbps: f64,
-    /// Means of the per-frame PSNRs.
+    /// Mean of the per-frame D1 PSNRs.
     pub d1_psnr: f64,
+    /// Mean of the per-frame D2 PSNRs.
     pub d2_psnr: f64,
-    /// Mean per-frame encode time (all passes) and decode time (this many passes).
+    /// Mean per-frame encode time (all passes), ms.
     pub encode_ms: f64,
+    /// Mean per-frame decode time of this many passes, ms.
     pub decode_ms: f64,
 }
 
 /// What [`run`] measured.
 #[derive(Clone, Debug)]
 pub struct EvalReport {
+    /// The input frames, in order.
     pub frames: Vec<PathBuf>,
+    /// The rate points, in order.
     pub rate_points: Vec<RatePoint>,
+    /// Every (rate point, frame) measured.
     pub results: Vec<FrameResult>,
+    /// The rows of `rd.csv`: per rate point, per pass.
     pub rows: Vec<Row>,
+    /// The frame rate the kbps column assumes.
     pub fps: f64,
+    /// Seconds the whole run took.
     pub wall_s: f64,
 }
 
 /// Progress of [`run`], for a bar or a log.
 #[derive(Clone, Debug)]
 pub struct Progress<'a> {
+    /// Frames measured so far, this one included.
     pub done: usize,
+    /// Frames to measure in all (frames × rate points).
     pub jobs: usize,
+    /// The rate point just measured.
     pub rate_point: &'a str,
+    /// The frame just measured.
     pub frame: &'a std::path::Path,
+    /// What it measured.
     pub result: &'a FrameResult,
 }
 
@@ -426,11 +460,13 @@ impl EvalReport {
 /// Rate control over an eval run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RateSummary {
+    /// Frames coded under rate control.
     pub frames: usize,
     /// Frames that reached their target.
     pub met: usize,
-    /// Mean and largest (by size) of achieved / target − 1.
+    /// Mean of achieved / target − 1.
     pub mean_relative: f64,
+    /// The largest (by size) of achieved / target − 1.
     pub worst_relative: f64,
 }
 

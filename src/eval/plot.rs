@@ -22,15 +22,20 @@ pub(crate) fn register_font() {
 /// One point of a curve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CurvePoint {
+    /// The x value (the rate column's).
     pub rate: f64,
+    /// D1 PSNR, dB.
     pub d1_psnr: f64,
+    /// D2 PSNR, dB, where the CSV has it.
     pub d2_psnr: Option<f64>,
 }
 
 /// One curve: a rate point's passes, or a comparison codec's points.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
+    /// The legend's label.
     pub label: String,
+    /// The points, by rising rate.
     pub points: Vec<CurvePoint>,
     /// Drawn dashed with hollow markers.
     pub comparison: bool,
@@ -106,7 +111,9 @@ pub fn curves_from_csv(
 /// Which PSNR a panel shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Panel {
+    /// D1 PSNR against rate.
     D1,
+    /// D2 PSNR against rate.
     D2,
 }
 

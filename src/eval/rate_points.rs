@@ -11,13 +11,17 @@ use crate::wavelet::DisplacementFrame;
 /// One rate point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RatePoint {
+    /// The name that rows and plots show.
     pub name: String,
     /// QP of every coded component.
     pub qp: i32,
     /// Base-mesh faces as a fraction of the input faces.
     pub base_ratio: f64,
+    /// Subdivision levels.
     pub levels: u8,
+    /// Bits per base-mesh coordinate.
     pub bitdepth: u8,
+    /// Displacement coordinates.
     pub frame: DisplacementFrame,
 }
 

@@ -11,16 +11,21 @@ use glam::DVec3;
 /// An 8-bit RGB image, rows top to bottom.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Image {
+    /// Width in pixels.
     pub width: u32,
+    /// Height in pixels.
     pub height: u32,
+    /// The pixels, 3 bytes each, row by row from the top.
     pub rgb: Vec<u8>,
 }
 
 impl Image {
+    /// An image of one colour.
     pub fn filled(width: u32, height: u32, color: [u8; 3]) -> Image {
         Image { width, height, rgb: color.repeat(width as usize * height as usize) }
     }
 
+    /// The colour at (x, y), (0, 0) at the top left; panics outside the image.
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         let i = (y as usize * self.width as usize + x as usize) * 3;
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
@@ -52,8 +57,11 @@ pub fn encode_png(img: &Image) -> Result<Vec<u8>, String> {
 /// A perspective camera.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// Where the camera is.
     pub eye: DVec3,
+    /// The point it looks at.
     pub target: DVec3,
+    /// Which way is up in the picture.
     pub up: DVec3,
     /// Vertical field of view, radians.
     pub fov_y: f64,
@@ -82,11 +90,15 @@ impl Camera {
 /// Render settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderOptions {
+    /// Output width in pixels.
     pub width: u32,
+    /// Output height in pixels.
     pub height: u32,
     /// Samples per pixel side (2 = 4 samples per pixel).
     pub supersample: u32,
+    /// The background's colour.
     pub background: [u8; 3],
+    /// The surface's base colour, RGB in [0, 1].
     pub color: [f64; 3],
 }
 

@@ -12,12 +12,16 @@ const MAX_ENTRY_BYTES: u64 = 1 << 31;
 /// A named int32 array with its shape.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Array {
+    /// The array's name in the archive (`NAME.npy`).
     pub name: String,
+    /// Its shape, C order.
     pub shape: Vec<usize>,
+    /// Its values, `shape.iter().product()` of them.
     pub data: Vec<i32>,
 }
 
 impl Array {
+    /// An array named `name` of `shape` holding `data`.
     pub fn new(name: impl Into<String>, shape: Vec<usize>, data: Vec<i32>) -> Self {
         let a = Array { name: name.into(), shape, data };
         assert_eq!(a.shape.iter().product::<usize>(), a.data.len(), "npz: shape does not match data");

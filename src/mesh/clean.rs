@@ -23,11 +23,17 @@ use std::collections::HashMap;
 /// What [`clean`] changed, for logs and reports.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CleanReport {
+    /// Vertices merged into an earlier one at the same position (step 1).
     pub welded: usize,
+    /// Faces dropped for a repeated vertex (step 3).
     pub degenerate_faces: usize,
+    /// Faces dropped as a copy of another (step 3).
     pub duplicate_faces: usize,
+    /// Vertex copies made to split non-manifold fans (step 4).
     pub split_vertices: usize,
+    /// Faces dropped that would still make an edge non-manifold (step 5).
     pub dropped_nonmanifold: usize,
+    /// Vertices dropped because no face used them (step 6).
     pub unreferenced: usize,
 }
 

@@ -19,11 +19,14 @@ pub use clean::{CleanReport, clean};
 /// A triangle mesh.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
+    /// Vertex positions.
     pub positions: Vec<DVec3>,
+    /// Triangles as indices into `positions`.
     pub faces: Vec<[u32; 3]>,
 }
 
 impl Mesh {
+    /// A mesh of these positions and faces, taken as they are (see [`clean()`] for checks).
     pub fn new(positions: Vec<DVec3>, faces: Vec<[u32; 3]>) -> Self {
         Mesh { positions, faces }
     }
@@ -64,10 +67,12 @@ impl Mesh {
 pub struct ParseError {
     /// Where: `"line 12"`, `"byte 4096"`, `"header"`.
     pub at: String,
+    /// What was wrong.
     pub what: String,
 }
 
 impl ParseError {
+    /// An error at `at` (a line, a byte offset, the header) saying `what`.
     pub fn new(at: impl Into<String>, what: impl Into<String>) -> Self {
         ParseError { at: at.into(), what: what.into() }
     }
@@ -79,9 +84,13 @@ impl ParseError {
 /// Mesh file formats that ztmesh reads and writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MeshFormat {
+    /// Wavefront OBJ (`.obj`).
     Obj,
+    /// Stanford PLY (`.ply`), ASCII or binary.
     Ply,
+    /// glTF 2.0 JSON (`.gltf`), buffers embedded as data URIs.
     Gltf,
+    /// Binary glTF (`.glb`).
     Glb,
 }
 

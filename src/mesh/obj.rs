@@ -8,6 +8,8 @@ use super::{Mesh, ParseError};
 use glam::DVec3;
 use std::fmt::Write;
 
+/// Parses an OBJ file's `v` and `f` lines; polygons are fan-triangulated and other
+/// statements are ignored.
 pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;

@@ -18,8 +18,11 @@ use std::fmt::Write;
 /// How a PLY body is encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Encoding {
+    /// `format ascii 1.0`.
     Ascii,
+    /// `format binary_little_endian 1.0`.
     BinaryLittleEndian,
+    /// `format binary_big_endian 1.0`.
     BinaryBigEndian,
 }
 
@@ -306,6 +309,8 @@ fn min_record_bytes(el: &Element, encoding: Encoding) -> usize {
     per_prop.max(1)
 }
 
+/// Parses a PLY file's `vertex` (x, y, z) and `face` (vertex index lists) elements;
+/// polygons are fan-triangulated and other elements and properties are skipped.
 pub fn parse(bytes: &[u8]) -> Result<Mesh, ParseError> {
     parse_with(bytes, true)
 }

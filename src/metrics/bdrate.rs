@@ -16,25 +16,35 @@
 /// Which curve fit to integrate.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fit {
+    /// Bjøntegaard's cubic polynomial through the points (at least 4).
     Cubic,
+    /// A piecewise cubic Hermite interpolant, monotone (at least 2).
     Pchip,
 }
 
 /// Why a BD figure could not be computed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum BdError {
+    /// A curve has fewer points than the fit needs.
     TooFewPoints {
+        /// Points the fit needs.
         need: usize,
+        /// Points the curve has.
         have: usize,
     },
+    /// The curves' ranges do not overlap.
     NoOverlap,
+    /// A rate or PSNR is not finite, or a rate is not positive.
     NotFinite,
     /// Sorted by rate, a curve's PSNR must rise strictly from point to point, and no two
     /// points may share a rate: otherwise neither rate nor PSNR is a function of the other,
     /// and the integrals mean nothing (a falling curve once gave "BD-rate +0.00%").
     NotIncreasing {
+        /// Which curve: anchor or test.
         curve: &'static str,
+        /// The rate of the first point out of order.
         rate: f64,
+        /// Its PSNR.
         psnr: f64,
     },
 }
@@ -229,8 +239,11 @@ pub fn bd_psnr(
 /// An RD curve read from CSV: rates and one or more named PSNR series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
+    /// The name of the column the rates came from.
     pub rate_column: String,
+    /// The rates, one per row.
     pub rate: Vec<f64>,
+    /// Each PSNR column's name and values, one per row.
     pub psnr: Vec<(String, Vec<f64>)>,
 }
 

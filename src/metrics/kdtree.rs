@@ -34,6 +34,7 @@ struct Node {
 }
 
 impl KdTree {
+    /// A tree over `points` (indices into that slice).
     pub fn build(points: &[DVec3]) -> KdTree {
         let mut order: Vec<u32> = (0..points.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * points.len() / LEAF + 1);
@@ -52,6 +53,7 @@ impl KdTree {
         }
     }
 
+    /// Whether the tree holds no point.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }

@@ -47,7 +47,9 @@ pub enum Target {
 /// Metric settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MetricsConfig {
+    /// Where the points measured come from.
     pub sampling: Sampling,
+    /// What each point is measured to.
     pub target: Target,
     /// The PSNR peak p; default: the largest side of the reference's bounding box.
     pub peak: Option<f64>,
@@ -62,8 +64,11 @@ impl Default for MetricsConfig {
 /// One direction's errors.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Directional {
+    /// Points measured.
     pub samples: usize,
+    /// Mean squared point-to-point distance.
     pub d1_mse: f64,
+    /// Mean squared point-to-plane distance.
     pub d2_mse: f64,
     /// Largest point distance (the one-sided Hausdorff distance).
     pub max_distance: f64,
@@ -72,13 +77,21 @@ pub struct Directional {
 /// The symmetric result of [`compare`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Metrics {
+    /// The reference's samples measured against the distorted mesh.
     pub a_to_b: Directional,
+    /// The distorted mesh's samples measured against the reference.
     pub b_to_a: Directional,
+    /// The PSNR peak p used.
     pub peak: f64,
+    /// The larger (worse) D1 MSE of the two directions.
     pub d1_mse: f64,
+    /// The larger D2 MSE of the two directions.
     pub d2_mse: f64,
+    /// [`psnr`] of `d1_mse`, dB.
     pub d1_psnr: f64,
+    /// [`psnr`] of `d2_mse`, dB.
     pub d2_psnr: f64,
+    /// The symmetric Hausdorff distance: the larger of the two directions' largest distances.
     pub hausdorff: f64,
 }
 

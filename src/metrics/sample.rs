@@ -18,7 +18,9 @@ pub const MAX_GRID_SAMPLES: usize = 1 << 27;
 /// A sampled point cloud with per-point normals.
 #[derive(Clone, Debug, Default)]
 pub struct Samples {
+    /// The sample points.
     pub points: Vec<DVec3>,
+    /// Each point's unit normal (its face's).
     pub normals: Vec<DVec3>,
 }
 

@@ -66,7 +66,9 @@ pub struct Bvh {
 /// The result of a closest-point query.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Closest {
+    /// The closest point on the surface.
     pub point: DVec3,
+    /// Its squared distance from the query point.
     pub dist2: f64,
     /// The triangle's position in the BVH's storage order (see [`Bvh::triangle_order`]).
     pub triangle: u32,
@@ -85,6 +87,7 @@ impl Closest {
 }
 
 impl Bvh {
+    /// A BVH over `mesh`'s triangles, with the cell grid for hinted queries.
     pub fn build(mesh: &Mesh) -> Bvh {
         let tris: Vec<[DVec3; 3]> = mesh.faces.iter().map(|f| f.map(|v| mesh.positions[v as usize])).collect();
         let mut ids: Vec<u32> = (0..tris.len() as u32).collect();
@@ -289,6 +292,7 @@ impl Bvh {
 pub struct LineHit {
     /// Signed line parameter (in units of `dir`'s length): the hit is at `o + t·dir`.
     pub t: f64,
+    /// The triangle hit, in the BVH's storage order.
     pub triangle: u32,
 }
 

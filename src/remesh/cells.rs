@@ -199,6 +199,7 @@ impl CellRange {
         (0..3).map(|k| (self.hi[k] - self.lo[k] + 1) as usize).product()
     }
 
+    /// Never: a range covers at least one cell.
     pub fn is_empty(&self) -> bool {
         false
     }

@@ -44,6 +44,7 @@ impl Default for FitConfig {
 }
 
 impl FitConfig {
+    /// No fitting.
     pub const OFF: FitConfig = FitConfig { iterations: 0, level: 0 };
 }
 
@@ -52,8 +53,11 @@ impl FitConfig {
 /// all solves but the last; measuring after the last solve would cost one more search).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FitReport {
+    /// Rounds run (searches and solves).
     pub iterations: u8,
+    /// RMS distance at the first round, grid units.
     pub rms_first: f64,
+    /// RMS distance at the last round, grid units.
     pub rms_last: f64,
     /// Vertex moves undone because a base face would have turned over.
     pub reverted: usize,

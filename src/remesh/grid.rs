@@ -13,8 +13,11 @@ use glam::DVec3;
 /// Maps world coordinates to grid coordinates: `grid = (world − origin) · scale`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridTransform {
+    /// The world position of grid point (0, 0, 0).
     pub origin: DVec3,
+    /// Grid units per world unit.
     pub scale: f64,
+    /// Bits per grid coordinate.
     pub bitdepth: u8,
 }
 
@@ -40,14 +43,17 @@ impl GridTransform {
         Ok(GridTransform { origin: lo, scale, bitdepth })
     }
 
+    /// The largest grid coordinate, 2^bitdepth − 1.
     pub fn max_coord(&self) -> u32 {
         (1u32 << self.bitdepth) - 1
     }
 
+    /// World to grid coordinates (not rounded).
     pub fn to_grid(&self, p: DVec3) -> DVec3 {
         (p - self.origin) * self.scale
     }
 
+    /// Grid to world coordinates.
     pub fn to_world(&self, g: DVec3) -> DVec3 {
         g / self.scale + self.origin
     }

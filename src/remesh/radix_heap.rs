@@ -47,14 +47,17 @@ impl<T: Ord> Default for RadixHeap<T> {
 }
 
 impl<T: Ord> RadixHeap<T> {
+    /// An empty heap.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// Entries held, stale ones included until they are dropped.
     pub fn len(&self) -> usize {
         self.len
     }
 
+    /// Whether no entry is held.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
@@ -71,6 +74,8 @@ impl<T: Ord> RadixHeap<T> {
         self.len = 0;
     }
 
+    /// Adds `value` at `key`, which must not be below the last key popped (a radix heap is
+    /// monotone).
     pub fn push(&mut self, key: u64, value: T) {
         self.len += 1;
         self.place(key, value);

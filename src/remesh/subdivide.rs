@@ -15,6 +15,7 @@ use glam::DVec3;
 /// The subdivision hierarchy of a base mesh: vertex levels, parent edges, faces per level.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Hierarchy {
+    /// Subdivision levels L.
     pub levels: u8,
     /// `level_start[k]` is the first vertex of level k (level 0 is the base); the last entry is
     /// the total vertex count. Length `levels + 2`.
@@ -60,10 +61,12 @@ impl Hierarchy {
         Ok(h)
     }
 
+    /// Vertices of the base mesh (level 0).
     pub fn base_vertices(&self) -> usize {
         self.level_start[1]
     }
 
+    /// Vertices of all levels together: the finest mesh's.
     pub fn total_vertices(&self) -> usize {
         *self.level_start.last().expect("non-empty")
     }

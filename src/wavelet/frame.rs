@@ -34,6 +34,7 @@ impl DisplacementFrame {
         }
     }
 
+    /// The `frame_mode` code (spec §8.1).
     pub fn code(self) -> u8 {
         match self {
             DisplacementFrame::Global => 0,
@@ -42,6 +43,7 @@ impl DisplacementFrame {
         }
     }
 
+    /// The mode of a `frame_mode` code, `None` for a reserved one.
     pub fn from_code(c: u8) -> Option<Self> {
         Some(match c {
             0 => DisplacementFrame::Global,

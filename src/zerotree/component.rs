@@ -29,9 +29,13 @@ use crate::error::{Result, decode_error};
 /// A dominant-pass symbol (spec §8.4); the discriminant is the arithmetic-coder symbol index.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Symbol {
+    /// Becomes significant, positive.
     Pos = 0,
+    /// Becomes significant, negative.
     Neg = 1,
+    /// Zerotree root: it and every descendant are insignificant (not visited further).
     Ztr = 2,
+    /// Isolated zero: insignificant, with a significant descendant.
     Iz = 3,
 }
 
@@ -56,18 +60,24 @@ impl Symbol {
 pub struct PassStats {
     /// Count of POS, NEG, ZTR, IZ.
     pub symbols: [u32; 4],
+    /// Refinement bits in the subordinate pass.
     pub refinement_bits: u32,
     /// Whether the refinement bits were RLGR-coded (else raw).
     pub rlgr: bool,
+    /// Bytes of the dominant section.
     pub dominant_bytes: u32,
+    /// Bytes of the refinement section.
     pub subordinate_bytes: u32,
+    /// Bytes of the LoD-0 section.
     pub lod0_bytes: u32,
 }
 
 /// The subordinate section of a pass: how the refinement bits are coded.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Refinement {
+    /// RLGR-coded (else raw, or range coded in `ctx`), spec §8.3 `rlgr_flag`.
     pub rlgr: bool,
+    /// The section's data.
     pub bytes: Vec<u8>,
 }
 
@@ -134,6 +144,7 @@ struct Around {
 /// State shared by encoder and decoder: significance, signs, the subordinate list, the models.
 #[derive(Clone, Debug)]
 pub struct ComponentState {
+    /// The start exponent: the first threshold is 2^k0.
     pub k0: u8,
     /// Nodes of the edge trees; in `ctx` the LoD-0 values follow them as nodes
     /// `tree_nodes..tree_nodes + n0` of the same passes (§9.3.2).

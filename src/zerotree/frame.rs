@@ -134,15 +134,20 @@ pub fn total_passes(plans: &[ComponentPlan]) -> u32 {
 /// One component's sections in one pass; which are present follows from the plan (spec §7.4).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ComponentPass {
+    /// The LoD-0 section (pass 0 with `lod0_flag`), RLGR1.
     pub lod0: Option<Vec<u8>>,
+    /// The dominant section, range coded.
     pub dominant: Option<Vec<u8>>,
+    /// The refinement section.
     pub refinement: Option<Refinement>,
 }
 
 /// One pass of a frame: a section group per component.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct PassUnit {
+    /// The pass number n.
     pub index: u32,
+    /// One section group per component, in component order.
     pub comps: Vec<ComponentPass>,
     /// The unit stops before its last section (a sub-pass cut, spec §7.4.1).
     pub partial: bool,
@@ -193,10 +198,12 @@ impl<'a> ZerotreeEncoder<'a> {
         }
     }
 
+    /// The components' plans, as the frame header records them.
     pub fn plans(&self) -> &[ComponentPlan] {
         &self.plans
     }
 
+    /// Passes the frame has in all (spec §8.1's P).
     pub fn total_passes(&self) -> u32 {
         total_passes(&self.plans)
     }
@@ -285,6 +292,7 @@ pub struct ZerotreeDecoder<'a> {
 }
 
 impl<'a> ZerotreeDecoder<'a> {
+    /// A decoder for a frame with these plans (its header's), `n0` base vertices.
     pub fn new(tree: &'a EdgeTree, plans: &[ComponentPlan], n0: usize, profile: Profile) -> Self {
         let states = new_states(plans, tree, n0, profile);
         ZerotreeDecoder {
@@ -298,10 +306,12 @@ impl<'a> ZerotreeDecoder<'a> {
         }
     }
 
+    /// Passes the frame has in all (spec §8.1's P).
     pub fn total_passes(&self) -> u32 {
         total_passes(&self.plans)
     }
 
+    /// Passes decoded so far.
     pub fn passes_done(&self) -> u32 {
         self.next
     }

@@ -32,12 +32,14 @@ pub enum Profile {
 }
 
 impl Profile {
+    /// The `profile` code (spec §8.1).
     pub fn code(self) -> u8 {
         match self {
             Profile::Paper => 0,
             Profile::Ctx => 1,
         }
     }
+    /// The profile of a `profile` code, `None` for a reserved one.
     pub fn from_code(c: u8) -> Option<Profile> {
         match c {
             0 => Some(Profile::Paper),

@@ -42,6 +42,8 @@ pub struct EdgeTree {
 const NO_PARENT: u32 = (1 << 28) - 1;
 
 impl EdgeTree {
+    /// The edge trees of a hierarchy (spec §9.2): every base edge a root, each edge's
+    /// children the edges of the same orientation one level finer.
     pub fn build(h: &Hierarchy) -> EdgeTree {
         let n0 = h.base_vertices();
         let nodes = h.total_vertices() - n0;
@@ -174,6 +176,7 @@ impl EdgeTree {
         self.child_start.len() - 1
     }
 
+    /// Whether there is no node (L = 0).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

@@ -428,7 +428,9 @@ impl Machine {
 /// exact).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
+    /// Connectivity: the operations and their arguments.
     pub connectivity_bits: f64,
+    /// Geometry: the position residuals.
     pub geometry_bits: f64,
     /// Operation counts, in `C L R E S M B` order.
     pub ops: [u32; 7],

@@ -28,14 +28,18 @@ use crate::limits::{MAX_BASE_FACES, MAX_BASE_VERTICES};
 /// A base mesh on the integer grid.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BaseMesh {
+    /// Grid positions, each coordinate in [0, 2^bitdepth − 1].
     pub positions: Vec<[u32; 3]>,
+    /// Triangles as indices into `positions`, three distinct corners each.
     pub faces: Vec<[u32; 3]>,
 }
 
 /// How a base-mesh unit's body is coded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BaseCoding {
+    /// `base_coding` 0: positions and indices bit-packed (spec §7.3.1).
     Raw = 0,
+    /// `base_coding` 1: the cut-border coder (spec §7.3.2, §9.10).
     CutBorder = 1,
 }
 
