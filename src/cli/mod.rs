@@ -1,5 +1,6 @@
-//! Command implementations that are too long for `main.rs`'s match; binary-only (progress bars
-//! and terminal output live here, never in the library).
+//! The commands, one file each (its arguments and its `run`), and what they share; `main.rs`
+//! only dispatches. Binary-only: progress lines and terminal output live here, never in the
+//! library, which does the work.
 
 /// `println!` for command output: when stdout is closed early (`ztmesh info x.ztm | head`), the
 /// command stops quietly with status 0 instead of panicking as `println!` does on a broken pipe;
@@ -69,9 +70,15 @@ mod tests {
     }
 }
 
+pub mod codec_args;
 pub mod decode;
+pub mod dump_coeffs;
+pub mod encode;
 pub mod eval;
+pub mod info;
 pub mod memory;
+pub mod metrics;
+pub mod send;
 pub mod serve;
 pub mod truncate;
 pub mod verify;

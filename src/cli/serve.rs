@@ -1,7 +1,7 @@
 //! `ztmesh serve`: flags and an optional TOML file into a [`ztmesh::daemon::ServeConfig`], then
 //! the daemon on a tokio runtime until SIGINT or SIGTERM has drained it.
 
-use crate::{DisplaceArg, FrameArg};
+use super::codec_args::{DisplaceArg, FrameArg};
 use clap::Args;
 use std::path::PathBuf;
 use ztmesh::{Error, Result};
@@ -82,7 +82,7 @@ pub struct ServeArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     #[command(flatten)]
-    codec: crate::CodecArgs,
+    codec: super::codec_args::CodecArgs,
 }
 
 /// Runs `serve`. `matches` are the command line's own (`serve`'s), which tell a flag given

@@ -1,0 +1,52 @@
+//! `ztmesh dump-coeffs`: one frame's quantized coefficients as NumPy arrays.
+
+use super::codec_args::CodecArgs;
+use super::decode::frames_of;
+use super::{read, write};
+use clap::Args;
+use std::path::PathBuf;
+use ztmesh::codec::{info, sequence};
+use ztmesh::container::ContainerFormat;
+use ztmesh::{DecodeOptions, Error, Result, mesh};
+
+/// `ztmesh dump-coeffs`'s arguments.
+#[derive(Args)]
+pub struct DumpCoeffsArgs {
+    /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front end).
+    input: PathBuf,
+    /// The NumPy archive to write (.npz).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Which frame of a stream (its index, as `info` lists them). Not `--frame`, which is
+    /// the encoder's displacement coordinates here as in `encode`.
+    #[arg(long, default_value_t = 0)]
+    index: u32,
+    #[command(flatten)]
+    codec: CodecArgs,
+}
+
+/// Runs `dump-coeffs`.
+pub fn run(a: DumpCoeffsArgs) -> Result<()> {
+    let DumpCoeffsArgs { input, output, index: frame, codec } = a;
+    let is_stream =
+        ContainerFormat::from_path(&input).is_some() || read(&input)?.starts_with(&ztmesh::bitstream::header::MAGIC);
+    let arrays = if is_stream {
+        let (_, frames, _) = frames_of(&input)?;
+        let f = frames.iter().find(|f| f.index == frame).ok_or_else(|| {
+            Error::Config(format!("{}: no frame {frame} ({} in the stream)", input.display(), frames.len()))
+        })?;
+        let dec = sequence::decode_demuxed(f, &DecodeOptions::default())?
+            .ok_or_else(|| Error::Decode(format!("frame {frame} cannot be decoded")))?;
+        if dec.passes < dec.total_passes {
+            eprintln!("warning: frame has {} of {} passes; dumping reconstructed values", dec.passes, dec.total_passes);
+        }
+        info::coefficient_arrays(&dec.geometry.hierarchy, &dec.coefficients, &dec.base.positions, &dec.header.qp)
+    } else {
+        let cfg = codec.config()?;
+        let a = ztmesh::codec::analyze(&mesh::load(&input)?, &cfg).map_err(|e| e.in_file(&input))?;
+        info::coefficient_arrays(&a.geometry.hierarchy, &a.coefficients, &a.base.positions, &a.header.qp)
+    };
+    write(&output, &ztmesh::io::npz::write(&arrays))?;
+    eprintln!("{}: {} arrays", output.display(), arrays.len());
+    Ok(())
+}
