@@ -403,6 +403,25 @@ fn dump_coeffs_from_a_stream_and_from_a_mesh() {
     assert_eq!(shape(&n, "lod0").map(|s| s.len()), Some(1));
     let (ok, log) = ztmesh(&["dump-coeffs", &p("s.ztm"), "-o", &p("x.npz"), "--index", "5"]);
     assert!(!ok && log.contains("no frame 5 (2 in the stream)"), "{log}");
+    // A plain glTF mesh in a .glb is a mesh, not a stream (`.glb` is also the GLB carriage's
+    // extension: it was taken for a stream, and refused).
+    let input = ztmesh::mesh::load(std::path::Path::new(&p("in/f_0.ply"))).unwrap();
+    ztmesh::mesh::save(&input, std::path::Path::new(&p("f_0.glb"))).unwrap();
+    assert_eq!(dump(&p("f_0.glb"), &p("g0.npz"), &["--levels", "2"]), m, "the same mesh as a GLB");
+    // The carriage itself is a stream.
+    let (ok, log) = ztmesh(&["encode", &p("in/f_0.ply"), "-o", &p("s.glb"), "--levels", "2"]);
+    assert!(ok, "{log}");
+    assert_eq!(dump(&p("s.glb"), &p("c0.npz"), &[]), m, "the GLB carriage's frame 0");
+    // `-`: a stream from standard input gives the file's arrays; a mesh there is refused.
+    let (ok, _, log) = common::ztmesh_piped(
+        &["dump-coeffs", "-", "-o", &p("i1.npz"), "--index", "1"],
+        &std::fs::read(p("s.ztm")).unwrap(),
+    );
+    assert!(ok, "{log}");
+    assert_eq!(std::fs::read(p("i1.npz")).unwrap(), s1, "frame 1 from standard input");
+    let (ok, log) =
+        common::ztmesh_with_stdin(&["dump-coeffs", "-", "-o", &p("y.npz")], &std::fs::read(p("in/f_0.ply")).unwrap());
+    assert!(!ok && log.contains("standard input is not a ztmesh stream"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -1,10 +1,10 @@
 //! `ztmesh dump-coeffs`: one frame's quantized coefficients as NumPy arrays.
 
 use super::codec_args::CodecArgs;
-use super::decode::frames_of;
+use super::decode::frames_in;
 use super::{read, write};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use ztmesh::codec::{info, sequence};
 use ztmesh::container::ContainerFormat;
 use ztmesh::{DecodeOptions, Error, Result, mesh};
@@ -12,7 +12,8 @@ use ztmesh::{DecodeOptions, Error, Result, mesh};
 /// `ztmesh dump-coeffs`'s arguments.
 #[derive(Args)]
 pub struct DumpCoeffsArgs {
-    /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front end).
+    /// A stream (its frame --index is decoded), or a mesh (run through the encoder's front
+    /// end); `-` reads a stream from standard input (at most 1 GiB, read whole).
     input: PathBuf,
     /// The NumPy archive to write (.npz).
     #[arg(short, long)]
@@ -28,22 +29,33 @@ pub struct DumpCoeffsArgs {
 /// Runs `dump-coeffs`.
 pub fn run(a: DumpCoeffsArgs) -> Result<()> {
     let DumpCoeffsArgs { input, output, index: frame, codec } = a;
-    let is_stream =
-        ContainerFormat::from_path(&input).is_some() || read(&input)?.starts_with(&ztmesh::bitstream::header::MAGIC);
+    // Read once: the bytes tell a stream from a mesh (a `.glb` may be either).
+    let stdin = input == Path::new("-");
+    let bytes = if stdin { super::read_stdin()? } else { read(&input)? };
+    let is_stream = ContainerFormat::probe(&bytes) == Some(ContainerFormat::Ztm)
+        || bytes.starts_with(&ztmesh::bitstream::header::MAGIC)
+        || ztmesh::container::glb::is_ztmesh(&bytes);
+    let name = if stdin { "standard input".to_string() } else { input.display().to_string() };
     let arrays = if is_stream {
-        let (_, frames, _) = frames_of(&input)?;
-        let f = frames.iter().find(|f| f.index == frame).ok_or_else(|| {
-            Error::Config(format!("{}: no frame {frame} ({} in the stream)", input.display(), frames.len()))
-        })?;
+        let (_, frames, _) = frames_in(bytes, &name)?;
+        let f = frames
+            .iter()
+            .find(|f| f.index == frame)
+            .ok_or_else(|| Error::Config(format!("{name}: no frame {frame} ({} in the stream)", frames.len())))?;
         let dec = sequence::decode_demuxed(f, &DecodeOptions::default())?
             .ok_or_else(|| Error::Decode(format!("frame {frame} cannot be decoded")))?;
         if dec.passes < dec.total_passes {
             eprintln!("warning: frame has {} of {} passes; dumping reconstructed values", dec.passes, dec.total_passes);
         }
         info::coefficient_arrays(&dec.geometry.hierarchy, &dec.coefficients, &dec.base.positions, &dec.header.qp)
+    } else if stdin {
+        return Err(Error::Config(
+            "dump-coeffs: standard input is not a ztmesh stream (a mesh is read from a file, whose extension gives its format)"
+                .into(),
+        ));
     } else {
         let cfg = codec.config()?;
-        let a = ztmesh::codec::analyze(&mesh::load(&input)?, &cfg).map_err(|e| e.in_file(&input))?;
+        let a = ztmesh::codec::analyze(&mesh::parse_file(&bytes, &input)?, &cfg).map_err(|e| e.in_file(&input))?;
         info::coefficient_arrays(&a.geometry.hierarchy, &a.coefficients, &a.base.positions, &a.header.qp)
     };
     write(&output, &ztmesh::io::npz::write(&arrays))?;

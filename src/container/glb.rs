@@ -140,6 +140,13 @@ impl<W: Write> Muxer for GlbMuxer<W> {
     }
 }
 
+/// Whether `bytes` are a ztmesh GLB (a GLB whose JSON has the [`EXTENSION`] object), as
+/// opposed to a plain glTF mesh, which shares the container and the `.glb` extension.
+pub fn is_ztmesh(bytes: &[u8]) -> bool {
+    let Ok((json, _)) = crate::mesh::gltf::split_glb(bytes) else { return false };
+    serde_json::from_slice::<Value>(json).is_ok_and(|doc| doc.pointer(&format!("/extensions/{EXTENSION}")).is_some())
+}
+
 /// Reads the frames of a ztmesh GLB.
 pub struct GlbDemuxer {
     seq: Option<SequenceInfo>,

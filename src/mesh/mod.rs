@@ -120,18 +120,29 @@ pub fn parse(bytes: &[u8], format: MeshFormat) -> std::result::Result<Mesh, Pars
 
 /// Reads a mesh file, choosing the format by extension. Errors name the file and the place.
 pub fn load(path: &Path) -> Result<Mesh> {
-    let format = MeshFormat::from_path(path).ok_or_else(|| Error::Format {
-        path: path.to_path_buf(),
-        at: "file name".into(),
-        what: "unknown mesh extension (expected .obj, .ply, .gltf or .glb)".into(),
-    })?;
+    format_of(path)?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_file(&bytes, path)
+}
+
+/// Parses `bytes` read from the file at `path`, as [`load`] does: the format by the extension,
+/// errors naming the file, a `.gltf`'s external buffers resolved beside it.
+pub fn parse_file(bytes: &[u8], path: &Path) -> Result<Mesh> {
+    let format = format_of(path)?;
     let mesh = match format {
-        MeshFormat::Gltf => gltf::parse(&bytes, path.parent()),
-        _ => parse(&bytes, format),
+        MeshFormat::Gltf => gltf::parse(bytes, path.parent()),
+        _ => parse(bytes, format),
     }
     .map_err(|e| e.with_path(path))?;
     Ok(mesh)
+}
+
+fn format_of(path: &Path) -> Result<MeshFormat> {
+    MeshFormat::from_path(path).ok_or_else(|| Error::Format {
+        path: path.to_path_buf(),
+        at: "file name".into(),
+        what: "unknown mesh extension (expected .obj, .ply, .gltf or .glb)".into(),
+    })
 }
 
 /// Encodes a mesh in the given format (`Gltf` is written as GLB bytes).
