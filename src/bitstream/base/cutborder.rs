@@ -661,7 +661,7 @@ impl Parallelograms {
     /// Those of `v`'s corners, `known` holding the vertices decoded before v. Which ones are
     /// complete depends on the order alone, never on a position.
     #[inline]
-    fn of(t: &CornerTable<'_>, v: usize, known: &[bool]) -> Parallelograms {
+    fn of(t: &CornerTable<'_>, v: usize, known: impl Fn(usize) -> bool) -> Parallelograms {
         let mut p = Parallelograms::default();
         for &c in t.rows.row(v) {
             let o = t.opposite[c as usize];
@@ -669,7 +669,7 @@ impl Parallelograms {
                 continue;
             }
             let (x, y, u) = (t.vertex(CornerTable::next(c)), t.vertex(CornerTable::prev(c)), t.vertex(o));
-            if known[x] && known[y] && known[u] {
+            if known(x) && known(y) && known(u) {
                 p.xyu[p.n as usize] = [x as u32, y as u32, u as u32];
                 p.n += 1;
                 if p.n as usize == MAX_PARALLELOGRAMS {
@@ -813,9 +813,11 @@ fn next_batch(receive: &std::sync::mpsc::Receiver<OrderBatch>) -> Option<OrderBa
 /// connectivity.
 struct PredictionOrder<'t, 'a> {
     t: &'t CornerTable<'a>,
-    known: Vec<bool>,
-    touched: Vec<bool>,
-    avail: Vec<u32>,
+    /// Per vertex, in one byte: [`KNOWN`], [`TOUCHED`], and in the low two bits its degree
+    /// class, min(degree, 3) (§9.10.3). One load tells a stack entry's validity (the byte
+    /// equals the stack's class: not known, that class) and a neighbour's state, where three
+    /// arrays took up to three.
+    state: Vec<u8>,
     /// Per corner with a parallelogram, how many of its three other vertices are still unknown.
     missing: Vec<u8>,
     buckets: [Vec<u32>; 4],
@@ -823,13 +825,18 @@ struct PredictionOrder<'t, 'a> {
     left: usize,
 }
 
+/// [`PredictionOrder::state`]: the vertex is known.
+const KNOWN: u8 = 8;
+/// [`PredictionOrder::state`]: the vertex is touched.
+const TOUCHED: u8 = 4;
+/// [`PredictionOrder::state`]: the degree class bits.
+const CLASS: u8 = 3;
+
 impl<'t, 'a> PredictionOrder<'t, 'a> {
     fn new(t: &'t CornerTable<'a>, nv: usize) -> Self {
         PredictionOrder {
             t,
-            known: vec![false; nv],
-            touched: vec![false; nv],
-            avail: vec![0u32; nv],
+            state: vec![0; nv],
             missing: t.opposite.iter().map(|&o| if o == NONE { u8::MAX } else { 3 }).collect(),
             buckets: Default::default(),
             next_seed: 0,
@@ -870,14 +877,15 @@ impl PredictionOrder<'_, '_> {
         self.left -= 1;
         // The tables, borrowed apart as plain slices, so that the compiler knows they do not
         // overlap.
-        let PredictionOrder { t, known, touched, avail, missing, buckets, next_seed, .. } = self;
+        let PredictionOrder { t, state, missing, buckets, next_seed, .. } = self;
         let t: &CornerTable<'_> = t;
-        let (known, touched, avail, missing) = (&mut known[..], &mut touched[..], &mut avail[..], &mut missing[..]);
-        // The highest non-empty bucket's most recent entry that is still current; else a seed.
+        let (state, missing) = (&mut state[..], &mut missing[..]);
+        // The highest non-empty stack's most recent entry that is still current (not known, and
+        // of that class: its state byte is the class); else a seed.
         let mut pick = None;
         'find: for b in (0..4).rev() {
             while let Some(v) = buckets[b].pop() {
-                if !known[v as usize] && avail[v as usize].min(3) as usize == b {
+                if state[v as usize] & (KNOWN | CLASS) == b as u8 {
                     pick = Some(v as usize);
                     break 'find;
                 }
@@ -887,39 +895,57 @@ impl PredictionOrder<'_, '_> {
             Some(v) => v,
             None => {
                 // An unknown vertex is left: `left` counts them.
-                while known[*next_seed] {
+                while state[*next_seed] & KNOWN != 0 {
                     *next_seed += 1;
                 }
                 *next_seed
             }
         };
         if let Some(out) = parallelograms {
-            out.push(if t.paired { counted_parallelograms(t, missing, v) } else { Parallelograms::of(t, v, known) });
+            out.push(if t.paired {
+                counted_parallelograms(t, missing, v)
+            } else {
+                Parallelograms::of(t, v, |w| state[w] & KNOWN != 0)
+            });
         }
-        known[v] = true;
+        state[v] |= KNOWN;
+        // Corner k's parallelogram lost one unknown vertex; where it is now complete, w's
+        // degree grows and w goes on the stack of its new class.
+        let count_down = |missing: &mut [u8], buckets: &mut [Vec<u32>; 4], k: u32, w: usize, s: u8| {
+            let m = &mut missing[k as usize];
+            if *m == u8::MAX {
+                return s;
+            }
+            *m -= 1;
+            if *m != 0 {
+                return s;
+            }
+            let s = if s & CLASS < 3 { s + 1 } else { s };
+            buckets[(s & CLASS) as usize].push(w as u32);
+            s
+        };
         // Parallelograms v takes part in: those of the other two corners of v's faces (v is one
-        // of their x, y) and of the corners opposite v's (v is their u).
+        // of their x, y; their vertices become touched) and of the corners opposite v's (v is
+        // their u).
         for &c in t.rows.row(v) {
-            let o = t.opposite[c as usize];
-            for k in [CornerTable::next(c), CornerTable::prev(c), o] {
-                if k == NONE {
-                    continue;
-                }
+            for k in [CornerTable::next(c), CornerTable::prev(c)] {
                 let w = t.vertex(k);
-                if known[w] {
+                let mut s = state[w];
+                if s & KNOWN != 0 {
                     continue;
                 }
-                if k != o && !touched[w] {
-                    touched[w] = true;
-                    buckets[avail[w].min(3) as usize].push(w as u32);
+                if s & TOUCHED == 0 {
+                    s |= TOUCHED;
+                    buckets[(s & CLASS) as usize].push(w as u32);
                 }
-                let m = &mut missing[k as usize];
-                if *m != u8::MAX {
-                    *m -= 1;
-                    if *m == 0 {
-                        avail[w] += 1;
-                        buckets[avail[w].min(3) as usize].push(w as u32);
-                    }
+                state[w] = count_down(missing, buckets, k, w, s);
+            }
+            let o = t.opposite[c as usize];
+            if o != NONE {
+                let w = t.vertex(o);
+                let s = state[w];
+                if s & KNOWN == 0 {
+                    state[w] = count_down(missing, buckets, o, w, s);
                 }
             }
         }
@@ -949,7 +975,7 @@ fn code_in_order(
         let (v, found) = order(i)?;
         let v = v as usize;
         // `known` holds exactly the vertices before v in the order, as the order's did.
-        let par = found.unwrap_or_else(|| Parallelograms::of(t, v, &known));
+        let par = found.unwrap_or_else(|| Parallelograms::of(t, v, |w| known[w]));
         let mut quads = [[0i64; 3]; MAX_PARALLELOGRAMS];
         let nq = par.n as usize;
         for (q, &[x, y, u]) in quads.iter_mut().zip(&par.xyu[..nq]) {
