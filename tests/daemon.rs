@@ -744,7 +744,7 @@ fn sigterm_leaves_a_watched_backlog_untaken() {
 
 /// A daemon started on a directory with an earlier run's segments numbers its own after them:
 /// it used to start again at 0 and rename its first segment over the old one, and to truncate
-/// the `.partial` a crash had left.
+/// the `.partial` a crash had left, which it now names in a warning.
 #[test]
 fn a_restart_keeps_the_earlier_runs_segments() {
     let (watch, out) = dirs("restart");
@@ -761,6 +761,10 @@ fn a_restart_keeps_the_earlier_runs_segments() {
     assert_eq!(std::fs::read(out.join(".segment_000003.ztm.partial")).unwrap(), b"left by a crash");
     let (_, frames, issues) = container::read_all(std::fs::read(out.join("segment_000004.ztm")).unwrap()).unwrap();
     assert!(frames.len() == 1 && issues.is_empty(), "{issues:?}");
+    // The crash's leftover is named at start, with its size, so an operator knows it is there.
+    let log = d.stderr.lock().unwrap().clone();
+    let warned = log.lines().find(|l| l.contains("unfinished segment")).unwrap_or_else(|| panic!("{log}"));
+    assert!(warned.contains(".segment_000003.ztm.partial") && warned.contains("bytes=15"), "{warned}");
 }
 
 /// A frame written slowly is not overtaken by the next one, written whole meanwhile: the

@@ -29,6 +29,9 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// The most unfinished segments of earlier runs named one by one in the start-up log.
+const MAX_PARTIAL_NAMED: usize = 10;
+
 /// When a segment closes, and which closed ones stay on disk.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentPolicy {
@@ -50,7 +53,7 @@ pub struct Retention {
     pub bytes: Option<u64>,
 }
 
-/// A finished segment on disk.
+/// A segment file on disk, finished (or, from [`scan`], an earlier run's `.partial`).
 struct Finished {
     path: PathBuf,
     bytes: u64,
@@ -96,7 +99,7 @@ impl SegmentWriter {
     /// fall under `policy`'s retention limits.
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let (next, mut finished) = scan(dir)?;
+        let (next, mut finished, partial) = scan(dir)?;
         let finished_bytes = finished.iter().map(|f| f.bytes).sum();
         let n_finished = finished.len();
         if next > 0 {
@@ -107,6 +110,20 @@ impl SegmentWriter {
                 bytes = finished_bytes,
                 "segments of an earlier run found; numbering after them"
             );
+        }
+        // A crash (or a kill) leaves the open segment as its `.partial`: it is never written to
+        // again nor deleted, and an operator should know it is there. Its whole frames decode
+        // (`ztmesh decode`, `verify`); the watched files and unconfirmed TCP frames it holds are
+        // taken again, as their journal entries and receipts came only at a close.
+        for p in partial.iter().take(MAX_PARTIAL_NAMED) {
+            tracing::warn!(
+                path = %p.path.display(),
+                bytes = p.bytes,
+                "an earlier run's unfinished segment (it crashed or was killed): left as it is; its whole frames decode, and its watched files and unconfirmed TCP frames are taken again"
+            );
+        }
+        if partial.len() > MAX_PARTIAL_NAMED {
+            tracing::warn!(more = partial.len() - MAX_PARTIAL_NAMED, "more unfinished segments of earlier runs");
         }
         if policy.keep == Retention::default() {
             finished.clear();
@@ -318,11 +335,12 @@ fn segment_number(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
-/// One past the highest segment number among the files in `dir` (0 for none), and the finished
-/// segments there, oldest (lowest number) first.
-fn scan(dir: &Path) -> Result<(u32, Vec<Finished>)> {
+/// One past the highest segment number among the files in `dir` (0 for none), the finished
+/// segments there and the `.partial` ones, each oldest (lowest number) first.
+fn scan(dir: &Path) -> Result<(u32, Vec<Finished>, Vec<Finished>)> {
     let mut next = 0u32;
     let mut finished = Vec::new();
+    let mut partial = Vec::new();
     for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let e = e.map_err(|e| Error::io(dir, e))?;
         // Files only: a directory under a segment's name holds no segment (and writing one
@@ -336,13 +354,17 @@ fn scan(dir: &Path) -> Result<(u32, Vec<Finished>)> {
                 n.checked_add(1)
                     .ok_or_else(|| Error::Config(format!("{}: segment numbers exhausted", dir.display())))?,
             );
-            if !name.starts_with('.') {
-                finished.push((n, Finished { path: e.path(), bytes: e.metadata().map_or(0, |m| m.len()) }));
+            let bytes = e.metadata().map_or(0, |m| m.len());
+            if name.starts_with('.') {
+                partial.push((n, Finished { path: e.path(), bytes }));
+            } else {
+                finished.push((n, Finished { path: e.path(), bytes }));
             }
         }
     }
     finished.sort_by_key(|f| f.0);
-    Ok((next, finished.into_iter().map(|f| f.1).collect()))
+    partial.sort_by_key(|f| f.0);
+    Ok((next, finished.into_iter().map(|f| f.1).collect(), partial.into_iter().map(|f| f.1).collect()))
 }
 
 #[cfg(test)]
