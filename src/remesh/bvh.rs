@@ -87,7 +87,7 @@ impl Closest {
 }
 
 impl Bvh {
-    /// A BVH over `mesh`'s triangles, with the cell grid for hinted queries.
+    /// A BVH over `mesh`'s triangles, and the cell grid for hinted queries where one helps.
     pub fn build(mesh: &Mesh) -> Bvh {
         let tris: Vec<[DVec3; 3]> = mesh.faces.iter().map(|f| f.map(|v| mesh.positions[v as usize])).collect();
         let mut ids: Vec<u32> = (0..tris.len() as u32).collect();

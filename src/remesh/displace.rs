@@ -27,7 +27,7 @@ pub enum DisplacementMethod {
 pub const NORMAL_REACH: f64 = 2.0;
 
 impl DisplacementMethod {
-    /// The method's name, as `--displacement` takes it.
+    /// The method's name, as `--displace` takes it.
     pub fn name(self) -> &'static str {
         match self {
             DisplacementMethod::Closest => "closest",
