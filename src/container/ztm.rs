@@ -110,7 +110,7 @@ impl<W: Write> ZtmMuxer<W> {
         self.pos
     }
 
-    /// The writer, once the stream is finished.
+    /// The writer, taken back (after [`Muxer::finish`] it holds the whole stream).
     pub fn into_inner(self) -> W {
         self.out
     }
