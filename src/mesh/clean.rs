@@ -23,9 +23,9 @@ use std::collections::HashMap;
 /// What [`clean`] changed, for logs and reports.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CleanReport {
-    /// Vertices merged into an earlier one at the same position (step 1).
+    /// Vertices merged into an earlier one at the same position (step 2).
     pub welded: usize,
-    /// Faces dropped for a repeated vertex (step 3).
+    /// Faces dropped for a repeated vertex, after welding (step 3).
     pub degenerate_faces: usize,
     /// Faces dropped as a copy of another (step 3).
     pub duplicate_faces: usize,

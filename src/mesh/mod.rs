@@ -88,7 +88,7 @@ pub enum MeshFormat {
     Obj,
     /// Stanford PLY (`.ply`), ASCII or binary.
     Ply,
-    /// glTF 2.0 JSON (`.gltf`), buffers embedded as data URIs.
+    /// glTF 2.0 JSON (`.gltf`), its buffers as data URIs or files beside it.
     Gltf,
     /// Binary glTF (`.glb`).
     Glb,

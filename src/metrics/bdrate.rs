@@ -34,7 +34,7 @@ pub enum BdError {
     },
     /// The curves' ranges do not overlap.
     NoOverlap,
-    /// A rate or PSNR is not finite, or a rate is not positive.
+    /// A rate or PSNR is not finite and positive.
     NotFinite,
     /// Sorted by rate, a curve's PSNR must rise strictly from point to point, and no two
     /// points may share a rate: otherwise neither rate nor PSNR is a function of the other,

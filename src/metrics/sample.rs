@@ -20,7 +20,8 @@ pub const MAX_GRID_SAMPLES: usize = 1 << 27;
 pub struct Samples {
     /// The sample points.
     pub points: Vec<DVec3>,
-    /// Each point's unit normal (its face's).
+    /// Each point's unit normal: its face's for grid samples, the area-weighted vertex normal
+    /// for vertex samples.
     pub normals: Vec<DVec3>,
 }
 
