@@ -115,6 +115,11 @@ pub fn demux(data: &[u8]) {
     // limit dropped).
     drain(&mut ZtmDemuxer::new(std::io::Cursor::new(data)).with_frame_limit(data.len() / 2));
     let _ = container::glb::preview_issues(data);
+    // `dump-coeffs` tells the GLB carriage from a plain glTF mesh with `is_ztmesh`: a GLB it
+    // calls a mesh must be one the demuxer refuses, or a stream would be parsed as a mesh.
+    if !container::glb::is_ztmesh(data) {
+        assert!(container::glb::GlbDemuxer::new(data).is_err(), "is_ztmesh said no to a GLB the demuxer reads");
+    }
     // For the inputs whose last byte is odd (a stream's first byte is its signature's):
     // truncation demuxes the input twice more and its output twice, which cut the target's
     // executions to about a third when it ran on all.

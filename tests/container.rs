@@ -324,6 +324,20 @@ fn truncate_reports_lost_frames_and_refuses_a_stream_with_none_left() {
     assert!(err.to_string().contains("no frame of the stream can be carried over"), "{err}");
 }
 
+/// `glb::is_ztmesh` tells the carriage from a plain glTF mesh, which shares its container: the
+/// carriage, and no prefix of it short of the whole JSON chunk, nor a mesh written as GLB.
+#[test]
+fn is_ztmesh_tells_the_glb_carriage_from_a_plain_mesh() {
+    use ztmesh::container::glb::is_ztmesh;
+    let bytes = mux(&generated_frames(2), ContainerFormat::Glb);
+    assert!(is_ztmesh(&bytes));
+    let plain = ztmesh::mesh::to_bytes(&synth::blob(2, 0.0), ztmesh::mesh::MeshFormat::Glb);
+    assert!(!is_ztmesh(&plain), "a plain glTF mesh");
+    assert!(!is_ztmesh(&bytes[..40]), "a cut inside the JSON chunk");
+    assert!(!is_ztmesh(b"glTF garbage"));
+    assert!(!is_ztmesh(&[]));
+}
+
 #[test]
 fn glb_carriage_shows_base_mesh_to_a_plain_gltf_reader() {
     let frames = generated_frames(2);
