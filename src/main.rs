@@ -52,6 +52,12 @@ enum Command {
     /// with no receipt are sent again. Exits non-zero unless every frame is stored
     Send(cli::send::SendArgs),
     /// Run the transcoder daemon: ingest frames, code them, write rolling segments, relay live.
+    ///
+    /// The encoder flags (--levels, --qp, --fit-iterations, ...) apply to every frame. Speed:
+    /// on a 2-core machine the defaults code about 14-20 frames/s of 20k-vertex capture frames;
+    /// `--levels 2 --fit-iterations 0` about twice as many, for some 3 dB of D1 PSNR at the
+    /// lossless point (README, "The daemon"). SIGINT or SIGTERM drains the frames in flight,
+    /// closes the segment and exits 0.
     Serve(cli::serve::ServeArgs),
     /// Encode and decode a generated animated surface, pass by pass, and write the results.
     Demo {
