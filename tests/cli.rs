@@ -67,6 +67,18 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(ok, "{log}");
     let v: serde_json::Value = serde_json::from_str(&log).unwrap();
     assert!(v["frames"].as_array().unwrap().iter().all(|f| f["passes"] == 2), "{v}");
+    // The stream's rate: its frames' container bytes, and as kbit/s at the recorded 30 frames/s
+    // (the bytes `truncate --kbps` budgets), in JSON and in the text.
+    let total: u64 = v["frames"].as_array().unwrap().iter().map(|f| f["bytes"].as_u64().unwrap()).sum();
+    assert_eq!(v["rate"]["bytes"].as_u64(), Some(total), "{v}");
+    let kbps = total as f64 / 3.0 * 8.0 * 30.0 / 1000.0;
+    assert!((v["rate"]["kbps"].as_f64().unwrap() - kbps).abs() < 1e-9, "{v}");
+    let (ok, log) = ztmesh(&["info", &p("t.ztm")]);
+    let line = format!(
+        "3 frames, {total} bytes of frame data ({:.0} a frame), {kbps:.1} kbit/s at 30 frames/s",
+        total as f64 / 3.0
+    );
+    assert!(ok && log.contains(&line), "{line}\n{log}");
     // GLB's unit views carry CRCs (version 2 of its extension): a clean file is clean, and a
     // flipped bit in the last frame's passes (the end of the BIN chunk) is found.
     let (ok, log) = ztmesh(&["verify", &p("s.glb")]);

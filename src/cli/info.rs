@@ -56,7 +56,16 @@ pub fn run(a: InfoArgs) -> Result<()> {
         Some(None) => (None, Some(format!("frame {frame} cannot be decoded (see its issues)"))),
         None => (None, None),
     };
+    // The stream's rate: what a viewer's link must carry, and what `truncate --kbps` and a
+    // relay client's `?kbps=` budget compare with (their per-frame budget is
+    // kbps · 1000 / 8 / fps bytes, so the mean here is in the same container bytes).
+    let total: u64 = list.iter().filter_map(|f| f["bytes"].as_u64()).sum();
+    let mean = if frames.is_empty() { 0.0 } else { total as f64 / frames.len() as f64 };
+    let fps = seq.as_ref().and_then(|s| s.frame_rate());
+    let rate = serde_json::json!({"bytes": total, "bytes_per_frame": mean, "fps": fps,
+        "kbps": fps.map(|f| mean * 8.0 * f / 1000.0)});
     let v = serde_json::json!({
+        "rate": rate,
         "sequence": seq.as_ref().map(|s| serde_json::json!({"frame_count": s.frame_count, "fps": [s.fps_num, s.fps_den],
             "profile": s.profile, "levels": s.levels, "bitdepth": s.bitdepth, "frame_mode": s.frame_mode, "qp": s.qp})),
         "frames": list,
@@ -77,7 +86,13 @@ fn print_info(v: &serde_json::Value) {
         out!("sequence: {}", serde_json::Value::Object(seq.clone()));
     }
     let frames = v["frames"].as_array().cloned().unwrap_or_default();
-    out!("{} frames", frames.len());
+    let rate = &v["rate"];
+    let per_frame = rate["bytes_per_frame"].as_f64().unwrap_or(0.0);
+    let at = match (rate["kbps"].as_f64(), rate["fps"].as_f64()) {
+        (Some(kbps), Some(fps)) => format!("{kbps:.1} kbit/s at {fps} frames/s"),
+        _ => "no frame rate recorded".to_string(),
+    };
+    out!("{} frames, {} bytes of frame data ({per_frame:.0} a frame), {at}", frames.len(), rate["bytes"]);
     out!("{:>6} {:>7} {:>9} {:>9}", "frame", "passes", "declared", "bytes");
     for f in &frames {
         let s = |k: &str| f[k].to_string();
