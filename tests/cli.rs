@@ -79,6 +79,11 @@ fn sequence_encode_verify_truncate_decode() {
         total as f64 / 3.0
     );
     assert!(ok && log.contains(&line), "{line}\n{log}");
+    // A bare frame has no sequence header, so no frame rate to give kbit/s at.
+    let (_, frames, _) = ztmesh::container::read_all(std::fs::read(p("t.ztm")).unwrap()).unwrap();
+    std::fs::write(p("bare.bin"), frames[0].bitstream().unwrap()).unwrap();
+    let (ok, log) = ztmesh(&["info", &p("bare.bin")]);
+    assert!(ok && log.contains("1 frames, ") && log.contains("no frame rate recorded"), "{log}");
     // GLB's unit views carry CRCs (version 2 of its extension): a clean file is clean, and a
     // flipped bit in the last frame's passes (the end of the BIN chunk) is found.
     let (ok, log) = ztmesh(&["verify", &p("s.glb")]);
