@@ -212,6 +212,14 @@ pub fn frames_of(input: &Path) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame
     frames_in(read(input)?, &input.display().to_string())
 }
 
+/// Whether `bytes` are something [`frames_in`] reads: a bare frame, a `.ztm` stream or the GLB
+/// carriage (a plain glTF `.glb` mesh is not, though it shares the container).
+pub fn is_stream(bytes: &[u8]) -> bool {
+    bytes.starts_with(&ztmesh::bitstream::header::MAGIC)
+        || container::ContainerFormat::probe(bytes) == Some(container::ContainerFormat::Ztm)
+        || container::glb::is_ztmesh(bytes)
+}
+
 /// [`frames_of`] for a stream already read, `name` naming it in errors.
 pub fn frames_in(bytes: Vec<u8>, name: &str) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {

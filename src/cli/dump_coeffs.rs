@@ -1,12 +1,11 @@
 //! `ztmesh dump-coeffs`: one frame's quantized coefficients as NumPy arrays.
 
 use super::codec_args::CodecArgs;
-use super::decode::frames_in;
+use super::decode::{frames_in, is_stream};
 use super::{read, write};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use ztmesh::codec::{info, sequence};
-use ztmesh::container::ContainerFormat;
 use ztmesh::{DecodeOptions, Error, Result, mesh};
 
 /// `ztmesh dump-coeffs`'s arguments.
@@ -32,9 +31,7 @@ pub fn run(a: DumpCoeffsArgs) -> Result<()> {
     // Read once: the bytes tell a stream from a mesh (a `.glb` may be either).
     let stdin = input == Path::new("-");
     let bytes = if stdin { super::read_stdin()? } else { read(&input)? };
-    let is_stream = ContainerFormat::probe(&bytes) == Some(ContainerFormat::Ztm)
-        || bytes.starts_with(&ztmesh::bitstream::header::MAGIC)
-        || ztmesh::container::glb::is_ztmesh(&bytes);
+    let is_stream = is_stream(&bytes);
     let name = if stdin { "standard input".to_string() } else { input.display().to_string() };
     let arrays = if is_stream {
         let (_, frames, _) = frames_in(bytes, &name)?;

@@ -120,15 +120,19 @@ pub fn parse(bytes: &[u8], format: MeshFormat) -> std::result::Result<Mesh, Pars
 
 /// Reads a mesh file, choosing the format by extension. Errors name the file and the place.
 pub fn load(path: &Path) -> Result<Mesh> {
-    format_of(path)?;
+    // The extension is checked before the file is read.
+    let format = format_of(path)?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_file(&bytes, path)
+    parse_as(&bytes, path, format)
 }
 
 /// Parses `bytes` read from the file at `path`, as [`load`] does: the format by the extension,
 /// errors naming the file, a `.gltf`'s external buffers resolved beside it.
 pub fn parse_file(bytes: &[u8], path: &Path) -> Result<Mesh> {
-    let format = format_of(path)?;
+    parse_as(bytes, path, format_of(path)?)
+}
+
+fn parse_as(bytes: &[u8], path: &Path, format: MeshFormat) -> Result<Mesh> {
     let mesh = match format {
         MeshFormat::Gltf => gltf::parse(bytes, path.parent()),
         _ => parse(bytes, format),
