@@ -119,9 +119,13 @@ fn sequence_encode_verify_truncate_decode() {
     assert!(!ok && log.contains("CRC mismatch"), "{log}");
     // A file that is no stream at all is named, by verify as by the others.
     std::fs::write(p("empty.ztm"), b"").unwrap();
-    for cmd in ["verify", "info"] {
-        let (ok, log) = ztmesh(&[cmd, &p("empty.ztm")]);
-        assert!(!ok && log.contains("empty.ztm: container: not a ztmesh stream"), "{cmd}: {log}");
+    let cut = p("cut.ztm");
+    for cmd in
+        [&["verify"][..], &["info"], &["decode", "-o", &p("e_%02d.ply")], &["truncate", "--passes", "1", "-o", &cut]]
+    {
+        let empty = p("empty.ztm");
+        let (ok, log) = ztmesh(&[&cmd[..1], &[empty.as_str()], &cmd[1..]].concat());
+        assert!(!ok && log.contains("empty.ztm: container: not a ztmesh stream"), "{cmd:?}: {log}");
     }
     let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("bad_%02d.ply")]);
     assert!(ok && log.contains("warning"), "a damaged stream still decodes what it can: {log}");

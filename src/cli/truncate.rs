@@ -58,7 +58,11 @@ pub fn run(a: TruncateArgs) -> Result<()> {
         }
         return truncate_stream(request, &output, &name);
     }
-    let (bytes, report) = sequence::truncate_container(read(&input)?, request, format)?;
+    // Named as `frames_of` names the file for the other commands.
+    let (bytes, report) = sequence::truncate_container(read(&input)?, request, format).map_err(|e| match e {
+        Error::Decode(m) => Error::Decode(format!("{}: {m}", input.display())),
+        e => e.in_file(&input),
+    })?;
     if to_stdout {
         write_stdout(&bytes)?;
     } else {
