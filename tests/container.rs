@@ -563,3 +563,30 @@ fn glb_views_are_checked_by_their_crcs() {
         got[1].issues
     );
 }
+
+/// The most passes a frame can have (spec §8.1: k0 = 24, and a tangential component 7 passes
+/// late, frame passes 0..=31, the pass index limit of §11.2) travel in both carriages and
+/// decode whole. (The GLB reader refused more than 25, the count before delays existed.)
+#[test]
+fn a_frame_of_32_passes_travels_in_both_carriages() {
+    use ztmesh::codec::encode::{analyze, encode_analysis};
+    let cfg =
+        EncoderConfig { tangent_delay: 7, displacement: ztmesh::remesh::DisplacementMethod::Closest, ..small_cfg() };
+    let mut a = analyze(&synth::remeshed_blob(3, 0), &cfg).unwrap();
+    let n0 = a.geometry.hierarchy.base_vertices();
+    // The largest coefficient the limits allow (2^25 − 1) gives k0 = 24.
+    a.coefficients.comps[0][n0 + 3] = (1 << 25) - 1;
+    assert!(a.coefficients.comps[1].iter().any(|&q| q != 0), "the tangent component is coded");
+    a.header.plans = ztmesh::zerotree::plan_delayed(&a.coefficients, n0, cfg.profile, &cfg.pass_delays());
+    let frame = encode_analysis(a, None).unwrap();
+    let parts = FrameParts::split(&frame.bytes).unwrap();
+    assert_eq!(parts.passes.len(), 32);
+    let want = decode_frame(&frame.bytes, &DecodeOptions::default()).unwrap();
+    assert_eq!(want.coefficients.comps, frame.coefficients.comps, "lossless with all 32 passes");
+    for format in [ContainerFormat::Ztm, ContainerFormat::Glb] {
+        let (_, got, issues) = container::read_all(mux(std::slice::from_ref(&parts), format)).unwrap();
+        assert!(issues.is_empty(), "{format:?}: {issues:?}");
+        assert!(got[0].issues.is_empty(), "{format:?}: {:?}", got[0].issues);
+        assert_eq!(got[0].parts.as_ref(), Some(&parts), "{format:?}");
+    }
+}

@@ -32,6 +32,11 @@ pub const EXTENSION: &str = "ZTMESH_zerotree";
 /// The extension's version: 2 adds `crc32` to each frame's node.
 pub const VERSION: u32 = 2;
 
+/// Most pass views a frame's node may list (spec §10): as many as a frame can have, frame
+/// passes 0..=[`super::ztm::MAX_PASS_INDEX`]. (It was 25, the count before the tangential
+/// delay, so a GLB the muxer wrote for a frame of 26 or more passes was refused on reading.)
+pub const MAX_PASSES: usize = super::ztm::MAX_PASS_INDEX as usize + 1;
+
 /// A frame's preview geometry: its decoded base mesh as glTF POSITION (f32, output units) and
 /// indices (u32) bytes, the positions' bounds, and the counts.
 struct Preview {
@@ -189,8 +194,8 @@ impl GlbDemuxer {
                 let header = slice(e.get("header").ok_or("no header view")?)?;
                 let base = slice(e.get("base").ok_or("no base view")?)?;
                 let passes = e.get("passes").and_then(Value::as_array).ok_or("no passes list")?;
-                if passes.len() > 25 {
-                    return Err(format!("{} passes (at most 25)", passes.len()));
+                if passes.len() > MAX_PASSES {
+                    return Err(format!("{} passes (at most {MAX_PASSES})", passes.len()));
                 }
                 let passes = passes.iter().map(&slice).collect::<std::result::Result<Vec<_>, _>>()?;
                 let crcs = e.get("crc32").map(|v| crc_list(v, 2 + passes.len())).transpose()?;
