@@ -27,9 +27,12 @@ pub const MAX_PASS_INDEX: u32 = crate::limits::MAX_T0_EXPONENT as u32 + crate::l
 /// Byte size of the INDEX_POINTER chunk that ends an indexed file.
 pub const INDEX_POINTER_LEN: usize = 20;
 
+/// The sequence header's `container_version` (spec §11.4).
+pub const CONTAINER_VERSION: u8 = 1;
+
 /// Serializes a sequence header payload (spec §11.4).
 pub fn sequence_payload(seq: &SequenceInfo) -> Vec<u8> {
-    let mut p = vec![1u8];
+    let mut p = vec![CONTAINER_VERSION];
     put_uv(&mut p, seq.frame_count as u64);
     put_uv(&mut p, seq.fps_num as u64);
     put_uv(&mut p, seq.fps_den as u64);
@@ -42,7 +45,7 @@ pub fn sequence_payload(seq: &SequenceInfo) -> Vec<u8> {
 pub fn parse_sequence(p: &[u8]) -> Result<SequenceInfo> {
     let mut r = ByteReader::new(p);
     let version = r.u8("sequence: version")?;
-    if version != 1 {
+    if version != CONTAINER_VERSION {
         return Err(Error::Unsupported(format!("sequence: container version {version}")));
     }
     let frame_count = r.uv("sequence: frame_count")?;
