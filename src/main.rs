@@ -137,4 +137,89 @@ mod tests {
         walk(&<super::Cli as clap::CommandFactory>::command(), "ztmesh", &mut missing);
         assert!(missing.is_empty(), "arguments without help: {missing:?}");
     }
+
+    /// The README's synopses (`ztmesh CMD …` lines in its `sh` blocks, with their indented
+    /// continuation lines) name only flags the command has, and every flag of every command is
+    /// named somewhere in the README: the docs and the CLI cannot drift apart unseen.
+    #[test]
+    fn the_readme_names_every_flag_and_only_real_ones() {
+        let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+        let cli = <super::Cli as clap::CommandFactory>::command();
+        let flags_of = |cmd: &clap::Command| -> Vec<String> {
+            cmd.get_arguments().filter_map(|a| a.get_long()).map(|l| format!("--{l}")).collect()
+        };
+        // `--flag` tokens of a synopsis line (`[--qp 16 | --qp N,T,B]`, `(--passes K | …)`).
+        let flags_in = |line: &str| -> Vec<String> {
+            let mut out = Vec::new();
+            let mut rest = line;
+            while let Some(at) = rest.find("--") {
+                let name: String = rest[at + 2..].chars().take_while(|c| c.is_ascii_lowercase() || *c == '-').collect();
+                if !name.is_empty() {
+                    out.push(format!("--{name}"));
+                }
+                rest = &rest[at + 2 + name.len()..];
+            }
+            out
+        };
+        let mut wrong = Vec::new();
+        let mut short_in_synopsis: Vec<(String, char)> = Vec::new();
+        let mut synopses = 0;
+        let mut current: Option<&clap::Command> = None;
+        let mut in_sh = false;
+        for line in readme.lines() {
+            if line.starts_with("```") {
+                in_sh = line == "```sh";
+                current = None;
+                continue;
+            }
+            if !in_sh {
+                continue;
+            }
+            if let Some(rest) = line.strip_prefix("ztmesh ") {
+                let name = rest.split_whitespace().next().unwrap_or("");
+                current = cli.get_subcommands().find(|c| c.get_name() == name);
+                synopses += current.is_some() as usize;
+            } else if !line.starts_with(' ') {
+                current = None;
+            }
+            let Some(cmd) = current else { continue };
+            // A comment after the synopsis (`# or ?bytes=B`, or a note set off by spaces:
+            // `    (to serve --tcp, …)`) is prose, not flags.
+            let code = line.split(" #").next().unwrap().split("    (").next().unwrap();
+            for w in code.split_whitespace() {
+                let w = w.trim_start_matches(['[', '(']).trim_end_matches([']', ')']);
+                if let Some(c) = w.strip_prefix('-').filter(|r| r.len() == 1).and_then(|r| r.chars().next()) {
+                    short_in_synopsis.push((cmd.get_name().to_string(), c));
+                }
+            }
+            let have = flags_of(cmd);
+            for f in flags_in(code) {
+                if f != "--help" && !have.contains(&f) {
+                    wrong.push(format!("{} {f}", cmd.get_name()));
+                }
+            }
+        }
+        assert!(synopses >= 15, "the README's synopses were found ({synopses})");
+        assert!(wrong.is_empty(), "the README's synopses name flags the CLI does not have: {wrong:?}");
+        // Named: the flag as a whole word anywhere (`--kbps R`, `--kbps=R`, not `--kbps-max`),
+        // or its short form in its command's synopsis (`-o OUT`).
+        let as_word = |f: &str| {
+            readme.match_indices(f).any(|(at, _)| {
+                let next = readme[at + f.len()..].chars().next();
+                !matches!(next, Some(c) if c.is_ascii_lowercase() || c == '-')
+            })
+        };
+        let mut unnamed = Vec::new();
+        for cmd in cli.get_subcommands() {
+            for a in cmd.get_arguments() {
+                let Some(long) = a.get_long() else { continue };
+                let short_named =
+                    a.get_short().is_some_and(|c| short_in_synopsis.contains(&(cmd.get_name().to_string(), c)));
+                if long != "help" && !as_word(&format!("--{long}")) && !short_named {
+                    unnamed.push(format!("{} --{long}", cmd.get_name()));
+                }
+            }
+        }
+        assert!(unnamed.is_empty(), "flags the README never names: {unnamed:?}");
+    }
 }
