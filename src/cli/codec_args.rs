@@ -129,3 +129,41 @@ impl CodecArgs {
         Ok(cfg)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Flags {
+        #[command(flatten)]
+        codec: CodecArgs,
+    }
+
+    /// No flags give the library's `EncoderConfig::default()`: a program using the library gets
+    /// the stream `ztmesh encode` writes, and the README's one table of defaults holds for both.
+    #[test]
+    fn no_flags_give_the_librarys_defaults() {
+        let cfg = Flags::parse_from(["ztmesh"]).codec.config().unwrap();
+        assert_eq!(cfg, EncoderConfig::default());
+    }
+
+    /// The README's encoder flag table gives each flag's default as clap has it.
+    #[test]
+    fn the_readmes_flag_table_gives_clap_defaults() {
+        let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+        let cmd = <Flags as clap::CommandFactory>::command();
+        let mut checked = 0;
+        for line in readme.lines().filter(|l| l.starts_with("| `--")) {
+            let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+            let Some(long) = cells[0].split('`').nth(1).and_then(|f| f.strip_prefix("--")) else { continue };
+            let Some(arg) = cmd.get_arguments().find(|a| a.get_long() == Some(long)) else { continue };
+            let Some(default) = arg.get_default_values().first() else { continue };
+            let readme_default = cells.last().unwrap();
+            assert_eq!(*readme_default, default.to_str().unwrap(), "README's default for --{long}");
+            checked += 1;
+        }
+        assert!(checked >= 10, "the README's flag table was found ({checked} flags)");
+    }
+}
