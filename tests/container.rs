@@ -419,6 +419,49 @@ proptest! {
         check_prefix(&bytes, &frames, &lay, cut.index(bytes.len() + 1));
     }
 
+    /// Whatever frames a muxer takes, its demuxer gives back as they were, in both containers:
+    /// any number of passes a frame may have (0 to 32), with any bytes in them (the container
+    /// does not read a pass unit), and any frame indices in increasing order. (The GLB reader
+    /// refused the frames of more than 25 passes that its writer wrote.)
+    #[test]
+    fn what_a_muxer_writes_its_demuxer_reads_back(
+        frames in prop::collection::vec(
+            (0u32..3, prop::collection::vec(prop::collection::vec(any::<u8>(), 0..40), 0..=32)),
+            1..4,
+        ),
+    ) {
+        let (_, real) = sample_stream();
+        let mut index = 0u32;
+        let parts: Vec<(u32, FrameParts)> = frames
+            .into_iter()
+            .map(|(gap, passes)| {
+                index += gap;
+                let f = FrameParts { passes, ..real[index as usize % real.len()].clone() };
+                let out = (index, f);
+                index += 1;
+                out
+            })
+            .collect();
+        for format in [ContainerFormat::Ztm, ContainerFormat::Glb] {
+            let out = SharedBuf::default();
+            let seq = sequence::sequence_info(&small_cfg(), parts.len() as u32, (30, 1));
+            let mut m = format.muxer(out.clone(), &seq).unwrap();
+            for (i, f) in &parts {
+                m.write_frame(*i, f).unwrap();
+            }
+            m.finish().unwrap();
+            drop(m);
+            let (_, got, issues) = container::read_all(out.take()).unwrap();
+            prop_assert!(issues.is_empty(), "{:?}: {:?}", format, issues);
+            prop_assert_eq!(got.len(), parts.len());
+            for (g, (i, f)) in got.iter().zip(&parts) {
+                prop_assert!(g.issues.is_empty(), "{:?}: {:?}", format, g.issues);
+                prop_assert_eq!(g.index, *i);
+                prop_assert_eq!(g.parts.as_ref(), Some(f), "{:?}", format);
+            }
+        }
+    }
+
     #[test]
     fn demuxer_survives_arbitrary_bytes(tail in prop::collection::vec(any::<u8>(), 0..600)) {
         let mut bytes = chunk::SIGNATURE.to_vec();
