@@ -158,10 +158,25 @@ pub fn to_bytes(mesh: &Mesh, format: MeshFormat) -> Vec<u8> {
     }
 }
 
-/// Writes a mesh file, choosing the format by extension.
+/// Whether every coordinate of `mesh` is within float32's finite range (so float32 files hold
+/// it, rounded, rather than infinities).
+pub fn fits_f32(mesh: &Mesh) -> bool {
+    // A coordinate that is not finite is the same in either width.
+    mesh.positions.iter().flat_map(|p| p.to_array()).all(|c| !c.is_finite() || c.abs() <= f32::MAX as f64)
+}
+
+/// Writes a mesh file, choosing the format by extension. A mesh with a coordinate beyond
+/// float32's range is refused as glTF, whose positions are float32 (PLY then stores float64
+/// coordinates, and OBJ writes decimals).
 pub fn save(mesh: &Mesh, path: &Path) -> Result<()> {
     let format = MeshFormat::from_path(path).ok_or_else(|| {
         Error::Config(format!("{}: unknown output extension (expected .obj, .ply or .glb)", path.display()))
     })?;
+    if matches!(format, MeshFormat::Gltf | MeshFormat::Glb) && !fits_f32(mesh) {
+        return Err(Error::Mesh(
+            "a coordinate is beyond float32's range, which glTF positions are: write .ply or .obj".into(),
+        )
+        .in_file(path));
+    }
     std::fs::write(path, to_bytes(mesh, format)).map_err(|e| Error::io(path, e))
 }

@@ -419,13 +419,16 @@ fn parse_with(bytes: &[u8], fast: bool) -> Result<Mesh, ParseError> {
 }
 
 /// Writes a PLY with float32 coordinates (binary) or shortest round-trip decimals (ASCII).
+/// A binary file takes float64 coordinates instead where a coordinate is beyond float32's range
+/// (it would be written as an infinity, and the file would no longer be the mesh).
 pub fn write(mesh: &Mesh, encoding: Encoding) -> Vec<u8> {
     let fmt = match encoding {
         Encoding::Ascii => "ascii",
         Encoding::BinaryLittleEndian => "binary_little_endian",
         Encoding::BinaryBigEndian => "binary_big_endian",
     };
-    let coord = if encoding == Encoding::Ascii { "double" } else { "float" };
+    let wide = encoding != Encoding::Ascii && !super::fits_f32(mesh);
+    let coord = if encoding == Encoding::Ascii || wide { "double" } else { "float" };
     let mut out = format!(
         "ply\nformat {fmt} 1.0\ncomment written by ztmesh\nelement vertex {}\n\
          property {coord} x\nproperty {coord} y\nproperty {coord} z\nelement face {}\n\
@@ -450,8 +453,12 @@ pub fn write(mesh: &Mesh, encoding: Encoding) -> Vec<u8> {
             out.reserve(mesh.positions.len() * 12 + mesh.faces.len() * 13);
             for p in &mesh.positions {
                 for c in p.to_array() {
-                    let v = c as f32;
-                    out.extend_from_slice(&if be { v.to_be_bytes() } else { v.to_le_bytes() });
+                    if wide {
+                        out.extend_from_slice(&if be { c.to_be_bytes() } else { c.to_le_bytes() });
+                    } else {
+                        let v = c as f32;
+                        out.extend_from_slice(&if be { v.to_be_bytes() } else { v.to_le_bytes() });
+                    }
                 }
             }
             for f in &mesh.faces {
