@@ -157,7 +157,9 @@ pub fn read(bytes: &[u8]) -> Result<Vec<Array>> {
                 .map_err(|e| crate::Error::Decode(format!("npz: inflate failed: {e:?}")))?,
             m => return decode_error(format!("npz: compression method {m} is not supported")),
         };
-        if data.len() != size || crc32fast::hash(&data) != crc {
+        // Under `cfg(fuzzing)` the CRC is not checked (as chunk CRCs are not), so mutated
+        // entries reach the `.npy` parser.
+        if data.len() != size || (!crate::container::chunk::CHECKSUM_DISABLED && crc32fast::hash(&data) != crc) {
             return decode_error("npz: CRC or size mismatch");
         }
         let name = String::from_utf8_lossy(name).trim_end_matches(".npy").to_string();
@@ -174,16 +176,23 @@ fn parse_npy(name: String, d: &[u8]) -> Result<Array> {
     let hl = u16::from_le_bytes([d[8], d[9]]) as usize;
     let header = std::str::from_utf8(d.get(10..10 + hl).ok_or(crate::Error::Decode("npy: truncated header".into()))?)
         .map_err(|_| crate::Error::Decode("npy: header not text".into()))?;
-    if !header.contains("'<i4'") {
+    // As numpy writes them. Another dtype, or Fortran order (whose values this reader would put
+    // in the wrong places), is refused rather than misread.
+    if !header.contains("'descr': '<i4'") {
         return decode_error("npy: only <i4 arrays are supported");
+    }
+    if !header.contains("'fortran_order': False") {
+        return decode_error("npy: only C-order arrays are supported");
     }
     let shape_txt = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).unwrap_or("");
     let shape: Vec<usize> =
         shape_txt.trim_start_matches([' ', '(']).split(',').filter_map(|s| s.trim().parse().ok()).collect();
     let body = &d[10 + hl..];
-    let n: usize = shape.iter().product();
-    if body.len() != n * 4 {
-        return decode_error("npy: data size does not match shape");
+    // The shape's element count, checked: a hostile header's product can overflow, and a
+    // wrapped count could match the body and give an array whose shape lies about its data.
+    let bytes = shape.iter().try_fold(4usize, |n, &s| n.checked_mul(s));
+    if bytes != Some(body.len()) {
+        return decode_error(format!("npy: {} data bytes do not match the shape {shape:?}", body.len()));
     }
     let data = body.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     Ok(Array { name, shape, data })
@@ -192,6 +201,52 @@ fn parse_npy(name: String, d: &[u8]) -> Result<Array> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An archive of one entry `a.npy` holding `npy` (stored, with its CRC).
+    fn archive_of(npy: Vec<u8>) -> Vec<u8> {
+        // The writer's layout, with the entry's bytes replaced.
+        let good = npy_bytes(&Array::new("a", vec![0], vec![]));
+        let mut bytes = write(&[Array::new("a", vec![0], vec![])]);
+        let at = bytes.windows(good.len()).position(|w| w == good).unwrap();
+        bytes.splice(at..at + good.len(), npy.iter().copied());
+        let n = npy.len() as u32;
+        let crc = crc32fast::hash(&npy);
+        // Local header: CRC at 14, sizes at 18 and 22 (the central directory is not read).
+        bytes[14..18].copy_from_slice(&crc.to_le_bytes());
+        bytes[18..22].copy_from_slice(&n.to_le_bytes());
+        bytes[22..26].copy_from_slice(&n.to_le_bytes());
+        bytes
+    }
+
+    /// A `.npy` with `header` (padded as the writer pads) and `body`.
+    fn npy_with(header: &str, body: &[u8]) -> Vec<u8> {
+        let mut h = header.to_string();
+        while !(10 + h.len() + 1).is_multiple_of(64) {
+            h.push(' ');
+        }
+        h.push('\n');
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend_from_slice(&(h.len() as u16).to_le_bytes());
+        out.extend_from_slice(h.as_bytes());
+        out.extend_from_slice(body);
+        out
+    }
+
+    #[test]
+    fn shapes_that_overflow_or_lie_and_other_layouts_are_refused() {
+        let ok = npy_with("{'descr': '<i4', 'fortran_order': False, 'shape': (2,), }", &[1, 0, 0, 0, 2, 0, 0, 0]);
+        assert_eq!(read(&archive_of(ok)).unwrap(), vec![Array::new("a", vec![2], vec![1, 2])]);
+        // 2^32 · 2^32 elements wrap to 0 in a plain product: the empty body matched it.
+        let wraps = npy_with("{'descr': '<i4', 'fortran_order': False, 'shape': (4294967296, 4294967296), }", &[]);
+        let e = read(&archive_of(wraps)).unwrap_err().to_string();
+        assert!(e.contains("do not match the shape"), "{e}");
+        let short = npy_with("{'descr': '<i4', 'fortran_order': False, 'shape': (3,), }", &[0; 8]);
+        assert!(read(&archive_of(short)).is_err());
+        let fortran = npy_with("{'descr': '<i4', 'fortran_order': True, 'shape': (2, 2), }", &[0; 16]);
+        assert!(read(&archive_of(fortran)).unwrap_err().to_string().contains("C-order"));
+        let big_endian = npy_with("{'descr': '>i4', 'fortran_order': False, 'shape': (1,), }", &[0; 4]);
+        assert!(read(&archive_of(big_endian)).unwrap_err().to_string().contains("<i4"));
+    }
 
     #[test]
     fn verify_round_trip() {
