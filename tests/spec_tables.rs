@@ -70,6 +70,7 @@ fn every_limit_in_the_spec_is_the_codes() {
             "frame index (§11.2)" => chunk::MAX_FRAME_INDEX.into(),
             "pass index (§11.2)" => ztm::MAX_PASS_INDEX.into(),
             "passes per frame in a GLB carriage (§12)" => glb::MAX_PASSES as u64,
+            "GLB carriage length (§12)" => glb::MAX_GLB_BYTES,
             "cut-border work count (§9.10.2)" => {
                 let (per_face, plus) = affine(limit);
                 assert_eq!(

@@ -72,17 +72,37 @@ pub struct GlbMuxer<W: Write> {
     out: Option<W>,
     seq: SequenceInfo,
     frames: Vec<(u32, FrameParts)>,
+    /// The frames' unit bytes so far: a GLB that would pass its limit with them alone is
+    /// refused at the frame that crosses it, not after the whole sequence was held.
+    unit_bytes: u64,
+    /// [`MAX_GLB_BYTES`] (smaller in the tests).
+    limit: u64,
+}
+
+/// The most bytes a GLB can hold: its header's length field is a u32 (glTF 2.0 §4.4.3). A
+/// longer sequence goes to `.ztm`, which has no such bound and needs no memory for it.
+pub const MAX_GLB_BYTES: u64 = u32::MAX as u64;
+
+fn too_long(bytes: u64, limit: u64) -> Error {
+    Error::Limit(format!(
+        "glb: the carriage would be {bytes} bytes, more than a GLB holds ({limit}); write .ztm instead"
+    ))
 }
 
 impl<W: Write> GlbMuxer<W> {
     /// A muxer that writes the GLB to `out` at [`Muxer::finish`].
     pub fn new(out: W, seq: &SequenceInfo) -> Self {
-        GlbMuxer { out: Some(out), seq: seq.clone(), frames: Vec::new() }
+        GlbMuxer { out: Some(out), seq: seq.clone(), frames: Vec::new(), unit_bytes: 0, limit: MAX_GLB_BYTES }
     }
 }
 
-/// The GLB bytes for a sequence of frames.
+/// The GLB bytes for a sequence of frames; more than [`MAX_GLB_BYTES`] is an error.
 pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>> {
+    build_within(seq, frames, MAX_GLB_BYTES)
+}
+
+/// [`build`], refusing a GLB of more than `limit` bytes.
+fn build_within(seq: &SequenceInfo, frames: &[(u32, FrameParts)], limit: u64) -> Result<Vec<u8>> {
     let mut bin: Vec<u8> = Vec::new();
     let mut views: Vec<Value> = Vec::new();
     let mut view = |bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| -> usize {
@@ -129,18 +149,28 @@ pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>
         "bufferViews": views,
         "buffers": [{"byteLength": bin.len()}],
     });
-    Ok(crate::mesh::gltf::glb_container(doc.to_string().into_bytes(), bin))
+    let json = doc.to_string().into_bytes();
+    let total = crate::mesh::gltf::glb_len(json.len(), bin.len());
+    if total > limit {
+        return Err(too_long(total, limit));
+    }
+    Ok(crate::mesh::gltf::glb_container(json, bin))
 }
 
 impl<W: Write> Muxer for GlbMuxer<W> {
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+        let units = frame.header.len() + frame.base.len() + frame.passes.iter().map(Vec::len).sum::<usize>();
+        self.unit_bytes += units as u64;
+        if self.unit_bytes > self.limit {
+            return Err(too_long(self.unit_bytes, self.limit));
+        }
         self.frames.push((index, frame.clone()));
         Ok(())
     }
 
     fn finish(&mut self) -> Result<()> {
         let Some(mut out) = self.out.take() else { return Ok(()) };
-        let bytes = build(&self.seq, &self.frames)?;
+        let bytes = build_within(&self.seq, &self.frames, self.limit)?;
         out.write_all(&bytes).and_then(|_| out.flush()).map_err(|e| Error::io("<glb output>", e))
     }
 }
@@ -344,5 +374,42 @@ impl Demuxer for GlbDemuxer {
 
     fn stream_issues(&self) -> &[String] {
         &[]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::codec::sequence::{SharedBuf, sequence_info};
+
+    fn frame() -> FrameParts {
+        let cfg = crate::EncoderConfig { levels: 1, ..Default::default() };
+        FrameParts::split(&crate::encode_frame(&crate::mesh::synth::blob(2, 0.0), &cfg).unwrap().bytes).unwrap()
+    }
+
+    /// A GLB is at most 4 GiB (its length field is a u32): the muxer refuses the frame whose
+    /// units alone cross its limit, before holding more, and the whole carriage where its
+    /// previews and JSON take it over. (The length was written modulo 2^32 before.)
+    #[test]
+    fn a_carriage_longer_than_a_glb_holds_is_refused() {
+        assert_eq!(crate::mesh::gltf::glb_len(5, 0), 12 + 8 + 8);
+        assert_eq!(crate::mesh::gltf::glb_len(u32::MAX as usize - 36, 8), 1 << 32, "JSON padded to 4, BIN too");
+        let f = frame();
+        let seq = sequence_info(&crate::EncoderConfig::default(), 3, (30, 1));
+        let exact = build(&seq, &[(0, f.clone())]).unwrap().len() as u64;
+        assert_eq!(
+            u32::from_le_bytes(build(&seq, &[(0, f.clone())]).unwrap()[8..12].try_into().unwrap()) as u64,
+            exact
+        );
+        assert!(build_within(&seq, &[(0, f.clone())], exact).is_ok());
+        let e = build_within(&seq, &[(0, f.clone())], exact - 1).unwrap_err().to_string();
+        assert!(e.contains("more than a GLB holds") && e.contains(".ztm"), "{e}");
+        let units = (f.header.len() + f.base.len() + f.passes.iter().map(Vec::len).sum::<usize>()) as u64;
+        let mut m = GlbMuxer::new(SharedBuf::default(), &seq);
+        m.limit = 2 * units + units / 2;
+        m.write_frame(0, &f).unwrap();
+        m.write_frame(1, &f).unwrap();
+        assert!(m.write_frame(2, &f).unwrap_err().to_string().contains("more than a GLB holds"));
+        assert_eq!(m.frames.len(), 2, "the frame over the limit is not held");
     }
 }

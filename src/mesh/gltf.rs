@@ -319,6 +319,13 @@ fn base64_decode(s: &str) -> Option<Vec<u8>> {
     Some(out)
 }
 
+/// The length of a GLB of a `json`-byte JSON chunk and a `bin`-byte BIN chunk (none if empty),
+/// each padded to 4 bytes: the header's length field, which must fit a u32.
+pub fn glb_len(json: usize, bin: usize) -> u64 {
+    let pad = |n: usize| (n as u64).next_multiple_of(4);
+    12 + 8 + pad(json) + if bin == 0 { 0 } else { 8 + pad(bin) }
+}
+
 /// Writes a GLB with one mesh, one node and f32 positions with u32 indices.
 pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
     let mut bin = Vec::with_capacity(mesh.positions.len() * 12 + mesh.faces.len() * 12);
@@ -362,14 +369,21 @@ pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
 }
 
 /// Frames a JSON chunk and a BIN chunk as GLB (glTF 2.0 §4.4), padding each to 4 bytes.
+///
+/// # Panics
+///
+/// If the GLB would be longer than its u32 length field holds ([`glb_len`] above
+/// `u32::MAX`): callers check first, as the carriage's muxer and [`super::save`] do.
 pub fn glb_container(mut json: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
+    let total = glb_len(json.len(), bin.len());
+    assert!(total <= u32::MAX as u64, "glb: {total} bytes do not fit a GLB's length field");
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
-    let total = 12 + 8 + json.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
+    let total = total as usize;
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(b"glTF");
     out.extend_from_slice(&2u32.to_le_bytes());

@@ -172,11 +172,18 @@ pub fn save(mesh: &Mesh, path: &Path) -> Result<()> {
     let format = MeshFormat::from_path(path).ok_or_else(|| {
         Error::Config(format!("{}: unknown output extension (expected .obj, .ply or .glb)", path.display()))
     })?;
-    if matches!(format, MeshFormat::Gltf | MeshFormat::Glb) && !fits_f32(mesh) {
-        return Err(Error::Mesh(
-            "a coordinate is beyond float32's range, which glTF positions are: write .ply or .obj".into(),
-        )
-        .in_file(path));
+    if matches!(format, MeshFormat::Gltf | MeshFormat::Glb) {
+        if !fits_f32(mesh) {
+            return Err(Error::Mesh(
+                "a coordinate is beyond float32's range, which glTF positions are: write .ply or .obj".into(),
+            )
+            .in_file(path));
+        }
+        // The JSON is a few hundred bytes; the BIN is 12 bytes a vertex and a face.
+        let bin = 12 * (mesh.positions.len() + mesh.faces.len());
+        if gltf::glb_len(1024, bin) > u32::MAX as u64 {
+            return Err(Error::Mesh("too large for one GLB (4 GiB): write .ply or .obj".into()).in_file(path));
+        }
     }
     std::fs::write(path, to_bytes(mesh, format)).map_err(|e| Error::io(path, e))
 }
