@@ -633,3 +633,24 @@ fn a_frame_of_32_passes_travels_in_both_carriages() {
         assert_eq!(got[0].parts.as_ref(), Some(&parts), "{format:?}");
     }
 }
+
+/// A unit longer than a chunk holds (§11.2: 2^26 bytes) is refused by the muxer, naming it,
+/// instead of written as a chunk every demuxer refuses; the frames before it stay readable.
+#[test]
+fn a_unit_longer_than_a_chunk_holds_is_refused() {
+    let frames = generated_frames(1);
+    let out = SharedBuf::default();
+    let seq = sequence::sequence_info(&small_cfg(), 2, (30, 1));
+    let mut m = ContainerFormat::Ztm.muxer(out.clone(), &seq).unwrap();
+    m.write_frame(0, &frames[0]).unwrap();
+    let mut big = frames[0].clone();
+    big.passes.push(vec![0; chunk::MAX_PAYLOAD as usize + 1]);
+    let e = m.write_frame(1, &big).unwrap_err().to_string();
+    assert!(e.contains("frame 1's pass") && e.contains("more than a chunk holds"), "{e}");
+    m.finish().unwrap();
+    drop(m);
+    let (_, got, issues) = container::read_all(out.take()).unwrap();
+    assert!(issues.is_empty(), "{issues:?}");
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].parts.as_ref(), Some(&frames[0]));
+}

@@ -128,6 +128,22 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
         if self.finished {
             return Err(Error::Config("ztm: write_frame after finish".into()));
         }
+        // A chunk the demuxer would refuse (§11.2) is not written: the stream stays readable.
+        if index > chunk::MAX_FRAME_INDEX {
+            return Err(Error::Limit(format!("ztm: frame index {index} exceeds {}", chunk::MAX_FRAME_INDEX)));
+        }
+        let over = |u: &Vec<u8>| u.len() > chunk::MAX_PAYLOAD as usize;
+        let what = match () {
+            _ if over(&frame.header) => Some("header".to_string()),
+            _ if over(&frame.base) => Some("base mesh unit".to_string()),
+            _ => frame.passes.iter().position(over).map(|n| format!("pass {n}")),
+        };
+        if let Some(what) = what {
+            return Err(Error::Limit(format!(
+                "ztm: frame {index}'s {what} is more than a chunk holds ({} bytes)",
+                chunk::MAX_PAYLOAD
+            )));
+        }
         self.index.push((index, self.pos));
         Self::frame_chunks_noted(index, frame, note, &mut self.buf);
         self.flush_buf()
