@@ -1,7 +1,7 @@
 //! `ztmesh serve`: flags and an optional TOML file into a [`ztmesh::daemon::ServeConfig`], then
 //! the daemon on a tokio runtime until SIGINT or SIGTERM has drained it.
 
-use super::codec_args::{DisplaceArg, FrameArg};
+use super::codec_args::{DisplaceArg, FrameArg, ProfileArg};
 use clap::Args;
 use std::path::PathBuf;
 use ztmesh::{Error, Result};
@@ -85,113 +85,135 @@ pub struct ServeArgs {
     codec: super::codec_args::CodecArgs,
 }
 
-/// Runs `serve`. `matches` are the command line's own (`serve`'s), which tell a flag given
-/// there, which overrides the config file, from a default, which does not.
-pub fn run(a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
-    let ServeArgs {
-        mut watch,
-        mut tcp,
-        mut stdin,
-        mut out,
-        mut listen,
-        mut segment_frames,
-        mut segment_seconds,
-        mut keep_segments,
-        mut keep_mib,
-        mut remove_ingested,
-        mut in_flight,
-        mut queue,
-        mut settle_ms,
-        mut relay_buffer,
-        mut max_clients,
-        mut max_ingest_connections,
-        mut max_frame_mib,
-        mut http_timeout_secs,
-        mut fps,
-        config,
-        mut codec,
-    } = a;
-    if let Some(path) = &config {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
-        let explicit =
-            |id: &str| matches.is_some_and(|m| m.value_source(id) == Some(clap::parser::ValueSource::CommandLine));
-        let bad = |k: &str, v: &toml::Value| Error::Config(format!("{}: bad value for {k}: {v}", path.display()));
-        for (key, v) in &table {
-            let k = key.replace('-', "_");
-            if explicit(&k) {
-                continue;
+/// A TOML integer as `T`: non-negative and within `T`'s range, or `bad()`.
+fn int<T: TryFrom<i64>>(v: &toml::Value, bad: impl Fn() -> Error) -> Result<T> {
+    v.as_integer().filter(|n| *n >= 0).and_then(|n| T::try_from(n).ok()).ok_or_else(bad)
+}
+
+/// Applies the TOML settings `text` (of the file `path`) to `a`, except those `explicit` says
+/// the command line gave (which win). Every flag of `serve` is a key, with `-` or `_`; an
+/// unknown key, or a value of the wrong type or out of its type's range, is an error that names
+/// it (a value was cast before, so `bitdepth = 268` read as 12). The ranges of the settings
+/// themselves are checked later, for flags and file alike.
+fn apply_config(a: &mut ServeArgs, path: &std::path::Path, text: &str, explicit: impl Fn(&str) -> bool) -> Result<()> {
+    let table: toml::Table = text.parse().map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
+    let bad = |k: &str, v: &toml::Value| Error::Config(format!("{}: bad value for {k}: {v}", path.display()));
+    for (key, v) in &table {
+        let k = key.replace('-', "_");
+        if explicit(&k) {
+            continue;
+        }
+        let s = || v.as_str().map(str::to_string).ok_or_else(|| bad(&k, v));
+        let n = || v.as_integer().filter(|n| *n >= 0).ok_or_else(|| bad(&k, v));
+        let f = || v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(&k, v));
+        match k.as_str() {
+            "watch" => a.watch = Some(PathBuf::from(s()?)),
+            "tcp" => a.tcp = Some(s()?.parse().map_err(|_| bad(&k, v))?),
+            "stdin" => a.stdin = v.as_bool().ok_or_else(|| bad(&k, v))?,
+            "out" => a.out = Some(PathBuf::from(s()?)),
+            "listen" => a.listen = s()?.parse().map_err(|_| bad(&k, v))?,
+            "segment_frames" => a.segment_frames = int(v, || bad(&k, v))?,
+            "segment_seconds" => a.segment_seconds = Some(f()?),
+            "keep_segments" => a.keep_segments = Some(n()?.min(u32::MAX as i64) as u32),
+            "keep_mib" => a.keep_mib = Some(int(v, || bad(&k, v))?),
+            "remove_ingested" => a.remove_ingested = v.as_bool().ok_or_else(|| bad(&k, v))?,
+            "in_flight" => a.in_flight = Some(int(v, || bad(&k, v))?),
+            "queue" => a.queue = int(v, || bad(&k, v))?,
+            "settle_ms" => a.settle_ms = int(v, || bad(&k, v))?,
+            "relay_buffer" => a.relay_buffer = int(v, || bad(&k, v))?,
+            "max_clients" => a.max_clients = int(v, || bad(&k, v))?,
+            "max_ingest_connections" => a.max_ingest_connections = int(v, || bad(&k, v))?,
+            "max_frame_mib" => a.max_frame_mib = n()?.min(u32::MAX as i64) as u32,
+            "http_timeout_secs" => a.http_timeout_secs = int(v, || bad(&k, v))?,
+            "fps" => a.fps = int(v, || bad(&k, v))?,
+            "levels" => a.codec.levels = int(v, || bad(&k, v))?,
+            "bitdepth" => a.codec.bitdepth = int(v, || bad(&k, v))?,
+            "qp" => {
+                a.codec.qp = match v {
+                    toml::Value::Array(a) => a
+                        .iter()
+                        .map(|q| q.as_integer().and_then(|q| i32::try_from(q).ok()).ok_or_else(|| bad(&k, v)))
+                        .collect::<Result<_>>()?,
+                    _ => vec![int(v, || bad(&k, v))?],
+                }
             }
-            let s = || v.as_str().map(str::to_string).ok_or_else(|| bad(&k, v));
-            let n = || v.as_integer().filter(|n| *n >= 0).ok_or_else(|| bad(&k, v));
-            let f = || v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(&k, v));
-            match k.as_str() {
-                "watch" => watch = Some(PathBuf::from(s()?)),
-                "tcp" => tcp = Some(s()?.parse().map_err(|_| bad(&k, v))?),
-                "stdin" => stdin = v.as_bool().ok_or_else(|| bad(&k, v))?,
-                "out" => out = Some(PathBuf::from(s()?)),
-                "listen" => listen = s()?.parse().map_err(|_| bad(&k, v))?,
-                "segment_frames" => segment_frames = n()? as u32,
-                "segment_seconds" => segment_seconds = Some(f()?),
-                "keep_segments" => keep_segments = Some(n()?.min(u32::MAX as i64) as u32),
-                "keep_mib" => keep_mib = Some(n()? as u64),
-                "remove_ingested" => remove_ingested = v.as_bool().ok_or_else(|| bad(&k, v))?,
-                "in_flight" => in_flight = Some(n()? as usize),
-                "queue" => queue = n()? as usize,
-                "settle_ms" => settle_ms = n()? as u64,
-                "relay_buffer" => relay_buffer = n()? as usize,
-                "max_clients" => max_clients = n()? as usize,
-                "max_ingest_connections" => max_ingest_connections = n()? as usize,
-                "max_frame_mib" => max_frame_mib = n()?.min(u32::MAX as i64) as u32,
-                "http_timeout_secs" => http_timeout_secs = n()? as u64,
-                "fps" => fps = n()? as u32,
-                "levels" => codec.levels = n()? as u8,
-                "bitdepth" => codec.bitdepth = n()? as u8,
-                "qp" => {
-                    codec.qp = match v {
-                        toml::Value::Array(a) => a
-                            .iter()
-                            .map(|q| q.as_integer().map(|q| q as i32).ok_or_else(|| bad(&k, v)))
-                            .collect::<Result<_>>()?,
-                        _ => vec![n()? as i32],
-                    }
-                }
-                "base_ratio" => codec.base_ratio = Some(f()?),
-                "base_faces" => codec.base_faces = Some(n()? as usize),
-                "passes" => codec.passes = Some(n()? as u32),
-                "update_weight" => codec.update_weight = f()? as f32,
-                "fit_iterations" => codec.fit_iterations = n()? as u8,
-                "tangent_delay" => match n()? {
-                    d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => codec.tangent_delay = d as u8,
+            "base_ratio" => a.codec.base_ratio = Some(f()?),
+            "base_faces" => a.codec.base_faces = Some(int(v, || bad(&k, v))?),
+            "passes" => a.codec.passes = Some(int(v, || bad(&k, v))?),
+            "update_weight" => a.codec.update_weight = f()? as f32,
+            "fit_iterations" => a.codec.fit_iterations = int(v, || bad(&k, v))?,
+            "tangent_delay" => match n()? {
+                d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => a.codec.tangent_delay = d as u8,
+                _ => return Err(bad(&k, v)),
+            },
+            "frame_threads" => match n()? {
+                t @ 1..=256 => a.codec.frame_threads = Some(t as u16),
+                _ => return Err(bad(&k, v)),
+            },
+            "fit_level" => match n()? {
+                l @ 1..=6 => a.codec.fit_level = l as u8,
+                _ => return Err(bad(&k, v)),
+            },
+            "displace" => {
+                a.codec.displace = match s()?.as_str() {
+                    "normal" => DisplaceArg::Normal,
+                    "closest" => DisplaceArg::Closest,
                     _ => return Err(bad(&k, v)),
-                },
-                "frame_threads" => match n()? {
-                    t @ 1..=256 => codec.frame_threads = Some(t as u16),
-                    _ => return Err(bad(&k, v)),
-                },
-                "fit_level" => match n()? {
-                    l @ 1..=6 => codec.fit_level = l as u8,
-                    _ => return Err(bad(&k, v)),
-                },
-                "displace" => {
-                    codec.displace = match s()?.as_str() {
-                        "normal" => DisplaceArg::Normal,
-                        "closest" => DisplaceArg::Closest,
-                        _ => return Err(bad(&k, v)),
-                    }
                 }
-                "frame" => {
-                    codec.frame = match s()?.as_str() {
-                        "global" => FrameArg::Global,
-                        "local" => FrameArg::Local,
-                        "normal" => FrameArg::Normal,
-                        _ => return Err(bad(&k, v)),
-                    }
-                }
-                _ => return Err(Error::Config(format!("{}: unknown setting {key:?}", path.display()))),
             }
+            "frame" => {
+                a.codec.frame = match s()?.as_str() {
+                    "global" => FrameArg::Global,
+                    "local" => FrameArg::Local,
+                    "normal" => FrameArg::Normal,
+                    _ => return Err(bad(&k, v)),
+                }
+            }
+            "profile" => {
+                a.codec.profile = match s()?.as_str() {
+                    "ctx" => ProfileArg::Ctx,
+                    "paper" => ProfileArg::Paper,
+                    _ => return Err(bad(&k, v)),
+                }
+            }
+            _ => return Err(Error::Config(format!("{}: unknown setting {key:?}", path.display()))),
         }
     }
+    Ok(())
+}
+
+/// Runs `serve`. `matches` are the command line's own (`serve`'s), which tell a flag given
+/// there, which overrides the config file, from a default, which does not.
+pub fn run(mut a: ServeArgs, matches: Option<&clap::ArgMatches>) -> Result<()> {
+    if let Some(path) = a.config.clone() {
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let explicit =
+            |id: &str| matches.is_some_and(|m| m.value_source(id) == Some(clap::parser::ValueSource::CommandLine));
+        apply_config(&mut a, &path, &text, explicit)?;
+    }
+    let ServeArgs {
+        watch,
+        tcp,
+        stdin,
+        out,
+        listen,
+        segment_frames,
+        segment_seconds,
+        keep_segments,
+        keep_mib,
+        remove_ingested,
+        in_flight,
+        queue,
+        settle_ms,
+        relay_buffer,
+        max_clients,
+        max_ingest_connections,
+        max_frame_mib,
+        http_timeout_secs,
+        fps,
+        config: _,
+        codec,
+    } = a;
     let out = out.ok_or_else(|| Error::Config("serve needs --out DIR (or out = \"DIR\" in --config)".into()))?;
     if watch.is_none() && tcp.is_none() && !stdin {
         return Err(Error::Config("serve needs a source: --watch DIR, --tcp ADDR or --stdin".into()));
@@ -291,4 +313,63 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()> + Send + 's
     Ok(async {
         let _ = tokio::signal::ctrl_c().await;
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Serve {
+        #[command(flatten)]
+        args: ServeArgs,
+    }
+
+    fn apply(text: &str) -> Result<ServeArgs> {
+        let mut a = Serve::parse_from(["serve"]).args;
+        apply_config(&mut a, std::path::Path::new("serve.toml"), text, |_| false).map(|()| a)
+    }
+
+    /// Every flag of `serve` is a key of its TOML file: one of a few plain values of each type
+    /// is taken for it (the file lacked `profile` before, so a profile could only be a flag).
+    #[test]
+    fn every_flag_is_a_config_key() {
+        let candidates = ["1", "2", "0.5", "true", "\"x\"", "\"127.0.0.1:0\"", "\"normal\"", "\"ctx\"", "[16, 16, 16]"];
+        let cmd = <Serve as clap::CommandFactory>::command();
+        let mut keys = 0;
+        for arg in cmd.get_arguments() {
+            let Some(long) = arg.get_long() else { continue };
+            if long == "config" || long == "help" {
+                continue;
+            }
+            let taken = candidates.iter().any(|v| apply(&format!("{long} = {v}")).is_ok());
+            let unknown = candidates
+                .iter()
+                .all(|v| apply(&format!("{long} = {v}")).is_err_and(|e| e.to_string().contains("unknown setting")));
+            assert!(taken && !unknown, "--{long} has no key in the config file");
+            keys += 1;
+        }
+        assert!(keys >= 30, "{keys} flags");
+        assert!(apply("bogus = 1").is_err_and(|e| e.to_string().contains("unknown setting \"bogus\"")));
+    }
+
+    /// A value out of its setting's type is an error that names the key: it was cast, so that
+    /// `bitdepth = 268` read as 12 and `fps = 4294967326` as 30.
+    #[test]
+    fn out_of_type_values_are_refused_not_wrapped() {
+        for (key, v) in [
+            ("bitdepth", "268"),
+            ("levels", "259"),
+            ("fps", "4294967326"),
+            ("fit-iterations", "258"),
+            ("qp", "[4294967312]"),
+        ] {
+            let e = apply(&format!("{key} = {v}")).err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(e.contains(&format!("bad value for {}", key.replace('-', "_"))), "{key} = {v}: {e:?}");
+        }
+        assert_eq!(apply("bitdepth = 14").unwrap().codec.bitdepth, 14);
+        assert!(matches!(apply("profile = \"paper\"").unwrap().codec.profile, ProfileArg::Paper));
+        assert!(apply("profile = \"fast\"").is_err());
+    }
 }
