@@ -162,8 +162,12 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
                 put_uv(&mut p, f as u64);
                 p.extend_from_slice(&off.to_le_bytes());
             }
-            chunk::write(&mut self.buf, ChunkType::Index, 0, 0, &p);
-            chunk::write(&mut self.buf, ChunkType::IndexPointer, 0, 0, &at.to_le_bytes());
+            // The index is optional (§11.1): one longer than a chunk holds (about 5 million
+            // frames) is left out, where writing it would make a whole stream read as damaged.
+            if p.len() <= chunk::MAX_PAYLOAD as usize {
+                chunk::write(&mut self.buf, ChunkType::Index, 0, 0, &p);
+                chunk::write(&mut self.buf, ChunkType::IndexPointer, 0, 0, &at.to_le_bytes());
+            }
         }
         self.flush_buf()?;
         self.out.flush().map_err(|e| Error::io("<ztm output>", e))
@@ -576,5 +580,37 @@ impl<R: Read> Demuxer for ZtmDemuxer<R> {
 
     fn stream_issues(&self) -> &[String] {
         &self.issues
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::codec::sequence::{SharedBuf, sequence_info};
+
+    /// An index longer than a chunk holds is left out, and the stream still reads clean (it
+    /// was written, and the demuxer then reported a chunk over its size limit).
+    #[test]
+    fn an_index_longer_than_a_chunk_is_left_out() {
+        let seq = sequence_info(&crate::EncoderConfig::default(), 0, (30, 1));
+        let out = SharedBuf::default();
+        let mut m = ZtmMuxer::new(out.clone(), &seq, true).unwrap();
+        // No frames, only index entries: 6 million of about 12 bytes each.
+        m.index = (0..6_000_000u32).map(|f| (f, u64::from(f) << 20)).collect();
+        m.finish().unwrap();
+        drop(m);
+        let bytes = out.take();
+        let kinds: Vec<ChunkType> = chunk_layout(&bytes).iter().map(|c| c.kind).collect();
+        assert_eq!(kinds, [ChunkType::SequenceHeader], "no index chunk");
+        let (_, frames, issues) = crate::container::read_all(bytes).unwrap();
+        assert!(frames.is_empty() && issues.is_empty(), "{issues:?}");
+        // A short index is written as before.
+        let out = SharedBuf::default();
+        let mut m = ZtmMuxer::new(out.clone(), &seq, true).unwrap();
+        m.index = vec![(0, 8)];
+        m.finish().unwrap();
+        drop(m);
+        let kinds: Vec<ChunkType> = chunk_layout(&out.take()).iter().map(|c| c.kind).collect();
+        assert_eq!(kinds, [ChunkType::SequenceHeader, ChunkType::Index, ChunkType::IndexPointer]);
     }
 }
