@@ -71,21 +71,10 @@ fn every_limit_in_the_spec_is_the_codes() {
             "pass index (§11.2)" => ztm::MAX_PASS_INDEX.into(),
             "passes per frame in a GLB carriage (§12)" => glb::MAX_PASSES as u64,
             "GLB carriage length (§12)" => glb::MAX_GLB_BYTES,
-            "cut-border work count (§9.10.2)" => {
-                let (per_face, plus) = affine(limit);
-                assert_eq!(
-                    (per_face, plus),
-                    (cutborder::work_limit(1) - cutborder::work_limit(0), cutborder::work_limit(0))
-                );
-                checked += 1;
-                continue;
-            }
-            "cut-border faces per data byte (§9.10)" => {
-                let (per_byte, plus) = affine(limit);
-                assert_eq!(
-                    (per_byte, plus),
-                    (cutborder::face_limit(1) - cutborder::face_limit(0), cutborder::face_limit(0))
-                );
+            "cut-border work count (§9.10.2)" | "cut-border faces per data byte (§9.10)" => {
+                // `a · n + b`: the code's bound at 0 is b, and it grows by a per face or byte.
+                let f = if quantity.contains("work") { cutborder::work_limit } else { cutborder::face_limit };
+                assert_eq!(affine(limit), (f(1) - f(0), f(0)), "§10 {quantity:?}: {limit:?}");
                 checked += 1;
                 continue;
             }
