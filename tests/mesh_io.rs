@@ -204,3 +204,15 @@ fn coordinates_beyond_float32_are_kept_or_refused() {
     assert!(String::from_utf8_lossy(&bytes).contains("property float x"));
     check_round_trip(&plain).unwrap();
 }
+
+/// Accessors of no elements: a mesh with vertices and no faces, and one with nothing at all,
+/// read back as written from GLB. (The glTF crate's reader computes an accessor's end from
+/// `count − 1` strides, which underflowed on an empty index list: a panic with debug
+/// assertions, as `cargo test` builds, found by the proptest above in CI.)
+#[test]
+fn empty_accessors_read_back_from_glb() {
+    for m in [Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![]), Mesh::new(vec![], vec![])] {
+        let back = mesh::parse(&mesh::to_bytes(&m, MeshFormat::Glb), MeshFormat::Glb).unwrap();
+        assert_eq!(back, m);
+    }
+}

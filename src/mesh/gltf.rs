@@ -222,6 +222,16 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
         if out.positions.len() + pos_acc.count() > MAX_VERTICES {
             return Err(err(format!("gltf: more than {MAX_VERTICES} vertices")));
         }
+        // An accessor of no elements is read here, not by the crate: its reader computes the
+        // last element's end as `count − 1` strides, which underflows (a panic with debug
+        // assertions, and in release a wrapped length that only happened to come out right).
+        let index_count = prim.indices().map(|ix| ix.count());
+        if pos_acc.count() == 0 {
+            if index_count.is_some_and(|n| n > 0) {
+                return Err(err("gltf: indices into a primitive with no vertices"));
+            }
+            continue;
+        }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|v| v.as_slice()));
         let base = out.positions.len() as u32;
         let positions = reader.read_positions().ok_or_else(|| err("gltf: unreadable POSITION"))?;
@@ -231,9 +241,12 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
             out.positions.push(world.transform_point3(p));
             n += 1;
         }
-        let indices: Vec<u32> = match reader.read_indices() {
-            Some(ix) => ix.into_u32().collect(),
+        let indices: Vec<u32> = match index_count {
             None => (0..n).collect(),
+            Some(0) => Vec::new(),
+            // The accessor was checked against its view and buffer above; a reader that still
+            // cannot read it must not be taken for a primitive without indices.
+            Some(_) => reader.read_indices().ok_or_else(|| err("gltf: unreadable indices"))?.into_u32().collect(),
         };
         if let Some(&i) = indices.iter().find(|&&i| i >= n) {
             return Err(err(format!("gltf: index {i} out of range (primitive has {n} vertices)")));
@@ -328,6 +341,14 @@ pub fn glb_len(json: usize, bin: usize) -> u64 {
 
 /// Writes a GLB with one mesh, one node and f32 positions with u32 indices.
 pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
+    if mesh.positions.is_empty() {
+        // Nothing to store: a scene with no node (a buffer may not be empty, and without the
+        // BIN chunk a declared one would be missing).
+        let json = serde_json::json!({
+            "asset": {"version": "2.0", "generator": "ztmesh"}, "scene": 0, "scenes": [{"nodes": []}]
+        });
+        return glb_container(json.to_string().into_bytes(), Vec::new());
+    }
     let mut bin = Vec::with_capacity(mesh.positions.len() * 12 + mesh.faces.len() * 12);
     let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
     for p in &mesh.positions {
@@ -337,9 +358,6 @@ pub fn write_glb(mesh: &Mesh) -> Vec<u8> {
             hi[k] = hi[k].max(v);
             bin.extend_from_slice(&v.to_le_bytes());
         }
-    }
-    if mesh.positions.is_empty() {
-        (lo, hi) = ([0.0; 3], [0.0; 3]);
     }
     let pos_len = bin.len();
     for f in &mesh.faces {
