@@ -8,11 +8,15 @@ use ztmesh::bitstream::base::cutborder;
 use ztmesh::container::{chunk, glb, ztm};
 use ztmesh::limits;
 
+/// The spec's text.
+fn spec() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/spec/bitstream.md")).expect("spec/bitstream.md")
+}
+
 /// The rows of the first table under the heading that starts with `heading` (`"## 10 "`),
 /// header row left out, each as its cells.
 fn spec_table(heading: &str) -> Vec<Vec<String>> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec/bitstream.md");
-    let text = std::fs::read_to_string(path).expect("spec/bitstream.md");
+    let text = spec();
     let section = text.split(&format!("\n{heading}")).nth(1).unwrap_or_else(|| panic!("{heading}"));
     let section = section.split("\n#").next().unwrap();
     let rows: Vec<Vec<String>> = section
@@ -137,8 +141,7 @@ fn every_chunk_type_in_the_spec_is_the_demuxers() {
 
 /// The text of the spec after `marker`, up to the end of its line.
 fn spec_after(marker: &str) -> String {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/spec/bitstream.md");
-    let text = std::fs::read_to_string(path).expect("spec/bitstream.md");
+    let text = spec();
     let at = text.find(marker).unwrap_or_else(|| panic!("the spec no longer says {marker:?}"));
     text[at + marker.len()..].lines().next().unwrap().to_string()
 }

@@ -49,6 +49,12 @@ impl FrameParts {
         out
     }
 
+    /// The units in stream order: the header, the base-mesh unit, then each pass unit (what a
+    /// container carries one chunk or buffer view each).
+    pub fn units(&self) -> impl Iterator<Item = &[u8]> {
+        [&self.header[..], &self.base[..]].into_iter().chain(self.passes.iter().map(Vec::as_slice))
+    }
+
     /// Parses the header part.
     pub fn parse_header(&self) -> Result<FrameHeader> {
         FrameHeader::read(&mut ByteReader::new(&self.header))

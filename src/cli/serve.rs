@@ -103,6 +103,8 @@ fn apply_config(a: &mut ServeArgs, path: &std::path::Path, text: &str, explicit:
         if explicit(&k) {
             continue;
         }
+        // This key's error, for `int`.
+        let this = || bad(&k, v);
         let s = || v.as_str().map(str::to_string).ok_or_else(|| bad(&k, v));
         let n = || v.as_integer().filter(|n| *n >= 0).ok_or_else(|| bad(&k, v));
         let f = || v.as_float().or(v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(&k, v));
@@ -112,36 +114,36 @@ fn apply_config(a: &mut ServeArgs, path: &std::path::Path, text: &str, explicit:
             "stdin" => a.stdin = v.as_bool().ok_or_else(|| bad(&k, v))?,
             "out" => a.out = Some(PathBuf::from(s()?)),
             "listen" => a.listen = s()?.parse().map_err(|_| bad(&k, v))?,
-            "segment_frames" => a.segment_frames = int(v, || bad(&k, v))?,
+            "segment_frames" => a.segment_frames = int(v, this)?,
             "segment_seconds" => a.segment_seconds = Some(f()?),
             "keep_segments" => a.keep_segments = Some(n()?.min(u32::MAX as i64) as u32),
-            "keep_mib" => a.keep_mib = Some(int(v, || bad(&k, v))?),
+            "keep_mib" => a.keep_mib = Some(int(v, this)?),
             "remove_ingested" => a.remove_ingested = v.as_bool().ok_or_else(|| bad(&k, v))?,
-            "in_flight" => a.in_flight = Some(int(v, || bad(&k, v))?),
-            "queue" => a.queue = int(v, || bad(&k, v))?,
-            "settle_ms" => a.settle_ms = int(v, || bad(&k, v))?,
-            "relay_buffer" => a.relay_buffer = int(v, || bad(&k, v))?,
-            "max_clients" => a.max_clients = int(v, || bad(&k, v))?,
-            "max_ingest_connections" => a.max_ingest_connections = int(v, || bad(&k, v))?,
+            "in_flight" => a.in_flight = Some(int(v, this)?),
+            "queue" => a.queue = int(v, this)?,
+            "settle_ms" => a.settle_ms = int(v, this)?,
+            "relay_buffer" => a.relay_buffer = int(v, this)?,
+            "max_clients" => a.max_clients = int(v, this)?,
+            "max_ingest_connections" => a.max_ingest_connections = int(v, this)?,
             "max_frame_mib" => a.max_frame_mib = n()?.min(u32::MAX as i64) as u32,
-            "http_timeout_secs" => a.http_timeout_secs = int(v, || bad(&k, v))?,
-            "fps" => a.fps = int(v, || bad(&k, v))?,
-            "levels" => a.codec.levels = int(v, || bad(&k, v))?,
-            "bitdepth" => a.codec.bitdepth = int(v, || bad(&k, v))?,
+            "http_timeout_secs" => a.http_timeout_secs = int(v, this)?,
+            "fps" => a.fps = int(v, this)?,
+            "levels" => a.codec.levels = int(v, this)?,
+            "bitdepth" => a.codec.bitdepth = int(v, this)?,
             "qp" => {
                 a.codec.qp = match v {
                     toml::Value::Array(a) => a
                         .iter()
                         .map(|q| q.as_integer().and_then(|q| i32::try_from(q).ok()).ok_or_else(|| bad(&k, v)))
                         .collect::<Result<_>>()?,
-                    _ => vec![int(v, || bad(&k, v))?],
+                    _ => vec![int(v, this)?],
                 }
             }
             "base_ratio" => a.codec.base_ratio = Some(f()?),
-            "base_faces" => a.codec.base_faces = Some(int(v, || bad(&k, v))?),
-            "passes" => a.codec.passes = Some(int(v, || bad(&k, v))?),
+            "base_faces" => a.codec.base_faces = Some(int(v, this)?),
+            "passes" => a.codec.passes = Some(int(v, this)?),
             "update_weight" => a.codec.update_weight = f()? as f32,
-            "fit_iterations" => a.codec.fit_iterations = int(v, || bad(&k, v))?,
+            "fit_iterations" => a.codec.fit_iterations = int(v, this)?,
             "tangent_delay" => match n()? {
                 d if d <= ztmesh::limits::MAX_PASS_DELAY as i64 => a.codec.tangent_delay = d as u8,
                 _ => return Err(bad(&k, v)),

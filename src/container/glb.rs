@@ -159,8 +159,7 @@ fn build_within(seq: &SequenceInfo, frames: &[(u32, FrameParts)], limit: u64) ->
 
 impl<W: Write> Muxer for GlbMuxer<W> {
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
-        let units = frame.header.len() + frame.base.len() + frame.passes.iter().map(Vec::len).sum::<usize>();
-        self.unit_bytes += units as u64;
+        self.unit_bytes += frame.units().map(|u| u.len() as u64).sum::<u64>();
         if self.unit_bytes > self.limit {
             return Err(too_long(self.unit_bytes, self.limit));
         }
@@ -404,7 +403,7 @@ mod tests {
         assert!(build_within(&seq, &[(0, f.clone())], exact).is_ok());
         let e = build_within(&seq, &[(0, f.clone())], exact - 1).unwrap_err().to_string();
         assert!(e.contains("more than a GLB holds") && e.contains(".ztm"), "{e}");
-        let units = (f.header.len() + f.base.len() + f.passes.iter().map(Vec::len).sum::<usize>()) as u64;
+        let units: u64 = f.units().map(|u| u.len() as u64).sum();
         let mut m = GlbMuxer::new(SharedBuf::default(), &seq);
         m.limit = 2 * units + units / 2;
         m.write_frame(0, &f).unwrap();

@@ -132,13 +132,12 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
         if index > chunk::MAX_FRAME_INDEX {
             return Err(Error::Limit(format!("ztm: frame index {index} exceeds {}", chunk::MAX_FRAME_INDEX)));
         }
-        let over = |u: &Vec<u8>| u.len() > chunk::MAX_PAYLOAD as usize;
-        let what = match () {
-            _ if over(&frame.header) => Some("header".to_string()),
-            _ if over(&frame.base) => Some("base mesh unit".to_string()),
-            _ => frame.passes.iter().position(over).map(|n| format!("pass {n}")),
-        };
-        if let Some(what) = what {
+        if let Some(at) = frame.units().position(|u| u.len() > chunk::MAX_PAYLOAD as usize) {
+            let what = match at {
+                0 => "header".to_string(),
+                1 => "base mesh unit".to_string(),
+                n => format!("pass {}", n - 2),
+            };
             return Err(Error::Limit(format!(
                 "ztm: frame {index}'s {what} is more than a chunk holds ({} bytes)",
                 chunk::MAX_PAYLOAD

@@ -216,8 +216,9 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
         }
         let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| err("gltf: primitive without POSITION"))?;
         check_accessor(&pos_acc, buffers)?;
-        if let Some(ix) = prim.indices() {
-            check_accessor(&ix, buffers)?;
+        let index_acc = prim.indices();
+        if let Some(ix) = &index_acc {
+            check_accessor(ix, buffers)?;
         }
         if out.positions.len() + pos_acc.count() > MAX_VERTICES {
             return Err(err(format!("gltf: more than {MAX_VERTICES} vertices")));
@@ -225,7 +226,7 @@ fn add_mesh(m: &gltf::Mesh, world: DMat4, buffers: &[Vec<u8>], out: &mut Mesh) -
         // An accessor of no elements is read here, not by the crate: its reader computes the
         // last element's end as `count − 1` strides, which underflows (a panic with debug
         // assertions, and in release a wrapped length that only happened to come out right).
-        let index_count = prim.indices().map(|ix| ix.count());
+        let index_count = index_acc.as_ref().map(|ix| ix.count());
         if pos_acc.count() == 0 {
             if index_count.is_some_and(|n| n > 0) {
                 return Err(err("gltf: indices into a primitive with no vertices"));

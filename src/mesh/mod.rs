@@ -150,6 +150,11 @@ fn format_of(path: &Path) -> Result<MeshFormat> {
 }
 
 /// Encodes a mesh in the given format (`Gltf` is written as GLB bytes).
+///
+/// # Panics
+///
+/// As GLB, for a mesh too large for one (4 GiB, [`gltf::glb_container`]); [`save`] refuses it
+/// with an error instead.
 pub fn to_bytes(mesh: &Mesh, format: MeshFormat) -> Vec<u8> {
     match format {
         MeshFormat::Obj => obj::write(mesh),
