@@ -112,11 +112,13 @@ pub fn x265_bits(pictures: &[Picture], work: &Path) -> Result<u64> {
 }
 
 /// The order-0 entropy of the coefficients in bits: per component, `Σ −log2 p(q)` with `p` the
-/// component's own histogram (a memoryless coder's floor, its table not counted).
+/// component's own histogram (a memoryless coder's floor, its table not counted). The terms are
+/// summed in the order of the values (a `BTreeMap`), so the figure is the same in every run:
+/// a `HashMap`'s order changes with its random seed, and with it the float sum's rounding.
 pub fn order0_bits(c: &Coefficients) -> f64 {
     let mut bits = 0.0;
     for values in &c.comps {
-        let mut hist = std::collections::HashMap::new();
+        let mut hist = std::collections::BTreeMap::new();
         for &q in values {
             *hist.entry(q).or_insert(0u64) += 1;
         }
@@ -170,5 +172,19 @@ mod tests {
         let c = Coefficients { comps: vec![vec![0, 0, 1, 1]] };
         assert!((order0_bits(&c) - 4.0).abs() < 1e-12);
         assert_eq!(order0_bits(&Coefficients { comps: vec![vec![3; 10]] }), 0.0);
+    }
+
+    /// The same coefficients give the same bits, to the last bit of the float, however often
+    /// they are measured: many distinct values with unequal counts, whose sum rounds
+    /// differently in different orders.
+    #[test]
+    fn verify_order0_is_deterministic() {
+        let values: Vec<i32> =
+            (0..20_000u32).map(|i| ((i.wrapping_mul(2_654_435_761) >> 20) % 3000) as i32 - 1500).collect();
+        let c = Coefficients { comps: vec![values] };
+        let first = order0_bits(&c);
+        for _ in 0..20 {
+            assert_eq!(order0_bits(&c).to_bits(), first.to_bits());
+        }
     }
 }
