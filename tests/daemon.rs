@@ -889,7 +889,8 @@ fn send_frame(s: &mut TcpStream, m: &ztmesh::Mesh) {
 
 /// Closed segments are listed and served as they are on disk, whole or by Range (a prefix, a
 /// middle, a suffix), with the lengths and Content-Range they claim; an unsatisfiable range is
-/// 416, and a name that is not a segment (or tries to leave the directory) is 404.
+/// 416; a Range header the server ignores (an unknown unit, several ranges) gets the whole
+/// segment; and a name that is not a segment (or tries to leave the directory) is 404.
 #[test]
 fn segments_are_served_whole_and_by_range() {
     let (watch, out) = dirs("segments");
@@ -921,6 +922,10 @@ fn segments_are_served_whole_and_by_range() {
     }
     let (status, head, _) = http_raw(&addr, "/segments/segment_000001.ztm", &format!("Range: bytes={len}-\r\n"));
     assert!(status == 416 && head.contains(&format!("content-range: bytes */{len}")), "{status} {head}");
+    for ignored in ["Range: items=0-9\r\n", "Range: bytes=0-9,20-29\r\n"] {
+        let (status, _, body) = http_raw(&addr, "/segments/segment_000001.ztm", ignored);
+        assert!(status == 200 && body == file, "{ignored:?}: {status}, {} bytes", body.len());
+    }
     for bad in ["/segments/segment_000009.ztm", "/segments/..%2Fserve.toml", "/segments/notes.txt"] {
         assert_eq!(http_raw(&addr, bad, "").0, 404, "{bad}");
     }

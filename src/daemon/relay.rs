@@ -462,23 +462,58 @@ async fn list_segments(State(app): State<AppState>) -> Response {
     names.join("\n").into_response()
 }
 
-/// Parses `bytes=a-b`, `bytes=a-`, `bytes=-n` against a length: the inclusive range, or `None`
-/// when unsatisfiable. Multiple ranges are not supported (the first is used).
-pub fn parse_range(h: &str, len: u64) -> Option<(u64, u64)> {
-    let spec = h.strip_prefix("bytes=")?.split(',').next()?.trim();
-    let (a, b) = spec.split_once('-')?;
-    let (start, end) = match (a.trim(), b.trim()) {
-        ("", n) => {
-            let n: u64 = n.parse().ok()?;
-            if n == 0 {
-                return None;
+/// What a `Range` header asks of a body of `len` bytes (RFC 9110 §14).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RangeRequest {
+    /// Serve the whole body (200): the header is one the server ignores, as §14.2 lets it:
+    /// a unit other than `bytes` (which it *must* ignore), a malformed range set, or several
+    /// ranges (served whole rather than as a multipart body).
+    Whole,
+    /// The inclusive byte range to serve (206).
+    Part(u64, u64),
+    /// A well-formed single range that the body cannot satisfy (416).
+    Unsatisfiable,
+}
+
+/// Parses `bytes=a-b`, `bytes=a-` or `bytes=-n` (the unit in any case, §14.1) against a length.
+pub fn parse_range(h: &str, len: u64) -> RangeRequest {
+    let Some((unit, set)) = h.split_once('=') else { return RangeRequest::Whole };
+    if !unit.trim().eq_ignore_ascii_case("bytes") || set.contains(',') {
+        return RangeRequest::Whole;
+    }
+    let Some((a, b)) = set.trim().split_once('-') else { return RangeRequest::Whole };
+    let number = |s: &str| (!s.is_empty() && s.bytes().all(|c| c.is_ascii_digit())).then(|| s.parse::<u64>().ok());
+    let range = match (a.trim(), b.trim()) {
+        ("", n) => match number(n) {
+            // A suffix longer than the body is the whole body; a suffix of 0 bytes asks for
+            // nothing.
+            Some(Some(n)) => (n > 0 && len > 0).then(|| (len - n.min(len), len - 1)),
+            // Digits past u64: a suffix longer than any body.
+            Some(None) => (len > 0).then(|| (0, len - 1)),
+            None => return RangeRequest::Whole,
+        },
+        (s, e) => {
+            let first = match number(s) {
+                Some(Some(s)) => s,
+                // A first byte past u64 is past any body.
+                Some(None) => return RangeRequest::Unsatisfiable,
+                None => return RangeRequest::Whole,
+            };
+            let last = match e {
+                "" => u64::MAX,
+                e => match number(e) {
+                    Some(last) => last.unwrap_or(u64::MAX),
+                    None => return RangeRequest::Whole,
+                },
+            };
+            // A last byte before the first is not a valid range-spec (§14.1.2).
+            if last < first {
+                return RangeRequest::Whole;
             }
-            (len.saturating_sub(n), len.checked_sub(1)?)
+            (first < len).then(|| (first, last.min(len - 1)))
         }
-        (s, "") => (s.parse().ok()?, len.checked_sub(1)?),
-        (s, e) => (s.parse().ok()?, e.parse::<u64>().ok()?.min(len.checked_sub(1)?)),
     };
-    (start <= end && start < len).then_some((start, end))
+    range.map_or(RangeRequest::Unsatisfiable, |(s, e)| RangeRequest::Part(s, e))
 }
 
 /// Streams `r` in 64 KiB chunks, so that serving a segment holds one chunk per request, not
@@ -514,29 +549,30 @@ async fn segment(State(app): State<AppState>, Path(name): Path<String>, headers:
     // Closed segments are never written again (they were renamed into place), so the length
     // read here is the length served.
     let ranges = (header::ACCEPT_RANGES, "bytes".to_string());
-    match headers.get(header::RANGE).and_then(|v| v.to_str().ok()) {
-        None => ([(header::CONTENT_LENGTH, len.to_string()), ranges], file_body(file)).into_response(),
-        Some(r) => match parse_range(r, len) {
-            Some((s, e)) => {
-                if file.seek(std::io::SeekFrom::Start(s)).await.is_err() {
-                    return (StatusCode::INTERNAL_SERVER_ERROR, "cannot read the segment").into_response();
-                }
-                let n = e - s + 1;
-                (
-                    StatusCode::PARTIAL_CONTENT,
-                    [
-                        (header::CONTENT_RANGE, format!("bytes {s}-{e}/{len}")),
-                        (header::CONTENT_LENGTH, n.to_string()),
-                        ranges,
-                    ],
-                    file_body(file.take(n)),
-                )
-                    .into_response()
+    // A header that is not text is one more that the server ignores.
+    let request =
+        headers.get(header::RANGE).and_then(|v| v.to_str().ok()).map_or(RangeRequest::Whole, |r| parse_range(r, len));
+    match request {
+        RangeRequest::Whole => ([(header::CONTENT_LENGTH, len.to_string()), ranges], file_body(file)).into_response(),
+        RangeRequest::Part(s, e) => {
+            if file.seek(std::io::SeekFrom::Start(s)).await.is_err() {
+                return (StatusCode::INTERNAL_SERVER_ERROR, "cannot read the segment").into_response();
             }
-            None => {
-                (StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))]).into_response()
-            }
-        },
+            let n = e - s + 1;
+            (
+                StatusCode::PARTIAL_CONTENT,
+                [
+                    (header::CONTENT_RANGE, format!("bytes {s}-{e}/{len}")),
+                    (header::CONTENT_LENGTH, n.to_string()),
+                    ranges,
+                ],
+                file_body(file.take(n)),
+            )
+                .into_response()
+        }
+        RangeRequest::Unsatisfiable => {
+            (StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))]).into_response()
+        }
     }
 }
 
@@ -546,13 +582,32 @@ mod tests {
 
     #[test]
     fn verify_ranges() {
-        assert_eq!(parse_range("bytes=0-9", 100), Some((0, 9)));
-        assert_eq!(parse_range("bytes=90-", 100), Some((90, 99)));
-        assert_eq!(parse_range("bytes=-10", 100), Some((90, 99)));
-        assert_eq!(parse_range("bytes=50-500", 100), Some((50, 99)));
-        assert_eq!(parse_range("bytes=100-", 100), None);
-        assert_eq!(parse_range("bytes=5-2", 100), None);
-        assert_eq!(parse_range("items=0-1", 100), None);
+        use RangeRequest::{Part, Unsatisfiable, Whole};
+        assert_eq!(parse_range("bytes=0-9", 100), Part(0, 9));
+        assert_eq!(parse_range("bytes=90-", 100), Part(90, 99));
+        assert_eq!(parse_range("bytes=-10", 100), Part(90, 99));
+        assert_eq!(parse_range("bytes=-1000", 100), Part(0, 99));
+        assert_eq!(parse_range("bytes=50-500", 100), Part(50, 99));
+        assert_eq!(parse_range("Bytes=0-9", 100), Part(0, 9), "the unit is case-insensitive");
+        assert_eq!(parse_range("bytes=0-99999999999999999999999", 100), Part(0, 99));
+        assert_eq!(parse_range("bytes=100-", 100), Unsatisfiable);
+        assert_eq!(parse_range("bytes=-0", 100), Unsatisfiable);
+        assert_eq!(parse_range("bytes=0-0", 0), Unsatisfiable);
+        assert_eq!(parse_range("bytes=99999999999999999999999-", 100), Unsatisfiable);
+        // Ignored, so the whole body: an unknown unit (RFC 9110 §14.2: must be ignored), an
+        // invalid range (last before first), malformed specs, and several ranges.
+        for h in [
+            "items=0-1",
+            "bytes=5-2",
+            "bytes=-",
+            "bytes=a-9",
+            "bytes=0-9x",
+            "bytes 0-9",
+            "bytes=0-9,20-29",
+            "bytes=+1-2",
+        ] {
+            assert_eq!(parse_range(h, 100), Whole, "{h}");
+        }
     }
 
     #[test]
@@ -581,12 +636,14 @@ mod tests {
 
     /// RFC 9110's single byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`, against a length:
     /// the model the parser is checked against.
-    fn model_range(a: Option<u64>, b: Option<u64>, len: u64) -> Option<(u64, u64)> {
+    fn model_range(a: Option<u64>, b: Option<u64>, len: u64) -> RangeRequest {
+        let part = |r: Option<(u64, u64)>| r.map_or(RangeRequest::Unsatisfiable, |(s, e)| RangeRequest::Part(s, e));
         match (a, b) {
-            (None, Some(n)) => (n > 0 && len > 0).then(|| (len - n.min(len), len - 1)),
-            (Some(a), None) => (a < len).then(|| (a, len - 1)),
-            (Some(a), Some(b)) => (a < len && a <= b).then(|| (a, b.min(len - 1))),
-            (None, None) => None,
+            (None, Some(n)) => part((n > 0 && len > 0).then(|| (len - n.min(len), len - 1))),
+            (Some(a), None) => part((a < len).then(|| (a, len - 1))),
+            (Some(a), Some(b)) if b < a => RangeRequest::Whole,
+            (Some(a), Some(b)) => part((a < len).then(|| (a, b.min(len - 1)))),
+            (None, None) => RangeRequest::Whole,
         }
     }
 
@@ -597,7 +654,7 @@ mod tests {
             h in "(bytes=|items=)? ?[0-9]{0,4} ?-? ?[0-9]{0,4} ?(,[-0-9]{0,4})?|\\PC{0,40}",
             len in 0u64..2000,
         ) {
-            if let Some((s, e)) = parse_range(&h, len) {
+            if let RangeRequest::Part(s, e) = parse_range(&h, len) {
                 proptest::prop_assert!(s <= e && e < len, "{h:?} against {len}: {s}..={e}");
             }
         }
@@ -613,9 +670,11 @@ mod tests {
             let sp = if pad { " " } else { "" };
             let h = format!("bytes={sp}{}-{}{sp}", a.map_or(String::new(), |x| x.to_string()), b.map_or(String::new(), |x| x.to_string()));
             proptest::prop_assert_eq!(parse_range(&h, len), model_range(a, b, len), "{:?} against {}", h, len);
-            // A second range is ignored.
+            let upper = h.replacen("bytes", "BYTES", 1);
+            proptest::prop_assert_eq!(parse_range(&upper, len), model_range(a, b, len), "{:?}", upper);
+            // Several ranges are served as the whole body.
             let two = format!("{h},0-0");
-            proptest::prop_assert_eq!(parse_range(&two, len), model_range(a, b, len), "{:?}", two);
+            proptest::prop_assert_eq!(parse_range(&two, len), RangeRequest::Whole, "{:?}", two);
         }
 
         /// Any query string: a budget or an error naming the parameter, never a panic.
