@@ -237,7 +237,9 @@ impl Stats {
             let _ = writeln!(s, "ztmesh_latency_seconds_bucket{{le=\"{le}\"}} {acc}");
         }
         let _ = writeln!(s, "ztmesh_latency_seconds_sum {}", self.latency_us.load(Relaxed) as f64 / 1e6);
-        let _ = writeln!(s, "ztmesh_latency_seconds_count {}", self.latency_n.load(Relaxed));
+        // The count is the +Inf bucket as read above, as the format requires; `latency_n`,
+        // read apart, can be a frame ahead of the buckets while one is being recorded.
+        let _ = writeln!(s, "ztmesh_latency_seconds_count {acc}");
         let max = self.latency_max_us.load(Relaxed);
         gauge(&mut s, "latency_max_microseconds", "Largest ingest-to-relay latency seen.", max);
         for (q, name) in [(0.5, "p50"), (0.99, "p99")] {
@@ -279,6 +281,109 @@ fn process_metrics(s: &mut String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Checks `text` against the Prometheus text exposition format (0.0.4) as a scraper reads
+    /// it: every sample belongs to a family declared once by `# TYPE` before it (and described
+    /// once by `# HELP`), a family's samples are contiguous and named as its type allows, names
+    /// and labels are well formed, values are numbers, and a histogram's buckets rise to a
+    /// `+Inf` bucket equal to its count. Returns the families, in order.
+    fn check_exposition(text: &str) -> Vec<(String, String)> {
+        let name_ok = |n: &str| {
+            let mut b = n.bytes();
+            b.next().is_some_and(|c| c.is_ascii_alphabetic() || c == b'_' || c == b':')
+                && b.all(|c| c.is_ascii_alphanumeric() || c == b'_' || c == b':')
+        };
+        let mut families: Vec<(String, String)> = Vec::new();
+        let mut helped = std::collections::HashSet::new();
+        let mut closed = std::collections::HashSet::new();
+        let mut buckets: Vec<(f64, f64)> = Vec::new();
+        assert!(text.ends_with('\n'), "the exposition ends with a line feed");
+        for line in text.lines() {
+            if let Some(rest) = line.strip_prefix("# HELP ") {
+                let (name, help) = rest.split_once(' ').expect("HELP has a text");
+                assert!(name_ok(name) && !help.is_empty() && helped.insert(name.to_string()), "{line}");
+                continue;
+            }
+            if let Some(rest) = line.strip_prefix("# TYPE ") {
+                let (name, kind) = rest.split_once(' ').expect("TYPE has a type");
+                assert!(name_ok(name), "{line}");
+                assert!(["counter", "gauge", "histogram", "summary", "untyped"].contains(&kind), "{line}");
+                assert!(!families.iter().any(|f| f.0 == name), "{name} declared twice");
+                if let Some(last) = families.last() {
+                    closed.insert(last.0.clone());
+                }
+                families.push((name.to_string(), kind.to_string()));
+                continue;
+            }
+            assert!(!line.starts_with('#') && !line.is_empty(), "stray line {line:?}");
+            let (series, value) = line.rsplit_once(' ').expect("a sample has a value");
+            let value: f64 = match value {
+                "+Inf" => f64::INFINITY,
+                "-Inf" => f64::NEG_INFINITY,
+                v => v.parse().unwrap_or_else(|_| panic!("{line}: value {v:?}")),
+            };
+            let (name, labels) = match series.split_once('{') {
+                Some((n, l)) => (n, l.strip_suffix('}').unwrap_or_else(|| panic!("{line}: labels"))),
+                None => (series, ""),
+            };
+            let mut le = None;
+            for pair in labels.split(',').filter(|p| !p.is_empty()) {
+                let (k, v) = pair.split_once('=').unwrap_or_else(|| panic!("{line}: label {pair}"));
+                let v = v.strip_prefix('"').and_then(|v| v.strip_suffix('"')).expect("a quoted label value");
+                assert!(name_ok(k) && !v.contains(['"', '\\', '\n']), "{line}");
+                if k == "le" {
+                    le = Some(if v == "+Inf" { f64::INFINITY } else { v.parse::<f64>().expect("le") });
+                }
+            }
+            let (family, kind) = families.last().unwrap_or_else(|| panic!("{name}: a sample before any TYPE"));
+            assert!(!closed.contains(family), "{family}'s samples are not contiguous");
+            let suffix = name.strip_prefix(family.as_str()).unwrap_or_else(|| panic!("{name} outside {family}"));
+            let allowed: &[&str] = match kind.as_str() {
+                "histogram" => &["_bucket", "_sum", "_count"],
+                "summary" => &["", "_sum", "_count"],
+                _ => &[""],
+            };
+            assert!(allowed.contains(&suffix), "{name} in {kind} {family}");
+            if kind == "histogram" {
+                match suffix {
+                    "_bucket" => {
+                        let le = le.unwrap_or_else(|| panic!("{line}: a bucket without le"));
+                        if let Some(&(l, c)) = buckets.last() {
+                            assert!(le > l && value >= c, "{line}: buckets must rise");
+                        }
+                        buckets.push((le, value));
+                    }
+                    "_count" => {
+                        let last = buckets.last().expect("buckets before the count");
+                        assert!(last.0 == f64::INFINITY && last.1 == value, "{line}: count is not the +Inf bucket");
+                        buckets.clear();
+                    }
+                    _ => {}
+                }
+            }
+        }
+        families
+    }
+
+    /// The exposition parses as Prometheus reads it, at rest and with traffic counted.
+    #[test]
+    fn verify_exposition_format() {
+        let st = Stats::default();
+        let empty = check_exposition(&st.render());
+        for ms in [3u64, 40, 700, 90_000] {
+            st.latency(std::time::Duration::from_millis(ms));
+        }
+        st.stage(0, std::time::Duration::from_millis(12));
+        st.frames_in.fetch_add(4, Relaxed);
+        // A frame being recorded: its count is in, its bucket not yet.
+        st.latency_n.fetch_add(1, Relaxed);
+        let busy = check_exposition(&st.render());
+        assert_eq!(empty, busy, "the same families whatever the counts");
+        for (name, kind) in &busy {
+            assert!(name.ends_with("_total") == (kind == "counter"), "{name} is a {kind}");
+        }
+        assert!(busy.iter().any(|f| f.1 == "histogram") && busy.iter().any(|f| f.1 == "summary"));
+    }
 
     #[test]
     fn verify_latency_quantiles_and_render() {
