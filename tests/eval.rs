@@ -32,7 +32,9 @@ fn small_metrics() -> MetricsConfig {
 #[test]
 fn rows_match_an_independent_encode() {
     let (_d, files) = frames_dir("rows", 3);
-    let points = rate_points::preset("quick", "").unwrap();
+    let mut points = rate_points::preset("quick", "").unwrap();
+    // A name a plain comma split would cut, which rd.csv must quote.
+    points[1].name = "q2, \"high\"".to_string();
     let mut cfg = EvalConfig::new(points.clone());
     cfg.metrics = small_metrics();
     let mut seen = 0;
@@ -86,6 +88,11 @@ fn rows_match_an_independent_encode() {
     assert_eq!(col, "kbps");
     assert_eq!(curves.len(), points.len());
     assert_eq!(curves.iter().map(|c| c.points.len()).sum::<usize>(), report.rows.len());
+    assert!(
+        curves.iter().any(|c| c.label == "ztmesh q2, \"high\""),
+        "{:?}",
+        curves.iter().map(|c| &c.label).collect::<Vec<_>>()
+    );
     let json = report.to_json(&cfg.metrics);
     assert_eq!(json["rows"].as_array().unwrap().len(), report.rows.len());
     assert_eq!(json["per_frame"].as_array().unwrap().len(), 6);

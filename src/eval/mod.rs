@@ -365,7 +365,7 @@ impl EvalReport {
         for r in &self.rows {
             s.push_str(&format!(
                 "{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{:.4},{:.4},{:.2},{:.2}\n",
-                r.rate_point,
+                crate::io::csv::field(&r.rate_point),
                 r.qp,
                 r.base_ratio,
                 r.levels,

@@ -71,10 +71,9 @@ pub fn curves_from_csv(
     rate_column: Option<&str>,
     comparison: bool,
 ) -> Result<(String, Vec<Curve>), String> {
-    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#'));
-    let header: Vec<String> =
-        lines.next().ok_or(format!("{label}: empty CSV"))?.split(',').map(|h| h.trim().to_ascii_lowercase()).collect();
-    let find = |n: &str| header.iter().position(|h| h == n);
+    let table = crate::io::csv::parse(text, label)?;
+    let header = &table.header;
+    let find = |n: &str| table.column(n);
     let rate_col = match rate_column {
         Some(c) => find(&c.to_ascii_lowercase()).ok_or(format!("{label}: no `{c}` column"))?,
         None => RATE_COLUMNS.iter().find_map(|c| find(c)).ok_or(format!("{label}: no rate column {RATE_COLUMNS:?}"))?,
@@ -83,18 +82,16 @@ pub fn curves_from_csv(
     let d2 = find("d2_psnr");
     let group = find("rate_point");
     let mut curves: Vec<Curve> = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+    for row in &table.rows {
         let num = |i: usize| {
-            cells.get(i).and_then(|c| c.parse::<f64>().ok()).filter(|v| v.is_finite()).ok_or(format!(
-                "{label}: row {}: bad number in column {}",
-                n + 2,
-                header[i]
-            ))
+            row.get(i)
+                .and_then(|c| c.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or(format!("{label}: line {}: bad number in column {}", row.line, header[i]))
         };
         let p = CurvePoint { rate: num(rate_col)?, d1_psnr: num(d1)?, d2_psnr: d2.map(num).transpose()? };
         let name = match group {
-            Some(g) => format!("{label} {}", cells.get(g).copied().unwrap_or("")),
+            Some(g) => format!("{label} {}", row.get(g).unwrap_or("")),
             None => label.to_string(),
         };
         match curves.iter_mut().find(|c| c.label == name) {
@@ -310,7 +307,7 @@ mod tests {
         assert_eq!(c[0].points[1], CurvePoint { rate: 20.0, d1_psnr: 55.0, d2_psnr: Some(57.0) });
         let (col, c) = curves_from_csv("bits,psnr\n5,30\n9,33\n", "hevc", Some("bits"), true).unwrap();
         assert_eq!((col.as_str(), c.len(), c[0].points[0].d2_psnr), ("bits", 1, None));
-        assert!(curves_from_csv("bits,psnr\n5,x\n", "b", None, true).unwrap_err().contains("row 2"));
+        assert!(curves_from_csv("bits,psnr\n5,x\n", "b", None, true).unwrap_err().contains("line 2"));
         assert!(curves_from_csv("a,b\n", "b", None, true).is_err());
         assert!(curves_from_csv(text, "b", Some("nope"), true).is_err());
     }

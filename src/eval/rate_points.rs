@@ -94,39 +94,37 @@ pub fn preset(name: &str, sequence: &str) -> Option<Vec<RatePoint>> {
 /// bitdepth` and optionally `frame` (`global`, `local` or `normal`), in any order, then one
 /// row per rate point. Lines starting with `#` are comments.
 pub fn parse(text: &str) -> Result<Vec<RatePoint>, String> {
-    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#'));
-    let header: Vec<String> =
-        lines.next().ok_or("rate points: empty file")?.split(',').map(|h| h.trim().to_ascii_lowercase()).collect();
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let need = |name: &str| col(name).ok_or(format!("rate points: no `{name}` column"));
+    let table = crate::io::csv::parse(text, "rate points")?;
+    let header = &table.header;
+    let need = |name: &str| table.column(name).ok_or(format!("rate points: no `{name}` column"));
     let (c_name, c_qp, c_ratio, c_levels, c_depth) =
         (need("name")?, need("qp")?, need("base_ratio")?, need("levels")?, need("bitdepth")?);
-    let c_frame = col("frame");
+    let c_frame = table.column("frame");
     let mut points = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        let row = n + 2;
-        let cell = |i: usize| cells.get(i).copied().ok_or(format!("rate points: row {row}: too few columns"));
+    for r in &table.rows {
+        let row = r.line;
+        let cell = |i: usize| r.get(i).ok_or(format!("rate points: line {row}: too few columns"));
         let num = |i: usize| -> Result<f64, String> {
-            cell(i)?.parse::<f64>().map_err(|_| format!("rate points: row {row}: `{}` is not a number", cells[i]))
+            let c = cell(i)?;
+            c.parse::<f64>().map_err(|_| format!("rate points: line {row}: `{c}` is not a number"))
         };
         let int = |i: usize, lo: f64, hi: f64| -> Result<f64, String> {
             let v = num(i)?;
             if v.fract() != 0.0 || !(lo..=hi).contains(&v) {
-                return Err(format!("rate points: row {row}: {} {v} is not an integer in [{lo}, {hi}]", header[i]));
+                return Err(format!("rate points: line {row}: {} {v} is not an integer in [{lo}, {hi}]", header[i]));
             }
             Ok(v)
         };
         let ratio = num(c_ratio)?;
         if !(ratio > 0.0 && ratio <= 1.0) {
-            return Err(format!("rate points: row {row}: base_ratio {ratio} is outside (0, 1]"));
+            return Err(format!("rate points: line {row}: base_ratio {ratio} is outside (0, 1]"));
         }
         let frame = match c_frame.map(cell).transpose()? {
             None | Some("local") => DisplacementFrame::Local,
             Some("global") => DisplacementFrame::Global,
             Some("normal") => DisplacementFrame::Normal,
             Some(other) => {
-                return Err(format!("rate points: row {row}: frame `{other}` is not global, local or normal"));
+                return Err(format!("rate points: line {row}: frame `{other}` is not global, local or normal"));
             }
         };
         points.push(RatePoint {
@@ -187,5 +185,9 @@ mod tests {
         assert!(parse(&format!("{h}a,22,0.1,2\n")).unwrap_err().contains("too few"));
         assert!(parse(&format!("{h}a,22,0.1,2,12\na,20,0.1,2,12\n")).unwrap_err().contains("twice"));
         assert!(parse(h).unwrap_err().contains("no rows"));
+        // Quoted names, errors by the file's line.
+        let p = parse(&format!("{h}\"low, 3%\",22,0.03,2,12\n")).unwrap();
+        assert_eq!(p[0].name, "low, 3%");
+        assert!(parse(&format!("{h}\n# note\na,22,0.1,2.5,12\n")).unwrap_err().contains("line 4"));
     }
 }

@@ -253,12 +253,11 @@ pub struct Curve {
 /// is present (`ztmesh eval`'s rd.csv, one row per pass), only the rows with `last` = 1, each
 /// rate point's all-passes point, are read.
 pub fn read_curve(text: &str) -> Result<Curve, String> {
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-    let header: Vec<String> =
-        lines.next().ok_or("bdrate: empty CSV")?.split(',').map(|h| h.trim().to_ascii_lowercase()).collect();
+    let table = crate::io::csv::parse(text, "bdrate")?;
+    let header = &table.header;
     let rate_col = ["total_bits", "bits", "rate", "kbps", "bytes"]
         .iter()
-        .find_map(|n| header.iter().position(|h| h == n))
+        .find_map(|n| table.column(n))
         .ok_or("bdrate: no rate column (total_bits, bits, rate, kbps or bytes)")?;
     let psnr_cols: Vec<usize> = header
         .iter()
@@ -269,27 +268,26 @@ pub fn read_curve(text: &str) -> Result<Curve, String> {
     if psnr_cols.is_empty() {
         return Err("bdrate: no PSNR column (d1_psnr, d2_psnr or psnr)".into());
     }
-    let last_col = header.iter().position(|h| h == "last");
+    let last_col = table.column("last");
     let mut rate = Vec::new();
     let mut psnr: Vec<(String, Vec<f64>)> = psnr_cols.iter().map(|&i| (header[i].clone(), Vec::new())).collect();
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+    for row in &table.rows {
         if let Some(l) = last_col {
-            if !matches!(cells.get(l), Some(&"1") | Some(&"true")) {
+            if !matches!(row.get(l), Some("1") | Some("true")) {
                 continue;
             }
         }
         // Named where it is read: a NaN, an infinity or a rate of 0 or below would only be
-        // refused later, by the fit, without saying which row.
+        // refused later, by the fit, without saying which line.
+        let line = row.line;
         let num = |i: usize| {
-            let v = cells.get(i).and_then(|c| c.parse::<f64>().ok()).ok_or(format!(
-                "bdrate: row {}: bad number in column {}",
-                n + 2,
-                header[i]
-            ))?;
+            let v = row
+                .get(i)
+                .and_then(|c| c.parse::<f64>().ok())
+                .ok_or(format!("bdrate: line {line}: bad number in column {}", header[i]))?;
             match (v.is_finite(), i == rate_col && v <= 0.0) {
-                (false, _) => Err(format!("bdrate: row {}: {} is {v}, not a finite number", n + 2, header[i])),
-                (_, true) => Err(format!("bdrate: row {}: {} is {v}; a rate must be positive", n + 2, header[i])),
+                (false, _) => Err(format!("bdrate: line {line}: {} is {v}, not a finite number", header[i])),
+                (_, true) => Err(format!("bdrate: line {line}: {} is {v}; a rate must be positive", header[i])),
                 _ => Ok(v),
             }
         };
@@ -348,14 +346,18 @@ mod tests {
         assert_eq!(c.rate, vec![1000.0, 2000.0]);
         assert_eq!(c.psnr[1], ("d2_psnr".to_string(), vec![62.0, 65.5]));
         assert!(read_curve("a,b\n1,2\n").is_err());
-        assert!(read_curve("bits,psnr\n1,x\n").unwrap_err().contains("row 2"));
-        // Values the fit cannot take are refused where they are read, by row and column.
+        assert!(read_curve("bits,psnr\n1,x\n").unwrap_err().contains("line 2"));
+        // Values the fit cannot take are refused where they are read, by line and column: the
+        // file's line, comments and blank lines counted.
         let e = read_curve("bits,d1_psnr\n100,30\n200,nan\n").unwrap_err();
-        assert!(e.contains("row 3") && e.contains("d1_psnr is NaN"), "{e}");
-        let e = read_curve("bits,psnr\n100,30\ninf,31\n").unwrap_err();
-        assert!(e.contains("row 3") && e.contains("bits is inf"), "{e}");
+        assert!(e.contains("line 3") && e.contains("d1_psnr is NaN"), "{e}");
+        let e = read_curve("# a comment\nbits,psnr\n100,30\n\ninf,31\n").unwrap_err();
+        assert!(e.contains("line 5") && e.contains("bits is inf"), "{e}");
         let e = read_curve("kbps,psnr\n0,30\n").unwrap_err();
-        assert!(e.contains("row 2") && e.contains("a rate must be positive"), "{e}");
+        assert!(e.contains("line 2") && e.contains("a rate must be positive"), "{e}");
+        // A spreadsheet's export: byte-order mark, CRLF, quoted header.
+        let c = read_curve("\u{feff}\"Bits\",\"PSNR\"\r\n100,30\r\n200,33\r\n").unwrap();
+        assert_eq!((c.rate, c.psnr[0].1.clone()), (vec![100.0, 200.0], vec![30.0, 33.0]));
         // rd.csv: only each rate point's last pass counts.
         let rd =
             read_curve("rate_point,pass,last,total_bits,d1_psnr\nr1,1,0,10,40\nr1,2,1,20,50\nr2,1,1,30,55\n").unwrap();
