@@ -141,9 +141,7 @@ pub fn sniff(bytes: &[u8]) -> MeshFormat {
 
 fn frame_number(path: &Path) -> Option<u64> {
     MeshFormat::from_path(path)?;
-    let stem = path.file_stem()?.to_str()?;
-    let digits: String = stem.chars().rev().take_while(|c| c.is_ascii_digit()).collect();
-    digits.chars().rev().collect::<String>().parse().ok()
+    crate::io::frames::stem_number(path)
 }
 
 /// How long a settled frame file waits for a lower-numbered one that is still being written:

@@ -38,11 +38,25 @@ pub fn format_pattern(pattern: &Path, n: u32) -> Result<PathBuf> {
     }
 }
 
-/// The trailing number of a file stem (`frame_0012` → 12).
-fn stem_number(path: &Path) -> Option<u64> {
+/// The digits at the end of a file stem (`frame_0012.ply` → `0012`), if any.
+fn stem_digits(path: &Path) -> Option<&str> {
     let stem = path.file_stem()?.to_str()?;
-    let digits: String = stem.chars().rev().take_while(|c| c.is_ascii_digit()).collect();
-    digits.chars().rev().collect::<String>().parse().ok()
+    let digits = stem.len() - stem.bytes().rev().take_while(u8::is_ascii_digit).count();
+    Some(&stem[digits..]).filter(|d| !d.is_empty())
+}
+
+/// The trailing number of a file stem (`frame_0012` → 12); `None` where there is none or it
+/// does not fit a `u64`. The daemon's watcher numbers its files by it too.
+pub fn stem_number(path: &Path) -> Option<u64> {
+    stem_digits(path)?.parse().ok()
+}
+
+/// A frame's number from its digits, or an error naming a file whose number is too large to
+/// order (it would have been skipped, or taken for frame 0).
+fn frame_number(digits: &str, path: &Path) -> Result<u64> {
+    digits.parse().map_err(|_| {
+        Error::Config(format!("{}: the frame number {digits} is too large (at most {})", path.display(), u64::MAX))
+    })
 }
 
 /// The frame files an input names, in frame order: one mesh file; a directory (every mesh file
@@ -70,13 +84,13 @@ pub fn expand_inputs(input: &Path) -> Result<Vec<PathBuf>> {
             if mid.is_empty() || !mid.chars().all(|c| c.is_ascii_digit()) || (p.width > 0 && mid.len() != p.width) {
                 continue;
             }
-            frames.push((mid.parse().unwrap_or(0), path));
+            frames.push((frame_number(mid, &path)?, path));
         }
     } else if input.is_dir() {
         for path in list(input)? {
             if MeshFormat::from_path(&path).is_some() {
-                if let Some(n) = stem_number(&path) {
-                    frames.push((n, path));
+                if let Some(digits) = stem_digits(&path) {
+                    frames.push((frame_number(digits, &path)?, path));
                 }
             }
         }
@@ -89,7 +103,32 @@ pub fn expand_inputs(input: &Path) -> Result<Vec<PathBuf>> {
     if frames.is_empty() {
         return Err(Error::Config(format!("{}: no numbered mesh files found", input.display())));
     }
+    // Two files of one number are two sequences in one directory (`a_0001.ply`, `b_0001.ply`),
+    // or one frame in two formats or spellings (`f_1.ply`, `f_01.ply`): taken as they were
+    // listed they would interleave into one stream, so the input must name one.
+    if let Some(w) = frames.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(Error::Config(format!(
+            "{}: {} and {} are both frame {}; give a pattern (such as {}) that names one sequence",
+            input.display(),
+            w[0].1.display(),
+            w[1].1.display(),
+            w[0].0,
+            suggested_pattern(&w[0].1),
+        )));
+    }
     Ok(frames.into_iter().map(|(_, p)| p).collect())
+}
+
+/// A pattern for the sequence `path` belongs to: its name with the trailing digits as `%0Nd`.
+fn suggested_pattern(path: &Path) -> String {
+    let (Some(digits), Some(name)) = (stem_digits(path), path.file_name().and_then(|n| n.to_str())) else {
+        return "frame_%04d.ply".into();
+    };
+    let stem_end = name.len() - path.extension().map_or(0, |e| e.len() + 1);
+    let at = stem_end - digits.len();
+    let dir =
+        path.parent().filter(|d| !d.as_os_str().is_empty()).map(|d| format!("{}/", d.display())).unwrap_or_default();
+    format!("{dir}{}%0{}d{}", &name[..at], digits.len(), &name[stem_end..])
 }
 
 #[cfg(test)]
@@ -124,5 +163,24 @@ mod tests {
         let pat = d.join("f_%04d.ply");
         assert_eq!(expand_inputs(&pat).unwrap(), got);
         assert!(expand_inputs(&d.join("g_%04d.ply")).is_err());
+        // A second sequence in the directory: refused, naming both files and a pattern; the
+        // pattern then takes one sequence.
+        std::fs::write(d.join("g_0002.ply"), b"").unwrap();
+        let e = expand_inputs(&d).unwrap_err().to_string();
+        assert!(e.contains("f_0002.ply and ") && e.contains("g_0002.ply are both frame 2"), "{e}");
+        assert!(e.contains(&format!("{}/f_%04d.ply", d.display())), "{e}");
+        assert_eq!(expand_inputs(&pat).unwrap(), got);
+        // `%d` matches any width, so `f_2.ply` is frame 2 again.
+        std::fs::write(d.join("f_2.ply"), b"").unwrap();
+        assert!(expand_inputs(&d.join("f_%d.ply")).unwrap_err().to_string().contains("both frame 2"));
+        assert_eq!(expand_inputs(&pat).unwrap(), got, "a width picks one spelling");
+        // A number past u64 is named, not skipped (directory) or taken for 0 (pattern).
+        let big = "f_99999999999999999999.ply";
+        std::fs::write(d.join(big), b"").unwrap();
+        for input in [d.clone(), d.join("f_%d.ply")] {
+            let e = expand_inputs(&input).unwrap_err().to_string();
+            assert!(e.contains(big) && e.contains("too large"), "{e}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }
