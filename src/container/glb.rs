@@ -38,7 +38,9 @@ pub const VERSION: u32 = 2;
 pub const MAX_PASSES: usize = super::ztm::MAX_PASS_INDEX as usize + 1;
 
 /// A frame's preview geometry: its decoded base mesh as glTF POSITION (f32, output units) and
-/// indices (u32) bytes, the positions' bounds, and the counts.
+/// indices (u32) bytes, the positions' bounds, and the counts. A base mesh with a coordinate
+/// beyond float32's range has no preview: glTF positions are float32, and its infinities would
+/// be written as JSON `null` bounds, which is not glTF.
 struct Preview {
     positions: Vec<u8>,
     indices: Vec<u8>,
@@ -57,6 +59,12 @@ impl Preview {
         for p in &base.positions {
             for k in 0..3 {
                 let v = (p[k] as f64 / header.scale + header.origin[k]) as f32;
+                if !v.is_finite() {
+                    return Err(Error::Limit(format!(
+                        "glb: a base-mesh coordinate ({:e}) is beyond float32's range, which the carriage's preview positions are; write .ztm instead",
+                        p[k] as f64 / header.scale + header.origin[k]
+                    )));
+                }
                 lo[k] = lo[k].min(v);
                 hi[k] = hi[k].max(v);
                 positions.extend_from_slice(&v.to_le_bytes());
@@ -163,6 +171,8 @@ impl<W: Write> Muxer for GlbMuxer<W> {
         if self.unit_bytes > self.limit {
             return Err(too_long(self.unit_bytes, self.limit));
         }
+        // The preview is built at `finish`; one that cannot be is refused now, at its frame.
+        Preview::of(frame).map_err(|e| e.during(format!("frame {index}")))?;
         self.frames.push((index, frame.clone()));
         Ok(())
     }
@@ -410,5 +420,25 @@ mod tests {
         m.write_frame(1, &f).unwrap();
         assert!(m.write_frame(2, &f).unwrap_err().to_string().contains("more than a GLB holds"));
         assert_eq!(m.frames.len(), 2, "the frame over the limit is not held");
+    }
+
+    /// A frame whose base mesh leaves float32's range is refused by name when it is written
+    /// (its preview bounds were JSON `null`s, which no glTF reader takes), and `.ztm` takes it.
+    #[test]
+    fn a_base_beyond_float32_is_refused_at_its_frame() {
+        let mut m = crate::mesh::synth::blob(2, 0.0);
+        for p in &mut m.positions {
+            *p *= 1e300;
+        }
+        let cfg = crate::EncoderConfig { levels: 1, ..Default::default() };
+        let huge = FrameParts::split(&crate::encode_frame(&m, &cfg).unwrap().bytes).unwrap();
+        let seq = sequence_info(&crate::EncoderConfig::default(), 2, (30, 1));
+        let mut glb = GlbMuxer::new(SharedBuf::default(), &seq);
+        glb.write_frame(0, &frame()).unwrap();
+        let e = glb.write_frame(1, &huge).unwrap_err().to_string();
+        assert!(e.contains("frame 1") && e.contains("float32") && e.contains(".ztm"), "{e}");
+        assert_eq!(glb.frames.len(), 1);
+        let mut ztm = crate::container::ztm::ZtmMuxer::new(SharedBuf::default(), &seq, true).unwrap();
+        ztm.write_frame(0, &huge).unwrap();
     }
 }
