@@ -163,6 +163,14 @@ pub fn to_bytes(mesh: &Mesh, format: MeshFormat) -> Vec<u8> {
     }
 }
 
+/// A coordinate as text files hold it: the shortest decimal that reads back as the same double,
+/// in exponent form (`1e300`, `2.5e-9`) where plain digits would run long (Rust writes `1e300`
+/// as 301 digits and `1e-300` with 300 zeros).
+pub(crate) fn coord_text(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) { format!("{v}") } else { format!("{v:e}") }
+}
+
 /// Whether every coordinate of `mesh` is within float32's finite range (so float32 files hold
 /// it, rounded, rather than infinities).
 pub fn fits_f32(mesh: &Mesh) -> bool {

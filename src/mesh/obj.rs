@@ -84,7 +84,8 @@ pub fn write(mesh: &Mesh) -> Vec<u8> {
     let mut s = String::with_capacity(mesh.positions.len() * 40 + mesh.faces.len() * 24);
     s.push_str("# written by ztmesh\n");
     for p in &mesh.positions {
-        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+        let [x, y, z] = p.to_array().map(super::coord_text);
+        let _ = writeln!(s, "v {x} {y} {z}");
     }
     for f in &mesh.faces {
         let _ = writeln!(s, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1);
@@ -95,6 +96,27 @@ pub fn write(mesh: &Mesh) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Coordinates are written as the shortest decimals that read back exactly, with an
+    /// exponent where plain digits would run to hundreds of characters.
+    #[test]
+    fn verify_coordinates_are_short_and_exact() {
+        let coords = [1e300, -1e-300, 0.1, -0.0, 123456789.125, 2.5e-9, 1e16, f64::MAX, 5e-324];
+        let m = Mesh {
+            positions: coords.chunks(3).map(|c| glam::DVec3::new(c[0], c[1], c[2])).collect(),
+            faces: vec![[0, 1, 2]],
+        };
+        let text = String::from_utf8(write(&m)).unwrap();
+        let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("v ")).collect();
+        assert_eq!(
+            lines,
+            ["v 1e300 -1e-300 0.1", "v -0 123456789.125 2.5e-9", "v 1e16 1.7976931348623157e308 5e-324"]
+        );
+        let back = parse(text.as_bytes()).unwrap();
+        for (a, b) in back.positions.iter().zip(&m.positions) {
+            assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
+        }
+    }
 
     #[test]
     fn verify_polygon_fan_and_relative_indices() {

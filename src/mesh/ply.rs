@@ -441,7 +441,8 @@ pub fn write(mesh: &Mesh, encoding: Encoding) -> Vec<u8> {
         Encoding::Ascii => {
             let mut s = String::new();
             for p in &mesh.positions {
-                let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
+                let [x, y, z] = p.to_array().map(super::coord_text);
+                let _ = writeln!(s, "{x} {y} {z}");
             }
             for f in &mesh.faces {
                 let _ = writeln!(s, "3 {} {} {}", f[0], f[1], f[2]);
