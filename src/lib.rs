@@ -25,7 +25,8 @@
 //! # Features
 //!
 //! All on by default. Without them (`default-features = false`) the crate is the codec alone,
-//! every module above but `daemon`, and builds 27 crates instead of 127.
+//! every module above but `daemon`, with 24 packages in its dependency tree instead of 111
+//! (`cargo tree -e normal,build`, this crate included).
 //! - `daemon`: the `daemon` module (tokio, axum);
 //! - `plots`: `eval::plot` and `eval::render` (plotters, png);
 //! - `cli`: the `ztmesh` binary; implies both.
