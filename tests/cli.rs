@@ -40,6 +40,29 @@ fn truncate_at_a_bit_rate_takes_the_streams_frame_rate() {
     assert!(!ok && log.contains("--kbps"), "{log}");
 }
 
+/// The exit statuses the README gives: 0 for success, 1 for an error the command reports
+/// (here a missing input, and damage `verify` finds), 2 for a command line clap refuses.
+#[test]
+fn exit_statuses_are_as_documented() {
+    let d = common::fresh_dir("cli-status");
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let status = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_ztmesh")).args(args).output().expect("run ztmesh").status.code()
+    };
+    mesh::save(&synth::remeshed_blob(2, 0), &d.join("m.ply")).unwrap();
+    assert_eq!(status(&["encode", &p("m.ply"), "-o", &p("s.ztm"), "--levels", "1"]), Some(0));
+    assert_eq!(status(&["verify", &p("s.ztm")]), Some(0));
+    let mut bytes = std::fs::read(p("s.ztm")).unwrap();
+    let at = bytes.len() - 40;
+    bytes[at] ^= 0x40;
+    std::fs::write(p("bad.ztm"), &bytes).unwrap();
+    assert_eq!(status(&["verify", &p("bad.ztm")]), Some(1));
+    assert_eq!(status(&["decode", &p("missing.ztm"), "-o", &p("o.ply")]), Some(1));
+    assert_eq!(status(&["encode", &p("m.ply")]), Some(2), "no -o");
+    assert_eq!(status(&["encode", &p("m.ply"), "-o", &p("x.ztm"), "--levels", "x"]), Some(2));
+    assert_eq!(status(&["frobnicate"]), Some(2));
+}
+
 #[test]
 fn sequence_encode_verify_truncate_decode() {
     let d = common::fresh_dir("cli");
