@@ -63,6 +63,40 @@ fn exit_statuses_are_as_documented() {
     assert_eq!(status(&["frobnicate"]), Some(2));
 }
 
+/// Two streams joined byte for byte (`cat a.ztm b.ztm`) repeat frame indices 0 and 1. `verify`
+/// tells it; `decode` writes the first stream's frames and not the second's over them (they
+/// were silently written over before), failing; `truncate` leaves the repeats out, saying so.
+#[test]
+fn joined_streams_do_not_overwrite_frames() {
+    let d = common::fresh_dir("cli-joined");
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    for (name, first) in [("a", 0u32), ("b", 10)] {
+        std::fs::create_dir_all(d.join(name)).unwrap();
+        for i in 0..2 {
+            mesh::save(&synth::remeshed_blob(3, first + i), &d.join(format!("{name}/f_{i}.ply"))).unwrap();
+        }
+        let (ok, log) = ztmesh(&["encode", &p(name), "-o", &p(&format!("{name}.ztm")), "--levels", "1"]);
+        assert!(ok, "{log}");
+    }
+    let joined = [std::fs::read(p("a.ztm")).unwrap(), std::fs::read(p("b.ztm")).unwrap()].concat();
+    std::fs::write(p("j.ztm"), joined).unwrap();
+    let (ok, log) = ztmesh(&["verify", &p("j.ztm")]);
+    assert!(!ok && log.contains("frame 0 follows frame 1: frame indices do not increase"), "{log}");
+    let (ok, log) = ztmesh(&["decode", &p("j.ztm"), "-o", &p("o_%d.ply")]);
+    assert!(!ok && log.contains("frame 0 follows frame 1") && log.contains("not written"), "{log}");
+    let (ok, log) = ztmesh(&["decode", &p("a.ztm"), "-o", &p("a_%d.ply")]);
+    assert!(ok, "{log}");
+    for i in 0..2 {
+        let (o, a) =
+            (std::fs::read(p(&format!("o_{i}.ply"))).unwrap(), std::fs::read(p(&format!("a_{i}.ply"))).unwrap());
+        assert!(o == a, "frame {i} is the first stream's");
+    }
+    let (ok, log) = ztmesh(&["truncate", &p("j.ztm"), "-o", &p("t.ztm"), "--passes", "1"]);
+    assert!(ok && log.contains("left out"), "{log}");
+    let (ok, log) = ztmesh(&["verify", &p("t.ztm")]);
+    assert!(ok && log.contains("2 frames, 0 with damage"), "{log}");
+}
+
 #[test]
 fn sequence_encode_verify_truncate_decode() {
     let d = common::fresh_dir("cli");

@@ -196,7 +196,8 @@ pub type TruncatedFrame = (u32, usize, usize, usize, u64);
 pub struct TruncateReport {
     /// Per kept frame, in stream order.
     pub frames: Vec<TruncatedFrame>,
-    /// Frames that could not be carried over (lost header or base), with the reasons.
+    /// Frames that could not be carried over (lost header or base, or an index not above the
+    /// one before), with the reasons.
     pub lost: Vec<String>,
     /// The budget applied: a bit rate given without a frame rate is at the stream's.
     pub budget: Option<truncate::Budget>,
@@ -220,8 +221,9 @@ pub fn truncate_container(
     let mut report = TruncateReport { budget: Some(budget), ..Default::default() };
     let out = SharedBuf::default();
     let mut mux = format.muxer(out.clone(), &seq)?;
+    let mut last = None;
     for f in frames {
-        match carry_over(f, budget, mux.as_mut())? {
+        match carry_over(f, budget, mux.as_mut(), &mut last)? {
             Ok(kept) => report.frames.push(kept),
             Err(issues) => report.lost.extend(issues),
         }
@@ -240,13 +242,23 @@ fn resolve_budget(request: truncate::BudgetRequest, seq: &SequenceInfo) -> Resul
 }
 
 /// One frame of a truncate: cut to `budget` and written, giving its [`TruncatedFrame`], or,
-/// where its header or base mesh was lost, left out, giving its issues.
+/// where its header or base mesh was lost, left out, giving its issues. A frame whose index is
+/// not above the last one written (`last`: two streams joined, say) is left out too, since a
+/// stream's indices increase (§11.5).
 fn carry_over(
     f: DemuxedFrame,
     budget: truncate::Budget,
     mux: &mut dyn Muxer,
+    last: &mut Option<u32>,
 ) -> Result<std::result::Result<TruncatedFrame, Vec<String>>> {
     let Some(parts) = &f.parts else { return Ok(Err(f.issues)) };
+    if let Some(l) = last.filter(|&l| f.index <= l) {
+        return Ok(Err(vec![format!(
+            "frame {} follows frame {l}: frame indices must increase; left out (streams joined?)",
+            f.index
+        )]));
+    }
+    *last = Some(f.index);
     let cut = truncate::cut_to_budget(f.index, parts, budget);
     // The rate note says what the encoder chose; it goes along unchanged.
     mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
@@ -267,7 +279,7 @@ fn nothing_carried_over<T>(lost: &[String]) -> Result<T> {
 pub struct TruncateSummary {
     /// Frames carried over.
     pub frames: usize,
-    /// Frames left out: their header or base mesh was lost.
+    /// Frames left out: their header or base mesh was lost, or their index did not increase.
     pub lost: usize,
     /// Bytes written.
     pub bytes: u64,
@@ -286,7 +298,7 @@ pub struct TruncateSummary {
 pub enum TruncateEvent {
     /// A frame carried over.
     Frame(TruncatedFrame),
-    /// What was wrong with a frame left out (its header or base mesh was lost).
+    /// What was wrong with a frame left out (its header or base mesh was lost, or its index did not increase).
     Lost(String),
 }
 
@@ -319,6 +331,7 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
     let mut out = Some(out);
     let mut summary = TruncateSummary::default();
     let mut lost = Vec::new();
+    let mut last = None;
     loop {
         let f = demux.next_frame()?;
         // The sequence header comes first, so it is known by the first frame (or never).
@@ -330,7 +343,7 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
             mux = Some(container::ztm::ZtmMuxer::new(out.take().expect("once"), &seq, index)?);
         }
         let (Some(f), Some(m), Some(b)) = (f, mux.as_mut(), budget) else { break };
-        match carry_over(f, b, m)? {
+        match carry_over(f, b, m, &mut last)? {
             Ok(kept) => {
                 summary.frames += 1;
                 if let truncate::Budget::BytesPerFrame(limit) = b

@@ -167,6 +167,7 @@ fn build_within(seq: &SequenceInfo, frames: &[(u32, FrameParts)], limit: u64) ->
 
 impl<W: Write> Muxer for GlbMuxer<W> {
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
+        super::ztm::check_increasing(self.frames.last().map(|f| f.0), index)?;
         self.unit_bytes += frame.units().map(|u| u.len() as u64).sum::<u64>();
         if self.unit_bytes > self.limit {
             return Err(too_long(self.unit_bytes, self.limit));
@@ -195,6 +196,8 @@ pub fn is_ztmesh(bytes: &[u8]) -> bool {
 pub struct GlbDemuxer {
     seq: Option<SequenceInfo>,
     frames: VecDeque<DemuxedFrame>,
+    /// Frame indices that do not increase from node to node (§11.5's rule, as in `.ztm`).
+    issues: Vec<String>,
 }
 
 impl GlbDemuxer {
@@ -223,10 +226,15 @@ impl GlbDemuxer {
         };
         let views = Views::of(&doc, bin);
         let slice = |i: &Value| views.get(i);
-        let mut frames = VecDeque::new();
+        let mut frames: VecDeque<DemuxedFrame> = VecDeque::new();
+        let mut order_issues = Vec::new();
         for (n, node) in doc.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
             let Some(e) = node.pointer(&format!("/extensions/{EXTENSION}")) else { continue };
             let index = u32_of(e.get("frame"));
+            if let Some(last) = frames.back().map(|f| f.index).filter(|&l| index <= l) {
+                order_issues
+                    .push(format!("frame {index} follows frame {last}: frame indices do not increase (node {n})"));
+            }
             let mut issues = Vec::new();
             let has_crcs = e.get("crc32").is_some();
             let parts = (|| -> std::result::Result<(FrameParts, Option<Vec<u32>>), String> {
@@ -263,7 +271,7 @@ impl GlbDemuxer {
                 checked: has_crcs,
             });
         }
-        Ok(GlbDemuxer { seq: Some(seq), frames })
+        Ok(GlbDemuxer { seq: Some(seq), frames, issues: order_issues })
     }
 }
 
@@ -382,7 +390,7 @@ impl Demuxer for GlbDemuxer {
     }
 
     fn stream_issues(&self) -> &[String] {
-        &[]
+        &self.issues
     }
 }
 
@@ -440,5 +448,21 @@ mod tests {
         assert_eq!(glb.frames.len(), 1);
         let mut ztm = crate::container::ztm::ZtmMuxer::new(SharedBuf::default(), &seq, true).unwrap();
         ztm.write_frame(0, &huge).unwrap();
+    }
+
+    /// The GLB muxer refuses a frame index that does not increase, and the demuxer tells one
+    /// that a carriage holds (written here past the muxer) as a stream issue.
+    #[test]
+    fn frame_indices_must_increase() {
+        let f = frame();
+        let seq = sequence_info(&crate::EncoderConfig::default(), 2, (30, 1));
+        let mut m = GlbMuxer::new(SharedBuf::default(), &seq);
+        m.write_frame(5, &f).unwrap();
+        assert!(m.write_frame(5, &f).unwrap_err().to_string().contains("must increase"));
+        let glb = build(&seq, &[(5, f.clone()), (2, f)]).unwrap();
+        let d = GlbDemuxer::new(&glb).unwrap();
+        assert_eq!(d.frames.iter().map(|f| f.index).collect::<Vec<_>>(), [5, 2]);
+        assert_eq!(d.stream_issues().len(), 1);
+        assert!(d.stream_issues()[0].starts_with("frame 2 follows frame 5"), "{:?}", d.stream_issues());
     }
 }

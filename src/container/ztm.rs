@@ -65,7 +65,11 @@ pub struct ZtmMuxer<W: Write> {
     out: W,
     pos: u64,
     with_index: bool,
+    /// Each frame's index and offset, for the trailing index; kept only `with_index`, so that
+    /// a live stream's muxer holds nothing per frame.
     index: Vec<(u32, u64)>,
+    /// The last frame index written: the next must be above it (§11.5).
+    last_index: Option<u32>,
     buf: Vec<u8>,
     finished: bool,
 }
@@ -74,7 +78,8 @@ impl<W: Write> ZtmMuxer<W> {
     /// Starts a stream: signature and sequence header. `with_index` adds the trailing index at
     /// [`Muxer::finish`] (leave it off for live streams that never finish).
     pub fn new(out: W, seq: &SequenceInfo, with_index: bool) -> Result<Self> {
-        let mut m = ZtmMuxer { out, pos: 0, with_index, index: Vec::new(), buf: Vec::new(), finished: false };
+        let mut m =
+            ZtmMuxer { out, pos: 0, with_index, index: Vec::new(), last_index: None, buf: Vec::new(), finished: false };
         m.buf.extend_from_slice(&SIGNATURE);
         chunk::write(&mut m.buf, ChunkType::SequenceHeader, 0, 0, &sequence_payload(seq));
         m.flush_buf()?;
@@ -143,7 +148,11 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
                 chunk::MAX_PAYLOAD
             )));
         }
-        self.index.push((index, self.pos));
+        check_increasing(self.last_index, index)?;
+        self.last_index = Some(index);
+        if self.with_index {
+            self.index.push((index, self.pos));
+        }
         Self::frame_chunks_noted(index, frame, note, &mut self.buf);
         self.flush_buf()
     }
@@ -180,6 +189,16 @@ pub struct IndexEntry {
     pub frame: u32,
     /// The byte offset of its FRAME_HEADER chunk from the stream's start.
     pub offset: u64,
+}
+
+/// §11.5: a muxer writes frame indices that increase; `index` after `last` is refused.
+pub fn check_increasing(last: Option<u32>, index: u32) -> Result<()> {
+    match last {
+        Some(l) if index <= l => {
+            Err(Error::Config(format!("frame index {index} after frame {l}: a stream's frame indices must increase")))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Reads the trailing index of a seekable `.ztm` (spec §11.6); `Ok(None)` if it has none.
@@ -300,6 +319,8 @@ pub struct ZtmDemuxer<R: Read> {
     seq: Option<SequenceInfo>,
     current: Option<Assembly>,
     lost: Option<u32>,
+    /// The index of the last FRAME_HEADER read: the next must be above it (§11.5).
+    last_index: Option<u32>,
     ready: VecDeque<DemuxedFrame>,
     issues: Vec<String>,
     /// While damage is being skipped: what the first damaged chunk was, and the bytes skipped
@@ -332,6 +353,7 @@ impl<R: Read> ZtmDemuxer<R> {
             seq: None,
             current: None,
             lost: None,
+            last_index: None,
             ready: VecDeque::new(),
             issues: Vec::new(),
             skipping: None,
@@ -422,6 +444,15 @@ impl<R: Read> ZtmDemuxer<R> {
             ChunkType::FrameHeader => {
                 self.finish_current();
                 self.lost = None;
+                // Indices increase through a stream; one that does not (two streams joined,
+                // say) is told, and the frame is still delivered.
+                if let Some(last) = self.last_index.filter(|&l| c.frame <= l) {
+                    self.issues.push(format!(
+                        "frame {} follows frame {last}: frame indices do not increase (streams joined?)",
+                        c.frame
+                    ));
+                }
+                self.last_index = Some(c.frame);
                 self.current = Some(Assembly {
                     held: c.payload.len(),
                     index: c.frame,
@@ -611,5 +642,40 @@ mod tests {
         drop(m);
         let kinds: Vec<ChunkType> = chunk_layout(&out.take()).iter().map(|c| c.kind).collect();
         assert_eq!(kinds, [ChunkType::SequenceHeader, ChunkType::Index, ChunkType::IndexPointer]);
+    }
+
+    fn frame() -> FrameParts {
+        let cfg = crate::EncoderConfig { levels: 1, ..Default::default() };
+        FrameParts::split(&crate::encode_frame(&crate::mesh::synth::blob(2, 0.0), &cfg).unwrap().bytes).unwrap()
+    }
+
+    /// §11.5: frame indices increase. The muxer refuses one that does not (and stays usable);
+    /// a live muxer (no index) holds nothing per frame; and two streams joined byte for byte
+    /// demux to every frame, with the non-increasing one told as a stream issue.
+    #[test]
+    fn frame_indices_must_increase() {
+        let seq = sequence_info(&crate::EncoderConfig::default(), 0, (30, 1));
+        let f = frame();
+        let out = SharedBuf::default();
+        let mut m = ZtmMuxer::new(out.clone(), &seq, false).unwrap();
+        m.write_frame(3, &f).unwrap();
+        for back in [3, 1] {
+            let e = m.write_frame(back, &f).unwrap_err().to_string();
+            assert!(e.contains(&format!("frame index {back} after frame 3")) && e.contains("increase"), "{e}");
+        }
+        m.write_frame(7, &f).unwrap();
+        assert!(m.index.is_empty(), "a live muxer keeps no index entries");
+        m.finish().unwrap();
+        drop(m);
+        let one = out.take();
+        let (_, frames, issues) = crate::container::read_all(one.clone()).unwrap();
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [3, 7]);
+        assert!(issues.is_empty(), "{issues:?}");
+        let (_, frames, issues) = crate::container::read_all([one.clone(), one].concat()).unwrap();
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [3, 7, 3, 7]);
+        assert!(frames.iter().all(|f| f.parts.is_some()), "every frame is delivered");
+        let order: Vec<&String> = issues.iter().filter(|i| i.contains("do not increase")).collect();
+        assert_eq!(order.len(), 1, "{issues:?}");
+        assert!(order[0].starts_with("frame 3 follows frame 7"), "{issues:?}");
     }
 }

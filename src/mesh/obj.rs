@@ -108,10 +108,7 @@ mod tests {
         };
         let text = String::from_utf8(write(&m)).unwrap();
         let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("v ")).collect();
-        assert_eq!(
-            lines,
-            ["v 1e300 -1e-300 0.1", "v -0 123456789.125 2.5e-9", "v 1e16 1.7976931348623157e308 5e-324"]
-        );
+        assert_eq!(lines, ["v 1e300 -1e-300 0.1", "v -0 123456789.125 2.5e-9", "v 1e16 1.7976931348623157e308 5e-324"]);
         let back = parse(text.as_bytes()).unwrap();
         for (a, b) in back.positions.iter().zip(&m.positions) {
             assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
