@@ -569,9 +569,11 @@ fn send_resends_what_a_crashed_daemon_did_not_store() {
     for i in 0..4 {
         assert!(text.contains(&format!("f_{i:04}.ply: stored, frame {i} of segment_000000.ztm")), "{text}");
     }
-    // The second daemon numbers its segment after the crashed one's .partial (segment 1).
-    assert!(text.contains("f_0004.ply: stored, frame 0 of segment_000002.ztm"), "{text}");
-    assert!(text.contains("f_0005.ply: stored, frame 1 of segment_000002.ztm"), "{text}");
+    // The second daemon numbers its segment after the crashed one's .partial (segment 1), and
+    // its frames after the last finished segment's (they were 0 and 1 before), so that the
+    // finished segments joined in order are one stream with increasing indices.
+    assert!(text.contains("f_0004.ply: stored, frame 4 of segment_000002.ztm"), "{text}");
+    assert!(text.contains("f_0005.ply: stored, frame 5 of segment_000002.ztm"), "{text}");
     assert!(text.contains("6 frames: 6 stored, 0 rejected, 0 unconfirmed (2 connections)"), "{text}");
     assert!(text.contains("connected again (2), sending the 2 frames with no receipt"), "{text}");
     sigterm(&mut b);

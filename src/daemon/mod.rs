@@ -461,7 +461,9 @@ pub async fn run(
     }
     let mut pending: BTreeMap<u64, Item<(FrameParts, usize)>> = BTreeMap::new();
     let mut next = 0u64;
-    let mut index = 0u32;
+    // Frame indices continue an earlier run's, as segment numbers do (§11.5: a recording's
+    // segments joined in order keep increasing indices).
+    let mut index = segments.first_index();
     let mut first_error: Option<Error> = None;
     loop {
         // A segment with an age limit closes on time even while no frame comes.

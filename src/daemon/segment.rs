@@ -91,6 +91,8 @@ pub struct SegmentWriter {
     /// Segments this run closed, and finished segments it deleted under [`Retention`].
     closed: u64,
     deleted: u64,
+    /// The frame index this run starts at: one past the newest finished segment's last frame.
+    first_index: u32,
 }
 
 impl SegmentWriter {
@@ -100,6 +102,21 @@ impl SegmentWriter {
     pub fn new(dir: &Path, seq: SequenceInfo, policy: SegmentPolicy) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let (next, mut finished, partial) = scan(dir)?;
+        // The newest segment that can be read says where frame numbering goes on; one that
+        // cannot (damaged past reading) is named and the one before it asked.
+        let mut first_index = 0;
+        for f in finished.iter().rev() {
+            match after_last_frame(&f.path) {
+                Ok(Some(i)) => {
+                    first_index = i;
+                    break;
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::warn!(path = %f.path.display(), error = %e, "cannot read an earlier segment's last frame index")
+                }
+            }
+        }
         let finished_bytes = finished.iter().map(|f| f.bytes).sum();
         let n_finished = finished.len();
         if next > 0 {
@@ -108,7 +125,8 @@ impl SegmentWriter {
                 next,
                 finished = n_finished,
                 bytes = finished_bytes,
-                "segments of an earlier run found; numbering after them"
+                first_index,
+                "segments of an earlier run found; numbering segments and frames after them"
             );
         }
         // A crash (or a kill) leaves the open segment as its `.partial`: it is never written to
@@ -147,6 +165,7 @@ impl SegmentWriter {
             finished_bytes,
             closed: 0,
             deleted: 0,
+            first_index,
         })
     }
 
@@ -160,6 +179,12 @@ impl SegmentWriter {
     /// Watched files removed (see [`SegmentWriter::with_removal`]).
     pub fn removed(&self) -> u64 {
         self.removed
+    }
+
+    /// The index of this run's first frame: one past the last frame of the newest finished
+    /// segment an earlier run left (0 for none), so that indices keep increasing across runs.
+    pub fn first_index(&self) -> u32 {
+        self.first_index
     }
 
     /// Segments closed by this writer.
@@ -335,6 +360,37 @@ fn segment_number(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
+/// One past the last frame index of the finished segment at `path` (`None` if it holds no
+/// frame): from its trailing index (§11.6), or, where that is missing or damaged, by reading it
+/// through. A new run numbers its frames from there, so that the segments of all runs, joined
+/// in order, keep increasing indices (§11.5) as one recording.
+fn after_last_frame(path: &Path) -> Result<Option<u32>> {
+    use crate::container::Demuxer;
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let last = match crate::container::ztm::read_index(&mut file) {
+        Ok(Some(entries)) if !entries.is_empty() => entries.iter().map(|e| u64::from(e.frame)).max(),
+        _ => {
+            let mut demux = crate::container::ztm::ZtmDemuxer::new(std::io::BufReader::new(
+                File::open(path).map_err(|e| Error::io(path, e))?,
+            ));
+            let mut last = None;
+            while let Some(f) = demux.next_frame()? {
+                last = last.max(Some(u64::from(f.index)));
+            }
+            last
+        }
+    };
+    match last {
+        None => Ok(None),
+        Some(l) if l < u64::from(crate::container::chunk::MAX_FRAME_INDEX) => Ok(Some(l as u32 + 1)),
+        Some(l) => Err(Error::Limit(format!(
+            "{}: its last frame index {l} leaves no index for the next frame (at most {})",
+            path.display(),
+            crate::container::chunk::MAX_FRAME_INDEX
+        ))),
+    }
+}
+
 /// One past the highest segment number among the files in `dir` (0 for none), the finished
 /// segments there and the `.partial` ones, each oldest (lowest number) first.
 fn scan(dir: &Path) -> Result<(u32, Vec<Finished>, Vec<Finished>)> {
@@ -411,6 +467,43 @@ mod tests {
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
         on_disk.sort();
         assert_eq!(on_disk, [".segment_000001.ztm.partial", "segment_000005.ztm"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A new run's frames are numbered after the newest finished segment's last frame, read
+    /// from its index or, without one, by reading it through; a `.partial` and older segments
+    /// do not count, and an empty directory starts at 0.
+    #[test]
+    fn frame_indices_continue_after_the_newest_segment() {
+        let dir = std::env::temp_dir().join(format!("ztmesh-frame-index-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let policy = SegmentPolicy { frames: 3, max_age: None, keep: Retention::default() };
+        let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy).unwrap();
+        assert_eq!(w.first_index(), 0);
+        for i in 0..5 {
+            w.write(i, &frame(100), None, None).unwrap();
+        }
+        w.close().unwrap();
+        // Frames 0–2 in segment 0, 3–4 in segment 1.
+        let w = SegmentWriter::new(&dir, SequenceInfo::default(), policy).unwrap();
+        assert_eq!(w.first_index(), 5);
+        // The newest without its index (the last 20 bytes, the index pointer, cut off).
+        let newest = dir.join("segment_000001.ztm");
+        let bytes = std::fs::read(&newest).unwrap();
+        std::fs::write(&newest, &bytes[..bytes.len() - 20]).unwrap();
+        std::fs::write(dir.join(".segment_000002.ztm.partial"), b"left by a crash").unwrap();
+        let mut w = SegmentWriter::new(&dir, SequenceInfo::default(), policy).unwrap();
+        assert_eq!(w.first_index(), 5);
+        // A newest segment that is not a stream at all: the one before it is asked.
+        std::fs::write(dir.join("segment_000009.ztm"), b"garbage").unwrap();
+        assert_eq!(SegmentWriter::new(&dir, SequenceInfo::default(), policy).unwrap().first_index(), 5);
+        std::fs::remove_file(dir.join("segment_000009.ztm")).unwrap();
+        // The run goes on from there, and its segment is numbered after the .partial.
+        w.write(5, &frame(100), None, None).unwrap();
+        w.close().unwrap();
+        let w = SegmentWriter::new(&dir, SequenceInfo::default(), policy).unwrap();
+        assert_eq!(w.first_index(), 6);
+        assert!(dir.join("segment_000003.ztm").exists());
         let _ = std::fs::remove_dir_all(&dir);
     }
 
