@@ -61,6 +61,11 @@ fn exit_statuses_are_as_documented() {
     assert_eq!(status(&["encode", &p("m.ply")]), Some(2), "no -o");
     assert_eq!(status(&["encode", &p("m.ply"), "-o", &p("x.ztm"), "--levels", "x"]), Some(2));
     assert_eq!(status(&["frobnicate"]), Some(2));
+    // An output that is a directory is refused before any frame is coded (the rename at the
+    // end failed, after the whole encode).
+    std::fs::create_dir_all(d.join("out.ztm")).unwrap();
+    let (ok, log) = ztmesh(&["encode", &p("m.ply"), "-o", &p("out.ztm"), "--levels", "1"]);
+    assert!(!ok && log.contains("is a directory") && !log.contains("[1/1]"), "{log}");
 }
 
 /// Two streams joined byte for byte (`cat a.ztm b.ztm`) repeat frame indices 0 and 1. `verify`

@@ -54,6 +54,10 @@ pub fn run(a: EncodeArgs) -> Result<()> {
         cfg.frame_threads = (cores / files.len().max(1)).max(1);
     }
     let format = output_format(&output)?;
+    // The rename at the end would fail on a directory: said now, not after the whole encode.
+    if output.is_dir() {
+        return Err(Error::Config(format!("{}: is a directory; give the stream's file name", output.display())));
+    }
     let seq = sequence::sequence_info(&cfg, files.len() as u32, (fps, 1));
     // Written under `OUTPUT.partial` and renamed when every frame is in, so the output
     // name never holds a stream with frames missing. A run that fails removes it: the
