@@ -67,6 +67,28 @@ pub fn mesh_parsers(data: &[u8]) {
     }
 }
 
+/// The CSV readers of the evaluation tools (`bdrate`'s curves, `eval`'s rate points) and the
+/// table parser under them: any text. Where the table parses, its records' lines rise, and the
+/// records written back with [`crate::io::csv::field`] read back the same.
+pub fn tables(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let _ = crate::metrics::bdrate::read_curve(text);
+    let _ = crate::eval::rate_points::parse(text);
+    let Ok(t) = crate::io::csv::parse(text, "fuzz") else { return };
+    assert!(t.rows.windows(2).all(|w| w[0].line < w[1].line), "record lines must rise");
+    // Written back: a header of plain names, then the records (a record of one empty field is
+    // a blank line, which reading skips, so those are left out).
+    let rows: Vec<&Vec<String>> =
+        t.rows.iter().map(|r| &r.cells).filter(|c| !(c.len() == 1 && c[0].is_empty())).collect();
+    let mut again = String::from("h\n");
+    for r in &rows {
+        again += &r.iter().map(|c| crate::io::csv::field(c)).collect::<Vec<_>>().join(",");
+        again.push('\n');
+    }
+    let back = crate::io::csv::parse(&again, "fuzz").expect("written records parse");
+    assert_eq!(back.rows.iter().map(|r| &r.cells).collect::<Vec<_>>(), rows, "written records read back");
+}
+
 /// The .npz reader.
 pub fn npz(data: &[u8]) {
     let _ = crate::io::npz::read(data);

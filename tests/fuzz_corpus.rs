@@ -28,4 +28,5 @@ fn corpus_replays_without_panics() {
     assert!(replay("entropy", fuzzing::entropy_round_trip) >= 1);
     assert!(replay("npz", fuzzing::npz) >= 3);
     assert!(replay("demux", fuzzing::demux) >= 3);
+    assert!(replay("tables", fuzzing::tables) >= 5);
 }
