@@ -80,6 +80,9 @@ pub struct GlbMuxer<W: Write> {
     out: Option<W>,
     seq: SequenceInfo,
     frames: Vec<(u32, FrameParts)>,
+    /// Each frame's preview, built when the frame is written (a frame whose preview cannot be
+    /// is refused then) and used by [`Muxer::finish`].
+    previews: Vec<Preview>,
     /// The frames' unit bytes so far: a GLB that would pass its limit with them alone is
     /// refused at the frame that crosses it, not after the whole sequence was held.
     unit_bytes: u64,
@@ -100,7 +103,14 @@ fn too_long(bytes: u64, limit: u64) -> Error {
 impl<W: Write> GlbMuxer<W> {
     /// A muxer that writes the GLB to `out` at [`Muxer::finish`].
     pub fn new(out: W, seq: &SequenceInfo) -> Self {
-        GlbMuxer { out: Some(out), seq: seq.clone(), frames: Vec::new(), unit_bytes: 0, limit: MAX_GLB_BYTES }
+        GlbMuxer {
+            out: Some(out),
+            seq: seq.clone(),
+            frames: Vec::new(),
+            previews: Vec::new(),
+            unit_bytes: 0,
+            limit: MAX_GLB_BYTES,
+        }
     }
 }
 
@@ -111,6 +121,12 @@ pub fn build(seq: &SequenceInfo, frames: &[(u32, FrameParts)]) -> Result<Vec<u8>
 
 /// [`build`], refusing a GLB of more than `limit` bytes.
 fn build_within(seq: &SequenceInfo, frames: &[(u32, FrameParts)], limit: u64) -> Result<Vec<u8>> {
+    let previews = frames.iter().map(|(_, parts)| Preview::of(parts)).collect::<Result<Vec<_>>>()?;
+    assemble(seq, frames, &previews, limit)
+}
+
+/// The GLB of `frames`, each with its preview, refusing more than `limit` bytes.
+fn assemble(seq: &SequenceInfo, frames: &[(u32, FrameParts)], previews: &[Preview], limit: u64) -> Result<Vec<u8>> {
     let mut bin: Vec<u8> = Vec::new();
     let mut views: Vec<Value> = Vec::new();
     let mut view = |bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| -> usize {
@@ -126,15 +142,14 @@ fn build_within(seq: &SequenceInfo, frames: &[(u32, FrameParts)], limit: u64) ->
         views.len() - 1
     };
     let (mut accessors, mut meshes, mut nodes, mut scenes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (i, (index, parts)) in frames.iter().enumerate() {
-        let Preview { positions: pos, indices: idx, lo, hi, vertices, faces } = Preview::of(parts)?;
-        let pv = view(&mut bin, &pos, Some(34962));
-        let iv = view(&mut bin, &idx, Some(34963));
+    for (i, ((index, parts), preview)) in frames.iter().zip(previews).enumerate() {
+        let Preview { positions: pos, indices: idx, lo, hi, vertices, faces } = preview;
+        let pv = view(&mut bin, pos, Some(34962));
+        let iv = view(&mut bin, idx, Some(34963));
         let hv = view(&mut bin, &parts.header, None);
         let bv = view(&mut bin, &parts.base, None);
         let passes: Vec<usize> = parts.passes.iter().map(|p| view(&mut bin, p, None)).collect();
-        let crcs: Vec<u32> =
-            [&parts.header, &parts.base].into_iter().chain(&parts.passes).map(|v| crc32fast::hash(v)).collect();
+        let crcs: Vec<u32> = parts.units().map(crc32fast::hash).collect();
         accessors.push(
             json!({"bufferView": pv, "componentType": 5126, "count": vertices, "type": "VEC3", "min": lo, "max": hi}),
         );
@@ -172,15 +187,16 @@ impl<W: Write> Muxer for GlbMuxer<W> {
         if self.unit_bytes > self.limit {
             return Err(too_long(self.unit_bytes, self.limit));
         }
-        // The preview is built at `finish`; one that cannot be is refused now, at its frame.
-        Preview::of(frame).map_err(|e| e.during(format!("frame {index}")))?;
+        // Built now, so that a frame whose preview cannot be is refused at its frame.
+        let preview = Preview::of(frame).map_err(|e| e.during(format!("frame {index}")))?;
         self.frames.push((index, frame.clone()));
+        self.previews.push(preview);
         Ok(())
     }
 
     fn finish(&mut self) -> Result<()> {
         let Some(mut out) = self.out.take() else { return Ok(()) };
-        let bytes = build_within(&self.seq, &self.frames, self.limit)?;
+        let bytes = assemble(&self.seq, &self.frames, &self.previews, self.limit)?;
         out.write_all(&bytes).and_then(|_| out.flush()).map_err(|e| Error::io("<glb output>", e))
     }
 }
