@@ -57,7 +57,10 @@ pub fn run(a: DecodeArgs) -> Result<()> {
         eprintln!("warning: {issue}");
     }
     let opts = DecodeOptions { max_passes: passes, level };
-    let out_of_order = out_of_order(frames.iter().map(|f| f.index));
+    // A frame whose index is not above every one before is not written: its file could be an
+    // earlier frame's (two streams joined, say; §11.5 wants indices to increase).
+    let mut order = container::FrameOrder::default();
+    let held_back: Vec<Option<u32>> = frames.iter().map(|f| order.admit(f.index).err()).collect();
     // Frames are independent: decoded and written on one thread per core, reported in
     // order. A frame that does not decode is reported and the others are still written;
     // the command then fails, naming how many. Writing a file that fails stops the run.
@@ -67,7 +70,7 @@ pub fn run(a: DecodeArgs) -> Result<()> {
     ztmesh::parallel::run_jobs_in_order(
         frames.len(),
         ztmesh::parallel::default_workers(frames.len()),
-        |i| match out_of_order[i] {
+        |i| match held_back[i] {
             Some(last) => Ok(not_increasing(frames[i].index, last)),
             None => decode_and_write(&frames[i], &opts, &output),
         },
@@ -112,7 +115,7 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
     };
     let mut demux = container::ztm::ZtmDemuxer::new(src).with_frame_limit(super::STREAM_FRAME_LIMIT);
     let (mut frames, mut written, mut failed) = (0usize, 0usize, 0usize);
-    let mut last: Option<u32> = None;
+    let mut order = container::FrameOrder::default();
     while let Some(f) = demux.next_frame().map_err(stdin_error)? {
         // The sequence header comes first, so it is known by the first frame (unless lost).
         if frames == 0
@@ -142,11 +145,10 @@ fn decode_stream(src: impl std::io::Read, output: &Path, opts: &DecodeOptions) -
         for issue in &f.issues {
             eprintln!("warning: {issue}");
         }
-        let outcome = match last.filter(|&l| f.index <= l) {
-            Some(l) => not_increasing(f.index, l),
-            None => decode_and_write(&f, opts, output)?,
+        let outcome = match order.admit(f.index) {
+            Err(l) => not_increasing(f.index, l),
+            Ok(()) => decode_and_write(&f, opts, output)?,
         };
-        last = Some(last.map_or(f.index, |l| l.max(f.index)));
         match outcome {
             FrameOutcome::Written(line) => {
                 eprintln!("{line}");
@@ -196,21 +198,7 @@ enum FrameOutcome {
     Failed(String),
 }
 
-/// Per frame of a stream, in order: `Some(highest index before it)` where its index is not
-/// above every one before (two streams joined, say: §11.5 wants indices to increase), else
-/// `None`. Such a frame is not written, since its file could be an earlier frame's.
-fn out_of_order(indices: impl Iterator<Item = u32>) -> Vec<Option<u32>> {
-    let mut last: Option<u32> = None;
-    indices
-        .map(|i| {
-            let seen = last.filter(|&l| i <= l);
-            last = Some(last.map_or(i, |l| l.max(i)));
-            seen
-        })
-        .collect()
-}
-
-/// The outcome of a frame [`out_of_order`] holds back.
+/// The outcome of a frame held back because its index is not above `last`, the highest before.
 fn not_increasing(index: u32, last: u32) -> FrameOutcome {
     FrameOutcome::Failed(format!(
         "frame {index} follows frame {last}: frame indices must increase, and its file could overwrite an earlier frame's; not written"

@@ -221,9 +221,9 @@ pub fn truncate_container(
     let mut report = TruncateReport { budget: Some(budget), ..Default::default() };
     let out = SharedBuf::default();
     let mut mux = format.muxer(out.clone(), &seq)?;
-    let mut last = None;
+    let mut order = container::FrameOrder::default();
     for f in frames {
-        match carry_over(f, budget, mux.as_mut(), &mut last)? {
+        match carry_over(f, budget, mux.as_mut(), &mut order)? {
             Ok(kept) => report.frames.push(kept),
             Err(issues) => report.lost.extend(issues),
         }
@@ -243,22 +243,21 @@ fn resolve_budget(request: truncate::BudgetRequest, seq: &SequenceInfo) -> Resul
 
 /// One frame of a truncate: cut to `budget` and written, giving its [`TruncatedFrame`], or,
 /// where its header or base mesh was lost, left out, giving its issues. A frame whose index is
-/// not above the last one written (`last`: two streams joined, say) is left out too, since a
+/// not above those written (`order`: two streams joined, say) is left out too, since a
 /// stream's indices increase (§11.5).
 fn carry_over(
     f: DemuxedFrame,
     budget: truncate::Budget,
     mux: &mut dyn Muxer,
-    last: &mut Option<u32>,
+    order: &mut container::FrameOrder,
 ) -> Result<std::result::Result<TruncatedFrame, Vec<String>>> {
     let Some(parts) = &f.parts else { return Ok(Err(f.issues)) };
-    if let Some(l) = last.filter(|&l| f.index <= l) {
+    if let Err(l) = order.admit(f.index) {
         return Ok(Err(vec![format!(
             "frame {} follows frame {l}: frame indices must increase; left out (streams joined?)",
             f.index
         )]));
     }
-    *last = Some(f.index);
     let cut = truncate::cut_to_budget(f.index, parts, budget);
     // The rate note says what the encoder chose; it goes along unchanged.
     mux.write_frame_noted(f.index, &cut.parts, f.rate.as_ref())?;
@@ -331,7 +330,7 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
     let mut out = Some(out);
     let mut summary = TruncateSummary::default();
     let mut lost = Vec::new();
-    let mut last = None;
+    let mut order = container::FrameOrder::default();
     loop {
         let f = demux.next_frame()?;
         // The sequence header comes first, so it is known by the first frame (or never).
@@ -343,7 +342,7 @@ pub fn truncate_stream<R: std::io::Read, W: std::io::Write>(
             mux = Some(container::ztm::ZtmMuxer::new(out.take().expect("once"), &seq, index)?);
         }
         let (Some(f), Some(m), Some(b)) = (f, mux.as_mut(), budget) else { break };
-        match carry_over(f, b, m, &mut last)? {
+        match carry_over(f, b, m, &mut order)? {
             Ok(kept) => {
                 summary.frames += 1;
                 if let truncate::Budget::BytesPerFrame(limit) = b

@@ -83,6 +83,8 @@ pub struct GlbMuxer<W: Write> {
     /// Each frame's preview, built when the frame is written (a frame whose preview cannot be
     /// is refused then) and used by [`Muxer::finish`].
     previews: Vec<Preview>,
+    /// The frame indices written: the next must be above them (§11.5).
+    order: super::FrameOrder,
     /// The frames' unit bytes so far: a GLB that would pass its limit with them alone is
     /// refused at the frame that crosses it, not after the whole sequence was held.
     unit_bytes: u64,
@@ -108,6 +110,7 @@ impl<W: Write> GlbMuxer<W> {
             seq: seq.clone(),
             frames: Vec::new(),
             previews: Vec::new(),
+            order: Default::default(),
             unit_bytes: 0,
             limit: MAX_GLB_BYTES,
         }
@@ -182,7 +185,7 @@ fn assemble(seq: &SequenceInfo, frames: &[(u32, FrameParts)], previews: &[Previe
 
 impl<W: Write> Muxer for GlbMuxer<W> {
     fn write_frame(&mut self, index: u32, frame: &FrameParts) -> Result<()> {
-        super::ztm::check_increasing(self.frames.last().map(|f| f.0), index)?;
+        self.order.admit_to_write(index)?;
         self.unit_bytes += frame.units().map(|u| u.len() as u64).sum::<u64>();
         if self.unit_bytes > self.limit {
             return Err(too_long(self.unit_bytes, self.limit));

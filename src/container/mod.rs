@@ -156,6 +156,34 @@ pub trait Muxer {
     fn finish(&mut self) -> Result<()>;
 }
 
+/// §11.5 rule 5 for whatever writes frames out (a muxer, `decode`, `truncate`): frame indices
+/// increase, so each frame taken must be above every one taken before.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameOrder {
+    highest: Option<u32>,
+}
+
+impl FrameOrder {
+    /// Takes `index` where it is above every index taken before; otherwise `Err` with the
+    /// highest one, and `index` is not taken.
+    pub fn admit(&mut self, index: u32) -> std::result::Result<(), u32> {
+        match self.highest {
+            Some(h) if index <= h => Err(h),
+            _ => {
+                self.highest = Some(index);
+                Ok(())
+            }
+        }
+    }
+
+    /// [`FrameOrder::admit`] for a muxer, which refuses such a frame with an error.
+    pub fn admit_to_write(&mut self, index: u32) -> Result<()> {
+        self.admit(index).map_err(|h| {
+            Error::Config(format!("frame index {index} after frame {h}: a stream's frame indices must increase"))
+        })
+    }
+}
+
 /// Reads frames out of a container.
 ///
 /// Recovery: damage inside one frame's chunks is reported in that frame's

@@ -68,8 +68,8 @@ pub struct ZtmMuxer<W: Write> {
     /// Each frame's index and offset, for the trailing index; kept only `with_index`, so that
     /// a live stream's muxer holds nothing per frame.
     index: Vec<(u32, u64)>,
-    /// The last frame index written: the next must be above it (§11.5).
-    last_index: Option<u32>,
+    /// The frame indices written: the next must be above them (§11.5).
+    order: super::FrameOrder,
     buf: Vec<u8>,
     finished: bool,
 }
@@ -78,8 +78,15 @@ impl<W: Write> ZtmMuxer<W> {
     /// Starts a stream: signature and sequence header. `with_index` adds the trailing index at
     /// [`Muxer::finish`] (leave it off for live streams that never finish).
     pub fn new(out: W, seq: &SequenceInfo, with_index: bool) -> Result<Self> {
-        let mut m =
-            ZtmMuxer { out, pos: 0, with_index, index: Vec::new(), last_index: None, buf: Vec::new(), finished: false };
+        let mut m = ZtmMuxer {
+            out,
+            pos: 0,
+            with_index,
+            index: Vec::new(),
+            order: Default::default(),
+            buf: Vec::new(),
+            finished: false,
+        };
         m.buf.extend_from_slice(&SIGNATURE);
         chunk::write(&mut m.buf, ChunkType::SequenceHeader, 0, 0, &sequence_payload(seq));
         m.flush_buf()?;
@@ -148,8 +155,7 @@ impl<W: Write> Muxer for ZtmMuxer<W> {
                 chunk::MAX_PAYLOAD
             )));
         }
-        check_increasing(self.last_index, index)?;
-        self.last_index = Some(index);
+        self.order.admit_to_write(index)?;
         if self.with_index {
             self.index.push((index, self.pos));
         }
@@ -189,16 +195,6 @@ pub struct IndexEntry {
     pub frame: u32,
     /// The byte offset of its FRAME_HEADER chunk from the stream's start.
     pub offset: u64,
-}
-
-/// §11.5: a muxer writes frame indices that increase; `index` after `last` is refused.
-pub fn check_increasing(last: Option<u32>, index: u32) -> Result<()> {
-    match last {
-        Some(l) if index <= l => {
-            Err(Error::Config(format!("frame index {index} after frame {l}: a stream's frame indices must increase")))
-        }
-        _ => Ok(()),
-    }
 }
 
 /// Reads the trailing index of a seekable `.ztm` (spec §11.6); `Ok(None)` if it has none.
