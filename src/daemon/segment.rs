@@ -366,27 +366,28 @@ fn segment_number(name: &str) -> Option<u32> {
 /// in order, keep increasing indices (§11.5) as one recording.
 fn after_last_frame(path: &Path) -> Result<Option<u32>> {
     use crate::container::Demuxer;
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    use std::io::{Seek, SeekFrom};
+    let io = |e| Error::io(path, e);
+    let mut file = File::open(path).map_err(io)?;
     let last = match crate::container::ztm::read_index(&mut file) {
-        Ok(Some(entries)) if !entries.is_empty() => entries.iter().map(|e| u64::from(e.frame)).max(),
+        Ok(Some(entries)) if !entries.is_empty() => entries.iter().map(|e| e.frame).max(),
         _ => {
-            let mut demux = crate::container::ztm::ZtmDemuxer::new(std::io::BufReader::new(
-                File::open(path).map_err(|e| Error::io(path, e))?,
-            ));
+            file.seek(SeekFrom::Start(0)).map_err(io)?;
+            let mut demux = crate::container::ztm::ZtmDemuxer::new(std::io::BufReader::new(file));
             let mut last = None;
             while let Some(f) = demux.next_frame()? {
-                last = last.max(Some(u64::from(f.index)));
+                last = last.max(Some(f.index));
             }
             last
         }
     };
+    let max = crate::container::chunk::MAX_FRAME_INDEX;
     match last {
         None => Ok(None),
-        Some(l) if l < u64::from(crate::container::chunk::MAX_FRAME_INDEX) => Ok(Some(l as u32 + 1)),
+        Some(l) if l < max => Ok(Some(l + 1)),
         Some(l) => Err(Error::Limit(format!(
-            "{}: its last frame index {l} leaves no index for the next frame (at most {})",
-            path.display(),
-            crate::container::chunk::MAX_FRAME_INDEX
+            "{}: its last frame index {l} leaves no index for the next frame (at most {max})",
+            path.display()
         ))),
     }
 }
