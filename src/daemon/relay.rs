@@ -482,29 +482,18 @@ pub fn parse_range(h: &str, len: u64) -> RangeRequest {
         return RangeRequest::Whole;
     }
     let Some((a, b)) = set.trim().split_once('-') else { return RangeRequest::Whole };
-    let number = |s: &str| (!s.is_empty() && s.bytes().all(|c| c.is_ascii_digit())).then(|| s.parse::<u64>().ok());
+    // Digits, saturating: a number past u64 is past any body's length.
+    let number =
+        |s: &str| (!s.is_empty() && s.bytes().all(|c| c.is_ascii_digit())).then(|| s.parse().unwrap_or(u64::MAX));
     let range = match (a.trim(), b.trim()) {
+        // A suffix longer than the body is the whole body; a suffix of 0 bytes asks for nothing.
         ("", n) => match number(n) {
-            // A suffix longer than the body is the whole body; a suffix of 0 bytes asks for
-            // nothing.
-            Some(Some(n)) => (n > 0 && len > 0).then(|| (len - n.min(len), len - 1)),
-            // Digits past u64: a suffix longer than any body.
-            Some(None) => (len > 0).then(|| (0, len - 1)),
+            Some(n) => (n > 0 && len > 0).then(|| (len - n.min(len), len - 1)),
             None => return RangeRequest::Whole,
         },
         (s, e) => {
-            let first = match number(s) {
-                Some(Some(s)) => s,
-                // A first byte past u64 is past any body.
-                Some(None) => return RangeRequest::Unsatisfiable,
-                None => return RangeRequest::Whole,
-            };
-            let last = match e {
-                "" => u64::MAX,
-                e => match number(e) {
-                    Some(last) => last.unwrap_or(u64::MAX),
-                    None => return RangeRequest::Whole,
-                },
+            let (Some(first), Some(last)) = (number(s), if e.is_empty() { Some(u64::MAX) } else { number(e) }) else {
+                return RangeRequest::Whole;
             };
             // A last byte before the first is not a valid range-spec (§14.1.2).
             if last < first {
