@@ -57,8 +57,6 @@ pub struct Stats {
     pub reorder_window: AtomicU64,
     /// Ingest-to-relay latency: total microseconds.
     pub latency_us: AtomicU64,
-    /// Ingest-to-relay latency: frames timed.
-    pub latency_n: AtomicU64,
     /// Ingest-to-relay latency: the largest, microseconds.
     pub latency_max_us: AtomicU64,
     /// Ingest-to-relay latency histogram: bucket k counts latencies ≤ [`bucket_bound_us`]`(k)`.
@@ -92,7 +90,6 @@ impl Stats {
     pub fn latency(&self, d: std::time::Duration) {
         let us = d.as_micros() as u64;
         self.latency_us.fetch_add(us, Relaxed);
-        self.latency_n.fetch_add(1, Relaxed);
         self.latency_max_us.fetch_max(us, Relaxed);
         let k = (0..BUCKETS - 1).find(|&k| us as f64 <= bucket_bound_us(k)).unwrap_or(BUCKETS - 1);
         self.latency_buckets[k].fetch_add(1, Relaxed);
@@ -237,8 +234,8 @@ impl Stats {
             let _ = writeln!(s, "ztmesh_latency_seconds_bucket{{le=\"{le}\"}} {acc}");
         }
         let _ = writeln!(s, "ztmesh_latency_seconds_sum {}", self.latency_us.load(Relaxed) as f64 / 1e6);
-        // The count is the +Inf bucket as read above, as the format requires; `latency_n`,
-        // read apart, can be a frame ahead of the buckets while one is being recorded.
+        // The count is the +Inf bucket as read above, as the format requires (a count kept
+        // apart could be a frame ahead of the buckets while one is being recorded).
         let _ = writeln!(s, "ztmesh_latency_seconds_count {acc}");
         let max = self.latency_max_us.load(Relaxed);
         gauge(&mut s, "latency_max_microseconds", "Largest ingest-to-relay latency seen.", max);
@@ -295,7 +292,6 @@ mod tests {
         };
         let mut families: Vec<(String, String)> = Vec::new();
         let mut helped = std::collections::HashSet::new();
-        let mut closed = std::collections::HashSet::new();
         let mut buckets: Vec<(f64, f64)> = Vec::new();
         assert!(text.ends_with('\n'), "the exposition ends with a line feed");
         for line in text.lines() {
@@ -309,9 +305,6 @@ mod tests {
                 assert!(name_ok(name), "{line}");
                 assert!(["counter", "gauge", "histogram", "summary", "untyped"].contains(&kind), "{line}");
                 assert!(!families.iter().any(|f| f.0 == name), "{name} declared twice");
-                if let Some(last) = families.last() {
-                    closed.insert(last.0.clone());
-                }
                 families.push((name.to_string(), kind.to_string()));
                 continue;
             }
@@ -336,7 +329,7 @@ mod tests {
                 }
             }
             let (family, kind) = families.last().unwrap_or_else(|| panic!("{name}: a sample before any TYPE"));
-            assert!(!closed.contains(family), "{family}'s samples are not contiguous");
+            // A sample belongs to the family declared last, so a family's samples are contiguous.
             let suffix = name.strip_prefix(family.as_str()).unwrap_or_else(|| panic!("{name} outside {family}"));
             let allowed: &[&str] = match kind.as_str() {
                 "histogram" => &["_bucket", "_sum", "_count"],
@@ -375,8 +368,6 @@ mod tests {
         }
         st.stage(0, std::time::Duration::from_millis(12));
         st.frames_in.fetch_add(4, Relaxed);
-        // A frame being recorded: its count is in, its bucket not yet.
-        st.latency_n.fetch_add(1, Relaxed);
         let busy = check_exposition(&st.render());
         assert_eq!(empty, busy, "the same families whatever the counts");
         for (name, kind) in &busy {
