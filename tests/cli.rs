@@ -251,6 +251,55 @@ fn blob_stream(tag: &str, frames: u32) -> std::path::PathBuf {
     d
 }
 
+/// `metrics` of two sequences (a directory and a pattern): one line per frame with the
+/// figures `metrics` gives that pair alone, then the mean of the frames' PSNRs; `--json` the
+/// same numbers. Sides that do not pair up (a frame missing on one side, or one missing on
+/// each) are refused rather than measured against the wrong frames.
+#[test]
+fn metrics_of_a_sequence_measures_each_pair_and_averages() {
+    let d = blob_stream("cli_seqmetrics", 3);
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    std::fs::create_dir_all(d.join("out")).unwrap();
+    let (ok, log) = ztmesh(&["decode", &p("s.ztm"), "-o", &p("out/d_%03d.ply"), "--passes", "3"]);
+    assert!(ok, "{log}");
+    let figures = ["--grid", "128"];
+    let psnr_of = |line: &str| -> f64 {
+        let at = line.find("D1 PSNR ").expect("a D1 figure") + 8;
+        line[at..].split(' ').next().unwrap().parse().unwrap()
+    };
+    let (ok, log) = ztmesh(&[&["metrics", &p("in"), &p("out/d_%03d.ply")][..], &figures].concat());
+    assert!(ok, "{log}");
+    let lines: Vec<&str> = log.lines().collect();
+    assert_eq!(lines.len(), 4, "{log}");
+    let mut sum = 0.0;
+    for (i, line) in lines.iter().take(3).enumerate() {
+        let (r, o) = (p(&format!("in/f_{i}.ply")), p(&format!("out/d_{i:03}.ply")));
+        assert!(line.starts_with(&format!("frame {i}: {r} ~ {o}: ")), "{log}");
+        let (ok, alone) = ztmesh(&[&["metrics", &r, &o][..], &figures].concat());
+        assert!(ok, "{alone}");
+        assert_eq!(psnr_of(line), psnr_of(&alone), "frame {i}: {log}\n{alone}");
+        assert!(psnr_of(&alone) < 99.0, "3 passes are lossy: {alone}");
+        sum += psnr_of(&alone);
+    }
+    assert!(lines[3].starts_with("mean of 3 frames: "), "{log}");
+    assert!((psnr_of(lines[3]) - sum / 3.0).abs() < 1e-4, "{log}");
+    let (ok, log) = ztmesh(&[&["metrics", &p("in"), &p("out"), "--json"][..], &figures].concat());
+    assert!(ok, "{log}");
+    let v: serde_json::Value = serde_json::from_str(&log).unwrap();
+    assert_eq!(v["frames"], 3);
+    let per: Vec<f64> = v["per_frame"].as_array().unwrap().iter().map(|f| f["d1_psnr"].as_f64().unwrap()).collect();
+    assert_eq!(v["d1_psnr"].as_f64().unwrap(), per.iter().sum::<f64>() / 3.0);
+    assert_eq!(v["per_frame"][2]["distorted"], p("out/d_002.ply"));
+    // A frame missing on one side: the counts differ.
+    std::fs::rename(d.join("out/d_001.ply"), d.join("d_001.ply")).unwrap();
+    let (ok, log) = ztmesh(&[&["metrics", &p("in"), &p("out")][..], &figures].concat());
+    assert!(!ok && log.contains("names 3 frame(s)") && log.contains("names 2"), "{log}");
+    // And one more at the end: the counts agree, the numbers do not.
+    std::fs::rename(d.join("d_001.ply"), d.join("out/d_003.ply")).unwrap();
+    let (ok, log) = ztmesh(&[&["metrics", &p("in"), &p("out")][..], &figures].concat());
+    assert!(!ok && log.contains("do not pair up") && log.contains("d_002.ply"), "{log}");
+}
+
 /// A frame whose chunks are intact but whose base mesh does not decode (a crafted or buggy
 /// stream): `decode` reports it by index, still writes the other frames, and fails naming how
 /// many did not decode. (Before, the first such frame stopped the whole decode.)

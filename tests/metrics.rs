@@ -158,3 +158,26 @@ fn threaded_compare_is_the_serial_one() {
     assert_eq!(e1.to_string(), e2.to_string());
     assert!(e2.to_string().contains("distorted"), "{e2}");
 }
+
+/// A sequence's figures are the CTC's: the mean of the frames' PSNRs (not the PSNR of their
+/// pooled MSE), the largest Hausdorff distance, and the first frame with the lowest D1.
+#[test]
+fn sequence_figures_average_the_frames_psnrs() {
+    use ztmesh::metrics::{Metrics, SequenceMetrics};
+    assert_eq!(SequenceMetrics::of(&[]), None);
+    let frame = |d1: f64, d2: f64, h: f64| Metrics { d1_psnr: d1, d2_psnr: d2, hausdorff: h, ..Default::default() };
+    let s = SequenceMetrics::of(&[
+        frame(60.0, 70.0, 0.5),
+        frame(50.0, 64.0, 2.0),
+        frame(70.0, 76.0, 1.0),
+        frame(50.0, 62.0, 0.1),
+    ])
+    .expect("four frames");
+    assert_eq!(s.frames, 4);
+    assert_eq!(s.d1_psnr, 57.5);
+    assert_eq!(s.d2_psnr, 68.0);
+    assert_eq!(s.hausdorff, 2.0);
+    assert_eq!(s.worst_d1, 1, "the first of the two 50 dB frames");
+    let one = SequenceMetrics::of(&[frame(40.0, 41.0, 3.0)]).expect("one frame");
+    assert_eq!((one.d1_psnr, one.d2_psnr, one.hausdorff, one.worst_d1), (40.0, 41.0, 3.0, 0));
+}

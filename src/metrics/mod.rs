@@ -103,6 +103,38 @@ pub fn psnr(mse: f64, peak: f64) -> f64 {
     (10.0 * (3.0 * peak * peak / mse).log10()).min(PSNR_CLIP)
 }
 
+/// A sequence's figures as the MPEG CTC report them: each PSNR is the mean of the frames'
+/// PSNRs (not the PSNR of a pooled MSE), each frame with its own peak.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SequenceMetrics {
+    /// Frames measured.
+    pub frames: usize,
+    /// Mean of the frames' D1 PSNRs, dB.
+    pub d1_psnr: f64,
+    /// Mean of the frames' D2 PSNRs, dB.
+    pub d2_psnr: f64,
+    /// The largest of the frames' Hausdorff distances.
+    pub hausdorff: f64,
+    /// Which frame (its place in the list, from 0) has the lowest D1 PSNR; the first such.
+    pub worst_d1: usize,
+}
+
+impl SequenceMetrics {
+    /// The summary of `frames`' results, in frame order; `None` for no frames.
+    pub fn of(frames: &[Metrics]) -> Option<SequenceMetrics> {
+        let n = frames.len();
+        let worst_d1 = (0..n).reduce(|w, i| if frames[i].d1_psnr < frames[w].d1_psnr { i } else { w })?;
+        let mean = |g: fn(&Metrics) -> f64| frames.iter().map(g).sum::<f64>() / n as f64;
+        Some(SequenceMetrics {
+            frames: n,
+            d1_psnr: mean(|m| m.d1_psnr),
+            d2_psnr: mean(|m| m.d2_psnr),
+            hausdorff: frames.iter().map(|m| m.hausdorff).fold(0.0, f64::max),
+            worst_d1,
+        })
+    }
+}
+
 /// `what`'s samples; none is an error: a mesh with no samples would have no error to measure,
 /// and its PSNR would read as perfect.
 fn samples(m: &Mesh, what: &str, cfg: &MetricsConfig, origin: DVec3, step: f64) -> Result<Samples> {
