@@ -333,7 +333,49 @@ fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
     let (ok, log) = ztmesh(&["info", &p("bad.ztm"), "--frame", "1"]);
     assert!(ok && log.contains("3 frames") && log.contains("no pass detail: frame 1 does not decode"), "{log}");
     let (ok, log) = ztmesh(&["info", &p("bad.ztm"), "--frame", "9"]);
-    assert!(!ok && log.contains("no frame 9 (3 in the stream)"), "{log}");
+    assert!(!ok && log.contains("no frame 9 (3 in the stream, frames 0 to 2)"), "{log}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A stream whose frame indices start past 0, as a daemon's segments after the first do
+/// (their indices go on from the segment before): `info`, `dump-coeffs` and `render` take its
+/// first frame by default, and an index it lacks is an error that gives the ones it has.
+/// (They took frame 0 by default before: `info` showed no pass detail, the others failed.)
+#[test]
+fn frame_choices_default_to_the_streams_first_frame() {
+    use ztmesh::container::{self, Muxer};
+    let d = blob_stream("cli_firstframe", 3);
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
+    let mut out = Vec::new();
+    let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
+    for f in &frames {
+        mux.write_frame(f.index + 5, f.parts.as_ref().unwrap()).unwrap();
+    }
+    mux.finish().unwrap();
+    drop(mux);
+    std::fs::write(p("later.ztm"), &out).unwrap();
+    let (ok, log) = ztmesh(&["info", &p("later.ztm")]);
+    assert!(ok && log.contains("ztmesh frame:") && !log.contains("no pass detail"), "{log}");
+    let (ok, first) = ztmesh(&["info", &p("later.ztm"), "--frame", "5", "--json"]);
+    let (_, default) = ztmesh(&["info", &p("later.ztm"), "--json"]);
+    assert!(ok && first == default, "{first}\n{default}");
+    let (ok, log) = ztmesh(&["dump-coeffs", &p("later.ztm"), "-o", &p("c.npz")]);
+    assert!(ok && d.join("c.npz").exists(), "{log}");
+    let (ok, log) =
+        ztmesh(&["render", &p("later.ztm"), "-o", &p("r"), "--passes", "1", "--width", "16", "--height", "16"]);
+    assert!(ok && d.join("r/pass_1.png").exists(), "{log}");
+    for cmd in [
+        &["info", &p("later.ztm"), "--frame", "0"][..],
+        &["dump-coeffs", &p("later.ztm"), "-o", &p("c.npz"), "--index", "0"],
+        &["render", &p("later.ztm"), "-o", &p("r"), "--frame", "0"],
+    ] {
+        let (ok, log) = ztmesh(cmd);
+        assert!(!ok && log.contains("no frame 0 (3 in the stream, frames 5 to 7)"), "{cmd:?}: {log}");
+    }
+    // A mesh has no frames to pick from.
+    let (ok, log) = ztmesh(&["dump-coeffs", &p("in/f_0.ply"), "-o", &p("m.npz"), "--index", "1"]);
+    assert!(!ok && log.contains("--index 1") && log.contains("is a mesh"), "{log}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

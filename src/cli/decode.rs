@@ -238,6 +238,26 @@ pub fn is_stream(bytes: &[u8]) -> bool {
         || container::glb::is_ztmesh(bytes)
 }
 
+/// The frame with index `wanted` (the first of that index), or without one the stream's first:
+/// not frame 0, which a daemon's segments after the first do not hold (their indices go on
+/// from the segment before). Where there is no such frame, an error that says which indices
+/// the stream holds.
+pub fn pick_frame<'a>(frames: &'a [DemuxedFrame], wanted: Option<u32>, name: &str) -> Result<&'a DemuxedFrame> {
+    let found = match wanted {
+        Some(n) => frames.iter().find(|f| f.index == n),
+        None => frames.first(),
+    };
+    found.ok_or_else(|| {
+        Error::Config(match (wanted, frames.first(), frames.last()) {
+            (Some(n), Some(a), Some(b)) => {
+                format!("{name}: no frame {n} ({} in the stream, frames {} to {})", frames.len(), a.index, b.index)
+            }
+            (Some(n), ..) => format!("{name}: no frame {n} (the stream holds no frame)"),
+            (None, ..) => format!("{name}: the stream holds no frame"),
+        })
+    })
+}
+
 /// [`frames_of`] for a stream already read, `name` naming it in errors.
 pub fn frames_in(bytes: Vec<u8>, name: &str) -> Result<(Option<SequenceInfo>, Vec<DemuxedFrame>, Vec<String>)> {
     if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {

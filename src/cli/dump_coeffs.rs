@@ -1,7 +1,7 @@
 //! `ztmesh dump-coeffs`: one frame's quantized coefficients as NumPy arrays.
 
 use super::codec_args::CodecArgs;
-use super::decode::{frames_in, is_stream};
+use super::decode::{frames_in, is_stream, pick_frame};
 use super::{read, write};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -17,10 +17,10 @@ pub struct DumpCoeffsArgs {
     /// The NumPy archive to write (.npz).
     #[arg(short, long)]
     output: PathBuf,
-    /// Which frame of a stream (its index, as `info` lists them). Not `--frame`, which is
-    /// the encoder's displacement coordinates here as in `encode`.
-    #[arg(long, default_value_t = 0)]
-    index: u32,
+    /// Which frame of a stream (its index, as `info` lists them; default: the first). Not
+    /// `--frame`, which is the encoder's displacement coordinates here as in `encode`.
+    #[arg(long)]
+    index: Option<u32>,
     #[command(flatten)]
     codec: CodecArgs,
 }
@@ -35,10 +35,8 @@ pub fn run(a: DumpCoeffsArgs) -> Result<()> {
     let name = if stdin { "standard input".to_string() } else { input.display().to_string() };
     let arrays = if is_stream {
         let (_, frames, _) = frames_in(bytes, &name)?;
-        let f = frames
-            .iter()
-            .find(|f| f.index == frame)
-            .ok_or_else(|| Error::Config(format!("{name}: no frame {frame} ({} in the stream)", frames.len())))?;
+        let f = pick_frame(&frames, frame, &name)?;
+        let frame = f.index;
         let dec = sequence::decode_demuxed(f, &DecodeOptions::default())?
             .ok_or_else(|| Error::Decode(format!("frame {frame} cannot be decoded")))?;
         if dec.passes < dec.total_passes {
@@ -50,6 +48,10 @@ pub fn run(a: DumpCoeffsArgs) -> Result<()> {
             "dump-coeffs: standard input is not a ztmesh stream (a mesh is read from a file, whose extension gives its format)"
                 .into(),
         ));
+    } else if let Some(n) = frame {
+        return Err(Error::Config(format!(
+            "dump-coeffs: --index {n} picks a frame of a stream, and {name} is a mesh (its one frame is coded as it is)"
+        )));
     } else {
         let cfg = codec.config()?;
         let a = ztmesh::codec::analyze(&mesh::parse_file(&bytes, &input)?, &cfg).map_err(|e| e.in_file(&input))?;

@@ -89,9 +89,9 @@ pub struct RenderArgs {
     /// Pass counts to render, comma-separated.
     #[arg(long, default_value = "1,2,3,4,5", value_delimiter = ',')]
     passes: Vec<u32>,
-    /// The frame to render.
-    #[arg(long, default_value_t = 0)]
-    frame: u32,
+    /// The frame to render, by its index (default: the stream's first).
+    #[arg(long)]
+    frame: Option<u32>,
     /// Where pass_K.png and contact_sheet.png go.
     #[arg(short, long)]
     output: PathBuf,
@@ -309,18 +309,10 @@ pub fn run_plot(a: PlotArgs) -> Result<()> {
 }
 
 pub fn run_render(a: RenderArgs) -> Result<()> {
-    use ztmesh::container;
     let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
-    let bitstream = if bytes.starts_with(&ztmesh::bitstream::header::MAGIC) {
-        bytes
-    } else {
-        let (_, frames, _) = container::read_all(bytes)?;
-        let f = frames
-            .iter()
-            .find(|f| f.index == a.frame)
-            .ok_or_else(|| Error::Config(format!("{}: no frame {}", a.input.display(), a.frame)))?;
-        f.bitstream().ok_or_else(|| Error::Decode(format!("frame {} cannot be decoded", a.frame)))?
-    };
+    let (_, frames, _) = super::decode::frames_in(bytes, &a.input.display().to_string())?;
+    let f = super::decode::pick_frame(&frames, a.frame, &a.input.display().to_string())?;
+    let bitstream = f.bitstream().ok_or_else(|| Error::Decode(format!("frame {} cannot be decoded", f.index)))?;
     if a.passes.is_empty() {
         return Err(Error::Config("--passes: give at least one pass count".into()));
     }

@@ -5,7 +5,7 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 use ztmesh::codec::info;
 use ztmesh::container::truncate;
-use ztmesh::{DecodeOptions, Error, Result, decode_frame};
+use ztmesh::{DecodeOptions, Result, decode_frame};
 
 /// `ztmesh info`'s arguments.
 #[derive(Args)]
@@ -39,13 +39,12 @@ pub fn run(a: InfoArgs) -> Result<()> {
                     "rate_control": f.rate.as_ref().map(ztmesh::eval::rate_json)})
         })
         .collect();
-    if let Some(n) = frame
-        && !frames.iter().any(|f| f.index == n)
-    {
-        return Err(Error::Config(format!("{}: no frame {n} ({} in the stream)", input.display(), frames.len())));
-    }
-    let frame = frame.unwrap_or(0);
-    let chosen = frames.iter().find(|f| f.index == frame);
+    // A stream with no frame still lists what it has, unless a frame was asked for.
+    let chosen = match (frame, frames.is_empty()) {
+        (None, true) => None,
+        _ => Some(super::decode::pick_frame(&frames, frame, &input.display().to_string())?),
+    };
+    let frame = chosen.map_or(0, |f| f.index);
     // The chosen frame's pass detail; where it has none (its base mesh lost, or a unit
     // that does not decode), why, so that the listing above still comes out.
     let (detail, no_detail) = match chosen.map(|f| f.bitstream()) {
