@@ -530,8 +530,13 @@ fn meaningless_or_unbounded_numbers_are_refused() {
     assert!(!ok && log.contains("--qp 16,20,24") && log.contains("give one QP"), "{log}");
     let (ok, log) = e.encode("n.ztm", &["--frame", "normal", "--qp", "16,16,16"]);
     assert!(ok, "{log}");
-    // A bad rate target is the command's error, not the first frame's.
-    for (extra, what) in [(["--target-psnr", "nan"], "target PSNR"), (["--target-bytes", "0"], "target bytes")] {
+    // A bad rate target or base size is the command's error, not the first frame's.
+    for (extra, what) in [
+        (["--target-psnr", "nan"], "target PSNR"),
+        (["--target-bytes", "0"], "target bytes"),
+        (["--base-ratio", "0"], "base ratio"),
+        (["--base-faces", "0"], "base face count"),
+    ] {
         let (ok, log) = e.encode("bad.ztm", &extra);
         assert!(!ok && log.contains(what) && !log.contains("f.ply"), "{extra:?}: {log}");
     }

@@ -1266,6 +1266,35 @@ fn a_segment_write_failure_stops_the_daemon() {
     assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![0, 1, 2, 3]);
 }
 
+/// `serve` with `args` after a watched directory, an output directory and a free port, which
+/// must fail at start: its standard error. One that starts instead is stopped within 30 s and
+/// fails the test (waiting on it would hang the suite).
+fn refused_at_start(watch: &Path, out: &Path, args: &[&str]) -> String {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
+        .args(["serve", "--watch", watch.to_str().unwrap(), "--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if t.elapsed() > Duration::from_secs(30) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{args:?}: the daemon started");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(!status.success(), "{args:?}: {err}");
+    err
+}
+
 /// The daemon's own sizes are checked before it starts: each names itself and its range
 /// (a relay buffer of 10^12 frames used to be an allocation failure at start).
 #[test]
@@ -1288,24 +1317,20 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--keep-mib", "0"),
         ("--keep-mib", "2000000000"),
     ] {
-        let o = Command::new(env!("CARGO_BIN_EXE_ztmesh"))
-            .args([
-                "serve",
-                "--watch",
-                watch.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--listen",
-                "127.0.0.1:0",
-            ])
-            .args([flag, v])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(
-            !o.status.success() && err.contains(flag.trim_start_matches('-')) && err.contains("outside"),
-            "{flag} {v}: {err}"
-        );
+        let err = refused_at_start(&watch, &out, &[flag, v]);
+        assert!(err.contains(flag.trim_start_matches('-')) && err.contains("outside"), "{flag} {v}: {err}");
+    }
+    // A base-mesh size that no frame can be coded at is refused at start, not counted as
+    // every frame's malformation (it was, from the flag and from a config file alike).
+    let config = watch.join("base.toml");
+    std::fs::write(&config, "base_ratio = 1.5\n").unwrap();
+    for (args, what) in [
+        (&["--base-ratio", "0"][..], "base ratio 0 is outside"),
+        (&["--base-faces", "0"], "base face count 0 is outside"),
+        (&["--config", config.to_str().unwrap()], "base ratio 1.5 is outside"),
+    ] {
+        let err = refused_at_start(&watch, &out, args);
+        assert!(err.contains(what), "{args:?}: {err}");
     }
 }
 

@@ -105,7 +105,8 @@ impl EncoderConfig {
         if !(0.0..=1.0).contains(&self.update_weight) {
             return config_error(format!("update weight {} is outside [0, 1]", self.update_weight));
         }
-        Ok(())
+        // Checked per frame too, but a command or daemon should refuse it before any frame.
+        self.base.validate()
     }
 }
 

@@ -28,12 +28,22 @@ impl Default for BaseTarget {
 }
 
 impl BaseTarget {
-    /// The target face count for an input of `faces` faces.
-    pub fn faces_for(self, faces: usize) -> Result<usize> {
+    /// Checks the target's range, with an error that names it: a ratio in (0, 1], a count of
+    /// at least 1.
+    pub fn validate(self) -> Result<()> {
         match self {
-            BaseTarget::Ratio(r) if r > 0.0 && r <= 1.0 => Ok(((faces as f64 * r).round() as usize).max(1)),
+            BaseTarget::Ratio(r) if r > 0.0 && r <= 1.0 => Ok(()),
             BaseTarget::Ratio(r) => config_error(format!("base ratio {r} is outside (0, 1]")),
             BaseTarget::Faces(0) => config_error("base face count 0 is outside [1, inf)"),
+            BaseTarget::Faces(_) => Ok(()),
+        }
+    }
+
+    /// The target face count for an input of `faces` faces.
+    pub fn faces_for(self, faces: usize) -> Result<usize> {
+        self.validate()?;
+        match self {
+            BaseTarget::Ratio(r) => Ok(((faces as f64 * r).round() as usize).max(1)),
             BaseTarget::Faces(n) => Ok(n),
         }
     }
