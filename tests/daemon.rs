@@ -1316,6 +1316,7 @@ fn out_of_range_sizes_are_refused_by_name() {
         ("--keep-segments", "0"),
         ("--keep-mib", "0"),
         ("--keep-mib", "2000000000"),
+        ("--settle-ms", "600001"),
     ] {
         let err = refused_at_start(&watch, &out, &[flag, v]);
         assert!(err.contains(flag.trim_start_matches('-')) && err.contains("outside"), "{flag} {v}: {err}");

@@ -52,7 +52,7 @@ pub struct ServeArgs {
     /// Capacity of each queue between stages.
     #[arg(long, default_value_t = 4)]
     queue: usize,
-    /// A watched file must stay unchanged this long before it is taken.
+    /// A watched file must stay unchanged this long before it is taken (0..=600000).
     #[arg(long, default_value_t = 200)]
     settle_ms: u64,
     /// Frames the relay keeps for slow clients.

@@ -65,7 +65,8 @@ pub struct ServeConfig {
     pub in_flight: usize,
     /// Capacity of each inter-stage queue. Default: 4.
     pub queue: usize,
-    /// How long a watched file must stay unchanged before it is taken. Default: 200 ms.
+    /// How long a watched file must stay unchanged before it is taken, at most [`MAX_SETTLE`].
+    /// Default: 200 ms.
     pub settle: Duration,
     /// Frames the relay keeps for slow clients. Default: 32.
     pub relay_buffer: usize,
@@ -149,9 +150,21 @@ impl ServeConfig {
         if !(Duration::from_secs(1)..=Duration::from_secs(3600)).contains(&self.http_timeout) {
             return Err(Error::Config(format!("serve: http-timeout {:?} is outside [1 s, 3600 s]", self.http_timeout)));
         }
+        // A watcher that waits longer than this for a file to settle takes no frame a capture
+        // rig would wait for: a setting this large is a typo, and the daemon would sit idle.
+        if self.settle > MAX_SETTLE {
+            return Err(Error::Config(format!(
+                "serve: settle-ms {} is outside [0, {}]",
+                self.settle.as_millis(),
+                MAX_SETTLE.as_millis()
+            )));
+        }
         Ok(())
     }
 }
+
+/// The longest [`ServeConfig::settle`]: ten minutes.
+pub const MAX_SETTLE: Duration = Duration::from_secs(600);
 
 /// How long a listener (TCP ingest, the relay) waits after a failed accept before it tries
 /// again.
