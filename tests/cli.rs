@@ -290,6 +290,18 @@ fn metrics_of_a_sequence_measures_each_pair_and_averages() {
     let per: Vec<f64> = v["per_frame"].as_array().unwrap().iter().map(|f| f["d1_psnr"].as_f64().unwrap()).collect();
     assert_eq!(v["d1_psnr"].as_f64().unwrap(), per.iter().sum::<f64>() / 3.0);
     assert_eq!(v["per_frame"][2]["distorted"], p("out/d_002.ply"));
+    // A ztmesh stream in the GLB carriage is no mesh to measure (its glTF mesh is the base-mesh
+    // preview) or to code; the plain GLB that `decode` writes is.
+    let (ok, log) = ztmesh(&["encode", &p("in/f_0.ply"), "-o", &p("f0.glb"), "--levels", "2"]);
+    assert!(ok, "{log}");
+    for cmd in [&["metrics", &p("in/f_0.ply"), &p("f0.glb")][..], &["encode", &p("f0.glb"), "-o", &p("again.ztm")]] {
+        let (ok, log) = ztmesh(cmd);
+        assert!(!ok && log.contains("f0.glb") && log.contains("GLB carriage"), "{cmd:?}: {log}");
+    }
+    let (ok, log) = ztmesh(&["decode", &p("f0.glb"), "-o", &p("f0_plain.glb")]);
+    assert!(ok, "{log}");
+    let (ok, log) = ztmesh(&[&["metrics", &p("in/f_0.ply"), &p("f0_plain.glb")][..], &figures].concat());
+    assert!(ok && log.contains("D1 PSNR"), "{log}");
     // A frame missing on one side: the counts differ.
     std::fs::rename(d.join("out/d_001.ply"), d.join("d_001.ply")).unwrap();
     let (ok, log) = ztmesh(&[&["metrics", &p("in"), &p("out")][..], &figures].concat());

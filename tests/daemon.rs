@@ -579,8 +579,8 @@ fn send_resends_what_a_crashed_daemon_did_not_store() {
     sigterm(&mut b);
 }
 
-/// `--stdin` alone: length-prefixed frames are coded, a garbage one is reported by its name,
-/// and at the end of stdin the daemon drains and exits 0 with every frame in its segment.
+/// `--stdin` alone: length-prefixed frames are coded, a garbage one and a ztmesh stream in the
+/// GLB carriage are reported by their names, and at the end of stdin the daemon drains and exits 0 with every frame in its segment.
 #[test]
 fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     let (_, out) = dirs("stdin");
@@ -601,6 +601,15 @@ fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     }
     feed.extend_from_slice(&6u32.to_be_bytes());
     feed.extend_from_slice(b"junk!!");
+    // A ztmesh stream in the GLB carriage is a valid glTF file, but its mesh is the base-mesh
+    // preview: refused, not coded as that coarse mesh.
+    let (mesh_in, carriage) = (out.with_file_name("blob.ply"), out.with_file_name("blob.glb"));
+    std::fs::write(&mesh_in, blob_ply(2, 0)).unwrap();
+    let (ok, log) = common::ztmesh(&["encode", mesh_in.to_str().unwrap(), "-o", carriage.to_str().unwrap()]);
+    assert!(ok, "{log}");
+    let bytes = std::fs::read(&carriage).unwrap();
+    feed.extend_from_slice(&(bytes.len() as u32).to_be_bytes());
+    feed.extend_from_slice(&bytes);
     let writer = std::thread::spawn(move || stdin.write_all(&feed));
     let status = wait_exit(&mut child, "the daemon did not end with its stdin");
     writer.join().unwrap().unwrap();
@@ -608,6 +617,7 @@ fn stdin_ingest_codes_its_frames_and_ends_with_it() {
     child.stderr.take().unwrap().read_to_string(&mut log).unwrap();
     assert!(status.success(), "{status}\n{log}");
     assert!(log.contains("stdin#3") && log.contains("malformed frame skipped"), "{log}");
+    assert!(log.lines().any(|l| l.contains("stdin#4") && l.contains("GLB carriage")), "{log}");
     assert_eq!(segment_frames(&out).iter().map(|f| f.0).collect::<Vec<_>>(), [0, 1, 2]);
 }
 

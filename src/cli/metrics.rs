@@ -4,9 +4,10 @@
 use clap::{Args, ValueEnum};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use ztmesh::codec::sequence::load_frame;
 use ztmesh::io::frames;
 use ztmesh::metrics;
-use ztmesh::{Error, Result, mesh};
+use ztmesh::{Error, Result};
 
 /// `ztmesh metrics`'s arguments.
 #[derive(Args)]
@@ -52,7 +53,7 @@ pub fn run_metrics(a: MetricsArgs) -> Result<()> {
     if sequence(&reference) || sequence(&distorted) {
         return run_sequence(&reference, &distorted, &cfg, threads, json);
     }
-    let r = metrics::compare_with(&mesh::load(&reference)?, &mesh::load(&distorted)?, &cfg, threads)?;
+    let r = metrics::compare_with(&load_frame(&reference)?, &load_frame(&distorted)?, &cfg, threads)?;
     if json {
         out!("{}", serde_json::to_string_pretty(&metrics_json(&r)).expect("json"));
     } else {
@@ -131,7 +132,7 @@ fn run_sequence(
         workers,
         |i| {
             let (r, d) = &pairs[i];
-            metrics::compare_with(&mesh::load(r)?, &mesh::load(d)?, cfg, inner)
+            metrics::compare_with(&load_frame(r)?, &load_frame(d)?, cfg, inner)
                 .map_err(|e| e.during(format!("frame {i} ({} against {})", r.display(), d.display())))
         },
         |i, r| match r {

@@ -4,10 +4,32 @@ use crate::bitstream::FrameParts;
 use crate::container::{
     self, ContainerFormat, DemuxedFrame, Demuxer, Muxer, RateNote, RateTarget, SequenceInfo, truncate,
 };
-use crate::error::{Result, decode_error};
-use crate::{DecodeOptions, EncodedFrame, EncoderConfig, decode_frame, encode_frame, mesh};
+use crate::error::{Error, Result, decode_error};
+use crate::{DecodeOptions, EncodedFrame, EncoderConfig, Mesh, decode_frame, encode_frame, mesh};
 use std::ops::ControlFlow;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// Why `bytes` cannot be taken as a frame's mesh, if they are a ztmesh stream in the GLB
+/// carriage: its glTF mesh is only the base-mesh preview that plain viewers show (spec §12), so
+/// coding or measuring it as the frame would silently use that coarse mesh.
+pub fn carriage_refusal(bytes: &[u8]) -> Option<String> {
+    container::glb::is_ztmesh(bytes).then(|| {
+        "a ztmesh stream (the GLB carriage), whose glTF mesh is only its base-mesh preview; decode it to a mesh first (ztmesh decode)".to_string()
+    })
+}
+
+/// The mesh in the file at `path`, as a frame to code or measure: [`mesh::load`], except that
+/// a ztmesh stream in the GLB carriage is refused ([`carriage_refusal`]).
+pub fn load_frame(path: &Path) -> Result<Mesh> {
+    if mesh::MeshFormat::from_path(path) != Some(mesh::MeshFormat::Glb) {
+        return mesh::load(path);
+    }
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if let Some(why) = carriage_refusal(&bytes) {
+        return Err(Error::Mesh(why).in_file(path));
+    }
+    mesh::parse_file(&bytes, path)
+}
 
 /// The sequence header an encoder configuration implies.
 pub fn sequence_info(cfg: &EncoderConfig, frame_count: u32, fps: (u32, u32)) -> SequenceInfo {
@@ -53,7 +75,7 @@ pub fn encode_files_to(
         files.len(),
         crate::parallel::default_workers(files.len()),
         |i| {
-            let m = mesh::load(&files[i])?;
+            let m = load_frame(&files[i])?;
             match target {
                 None => encode_frame(&m, cfg).map(|e| (e, None)),
                 Some(t) => {

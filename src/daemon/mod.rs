@@ -30,7 +30,7 @@ pub mod stats;
 
 use crate::bitstream::FrameParts;
 use crate::codec::encode::{encode_analysis, remesh_stage, wavelet_stage};
-use crate::codec::sequence::sequence_info;
+use crate::codec::sequence::{carriage_refusal, sequence_info};
 use crate::error::{Error, Result};
 use crate::{EncoderConfig, mesh};
 use ingest::RawFrame;
@@ -451,6 +451,9 @@ pub async fn run(
     let (c1, c2) = (enc_cfg.clone(), enc_cfg.clone());
     let width = cfg.in_flight.max(1);
     let remesh = spawn_stage(parse_rx, rm_tx, width, 0, stats.clone(), move |raw: RawFrame| {
+        if let Some(why) = (raw.format == mesh::MeshFormat::Glb).then(|| carriage_refusal(&raw.bytes)).flatten() {
+            return Err(why);
+        }
         let m = mesh::parse(&raw.bytes, raw.format).map_err(|e| format!("{}: {}", e.at, e.what))?;
         remesh_stage(&m, &c1).map_err(|e| e.to_string())
     });

@@ -251,7 +251,7 @@ pub fn run(frames: &[PathBuf], cfg: &EvalConfig, progress: &mut dyn FnMut(Progre
         workers,
         |j| {
             let (r, f) = (j / frames.len(), j % frames.len());
-            let input = mesh::load(&frames[f])?;
+            let input = crate::codec::sequence::load_frame(&frames[f])?;
             let (encode_ms, points, rate) = measure_frame(&input, &configs[r], &cfg.metrics, f as u32, cfg.target)?;
             Ok::<_, Error>(FrameResult { rate_point: r, frame: f, encode_ms, points, rate })
         },
