@@ -593,7 +593,7 @@ fn dump_coeffs_from_a_stream_and_from_a_mesh() {
     assert_eq!(shape(&n, "qp"), Some(vec![1]));
     assert_eq!(shape(&n, "lod0").map(|s| s.len()), Some(1));
     let (ok, log) = ztmesh(&["dump-coeffs", &p("s.ztm"), "-o", &p("x.npz"), "--index", "5"]);
-    assert!(!ok && log.contains("no frame 5 (2 in the stream)"), "{log}");
+    assert!(!ok && log.contains("no frame 5 (2 in the stream, frames 0 to 1)"), "{log}");
     // A plain glTF mesh in a .glb is a mesh, not a stream (`.glb` is also the GLB carriage's
     // extension: it was taken for a stream, and refused).
     let input = ztmesh::mesh::load(std::path::Path::new(&p("in/f_0.ply"))).unwrap();
