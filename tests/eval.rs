@@ -161,6 +161,12 @@ fn cli_eval_plot_bdrate_render() {
     let (ok, log) = ztmesh(&["plot", &p("out/rd.csv"), &format!("anchor={}", p("other.csv")), "-o", &p("cmp.svg")]);
     assert!(ok, "{log}");
     assert!(svg_texts(&std::fs::read_to_string(p("cmp.svg")).unwrap()).contains(&"anchor".to_string()));
+    // The name decides the format: .svg or .png (any case); another is refused and nothing is
+    // written (an SVG went into `cmp.jpg` before).
+    let (ok, log) = ztmesh(&["plot", &p("out/rd.csv"), "-o", &p("cmp.jpg")]);
+    assert!(!ok && log.contains("give a .svg or a .png") && !d.join("cmp.jpg").exists(), "{log}");
+    let (ok, log) = ztmesh(&["plot", &p("out/rd.csv"), "-o", &p("cmp.PNG")]);
+    assert!(ok && std::fs::read(p("cmp.PNG")).unwrap().starts_with(b"\x89PNG"), "{log}");
     let (ok, log) = ztmesh(&["eval", &p("in"), "--rate-points", "nonsense", "-o", &p("x")]);
     assert!(!ok && log.contains("not a preset"), "{log}");
 

@@ -146,9 +146,18 @@ fn read_curves(arg: &str, rate_column: Option<&str>, comparison: bool) -> Result
         .map_err(|e| Error::Config(format!("{}: {e}", path.display())))
 }
 
+/// Whether a plot written to `output` is a PNG (`.png`) or an SVG (`.svg`); any other name is
+/// an error, as an SVG under `plot.jpg` was written before.
+fn plot_is_png(output: &Path) -> Result<bool> {
+    match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("png") => Ok(true),
+        Some("svg") => Ok(false),
+        _ => Err(Error::Config(format!("plot: -o {}: give a .svg or a .png file", output.display()))),
+    }
+}
+
 fn write_plot(curves: &[plot::Curve], title: &str, rate_label: &str, output: &Path, size: (u32, u32)) -> Result<()> {
-    let is_png = output.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    let bytes = if is_png {
+    let bytes = if plot_is_png(output)? {
         plot::png(curves, title, rate_label, size)
     } else {
         plot::svg(curves, title, rate_label, size).map(String::into_bytes)
@@ -294,6 +303,8 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
 }
 
 pub fn run_plot(a: PlotArgs) -> Result<()> {
+    // Before any CSV is read: the name decides the format.
+    plot_is_png(&a.output)?;
     let mut curves = Vec::new();
     let mut rate_label = String::new();
     for (i, input) in a.inputs.iter().enumerate() {
