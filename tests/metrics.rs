@@ -181,3 +181,32 @@ fn sequence_figures_average_the_frames_psnrs() {
     let one = SequenceMetrics::of(&[frame(40.0, 41.0, 3.0)]).expect("one frame");
     assert_eq!((one.d1_psnr, one.d2_psnr, one.hausdorff, one.worst_d1), (40.0, 41.0, 3.0, 0));
 }
+
+/// A non-finite vertex that no face uses is no part of the surface (and `encode` drops it):
+/// the comparison is the one without it, bit for bit, in every mode. It made the bounding box
+/// non-finite and the comparison an error before. A face's non-finite vertex is an error: the
+/// bounding box passed over a NaN, and its face was sampled as if it were not there.
+#[test]
+fn stray_non_finite_vertices_are_not_part_of_the_surface() {
+    let m = synth::blob(3, 0.4);
+    let moved = Mesh { positions: m.positions.iter().map(|p| *p * 1.01).collect(), faces: m.faces.clone() };
+    let mut stray = moved.clone();
+    // At the front, so that every face's indices move down by one.
+    stray.positions.insert(0, DVec3::new(f64::NAN, 0.0, f64::INFINITY));
+    stray.faces.iter_mut().for_each(|f| *f = f.map(|v| v + 1));
+    let grid = |target| MetricsConfig { sampling: Sampling::Grid(256), target, peak: None };
+    let vertices = MetricsConfig { sampling: Sampling::Vertices, target: Target::Surface, peak: None };
+    for cfg in [grid(Target::NearestSample), grid(Target::Surface), vertices] {
+        let want = compare(&m, &moved, &cfg).expect("metrics");
+        assert_eq!(compare(&m, &stray, &cfg).expect("a stray NaN vertex"), want, "{cfg:?}");
+        let mut reference = m.clone();
+        reference.positions.push(DVec3::splat(f64::NAN));
+        assert_eq!(compare(&reference, &moved, &cfg).expect("a stray NaN vertex"), want, "{cfg:?}");
+    }
+    let mut used = moved.clone();
+    used.positions[used.faces[0][0] as usize].x = f64::NAN;
+    for cfg in [grid(Target::NearestSample), vertices] {
+        let e = compare(&m, &used, &cfg).expect_err("a face's NaN vertex").to_string();
+        assert!(e.contains("non-finite"), "{e}");
+    }
+}
