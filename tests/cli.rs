@@ -298,6 +298,9 @@ fn metrics_of_a_sequence_measures_each_pair_and_averages() {
         let (ok, log) = ztmesh(cmd);
         assert!(!ok && log.contains("f0.glb") && log.contains("GLB carriage"), "{cmd:?}: {log}");
     }
+    // A .ztm is named as a stream to decode, not as an unknown mesh extension.
+    let (ok, log) = ztmesh(&["metrics", &p("in/f_0.ply"), &p("s.ztm")]);
+    assert!(!ok && log.contains("s.ztm") && log.contains("a ztmesh stream, not a mesh"), "{log}");
     let (ok, log) = ztmesh(&["decode", &p("f0.glb"), "-o", &p("f0_plain.glb")]);
     assert!(ok, "{log}");
     let (ok, log) = ztmesh(&[&["metrics", &p("in/f_0.ply"), &p("f0_plain.glb")][..], &figures].concat());

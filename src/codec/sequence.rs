@@ -19,8 +19,14 @@ pub fn carriage_refusal(bytes: &[u8]) -> Option<String> {
 }
 
 /// The mesh in the file at `path`, as a frame to code or measure: [`mesh::load`], except that
-/// a ztmesh stream in the GLB carriage is refused ([`carriage_refusal`]).
+/// a ztmesh stream in the GLB carriage is refused ([`carriage_refusal`]), and a `.ztm` file is
+/// named as a stream to decode rather than as an unknown mesh extension.
 pub fn load_frame(path: &Path) -> Result<Mesh> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ztm")) {
+        return Err(
+            Error::Mesh("a ztmesh stream, not a mesh; decode it to a mesh first (ztmesh decode)".into()).in_file(path)
+        );
+    }
     if mesh::MeshFormat::from_path(path) != Some(mesh::MeshFormat::Glb) {
         return mesh::load(path);
     }
