@@ -177,6 +177,9 @@ pub struct DirState {
     /// their size and time then.
     finished: Finished,
     scan: u64,
+    /// Files taken while another listed file had their number, with that file and the number,
+    /// until [`DirState::take_shared_numbers`].
+    shared: Vec<(PathBuf, PathBuf, u64)>,
 }
 
 impl DirState {
@@ -205,8 +208,12 @@ impl DirState {
         self.scan += 1;
         let scan = self.scan;
         let mut ready: Vec<(u64, PathBuf)> = Vec::new();
+        // Every listed frame file's number (numbers only: a rig that keeps its frames lists
+        // a hundred thousand files at every scan).
+        let mut numbers: Vec<u64> = Vec::new();
         for (path, state) in listing {
             let Some(n) = frame_number(&path) else { continue };
+            numbers.push(n);
             if let Some(at) = self.taken.get_mut(&path) {
                 *at = scan;
                 continue;
@@ -246,6 +253,18 @@ impl DirState {
             .min();
         ready.retain(|(n, _)| hold.is_none_or(|h| *n < h));
         ready.sort();
+        // Two files of one number (`f_1.ply` beside `f_01.ply`, or one frame in two formats) are
+        // both taken, as two frames; `encode` refuses such inputs, so the operator is told.
+        for (n, p) in &ready {
+            if numbers.iter().filter(|&m| m == n).nth(1).is_none() {
+                continue;
+            }
+            // Rare, so the other file is looked for among all the remembered ones.
+            let mut others = self.taken.keys().chain(self.seen.keys());
+            if let Some(other) = others.find(|q| *q != p && frame_number(q) == Some(*n)) {
+                self.shared.push((p.clone(), other.clone(), *n));
+            }
+        }
         ready
             .into_iter()
             .map(|(_, p)| {
@@ -254,6 +273,12 @@ impl DirState {
                 p
             })
             .collect()
+    }
+
+    /// The files taken since the last call while another listed file had their number: each
+    /// with that other file and the number.
+    pub fn take_shared_numbers(&mut self) -> Vec<(PathBuf, PathBuf, u64)> {
+        std::mem::take(&mut self.shared)
     }
 
     /// Files remembered (taken or waiting to settle).
@@ -325,6 +350,14 @@ pub async fn watch_dir(
             }
             let settled = state.scan(listing, Instant::now(), settle);
             listed_in = scan_started.elapsed();
+            for (path, other, n) in state.take_shared_numbers() {
+                tracing::warn!(
+                    file = %path.display(),
+                    other = %other.display(),
+                    number = n,
+                    "frame file has the number of another file in the watched directory; each is coded as a frame of its own"
+                );
+            }
             for path in settled {
                 let name = path.display().to_string();
                 let (bytes, file) = match read_frame_file(&path, max_frame).await {
@@ -561,6 +594,23 @@ mod tests {
         growing[3] = file("f_11.ply", 2, 3);
         assert!(d.scan(growing.clone(), at(900), settle).is_empty());
         assert_eq!(d.scan(growing, at(1200), settle), vec![PathBuf::from("f_11.ply")]);
+    }
+
+    /// Two listed files of one number are both taken, each as a frame, and each is reported
+    /// with the other; files of distinct numbers are not.
+    #[test]
+    fn files_of_one_number_are_both_taken_and_reported() {
+        let (mut d, t0, settle) = (DirState::default(), Instant::now(), Duration::from_millis(10));
+        let at = |ms| t0 + Duration::from_millis(ms);
+        let listing = || vec![file("f_1.ply", 5, 1), file("f_01.ply", 5, 1), file("f_2.ply", 5, 1)];
+        assert!(d.scan(listing(), at(0), settle).is_empty());
+        let got = d.scan(listing(), at(50), settle);
+        assert_eq!(got, ["f_01.ply", "f_1.ply", "f_2.ply"].map(PathBuf::from));
+        let p = PathBuf::from;
+        assert_eq!(d.take_shared_numbers(), vec![(p("f_01.ply"), p("f_1.ply"), 1), (p("f_1.ply"), p("f_01.ply"), 1)]);
+        assert!(d.take_shared_numbers().is_empty(), "reported once");
+        assert!(d.scan(listing(), at(100), settle).is_empty());
+        assert!(d.take_shared_numbers().is_empty(), "nothing taken, nothing reported");
     }
 
     /// A settled file waits for a lower-numbered one still being written (before, f_2 went
