@@ -154,14 +154,16 @@ fn metric_error(what: String) -> Error {
     Error::Mesh(format!("metrics: {what}"))
 }
 
-/// `m` without its vertices that are not finite and that no face uses. They are no part of the
-/// surface, and `encode` drops them too (`mesh::clean` drops unreferenced vertices); kept, they
-/// would make the bounding box NaN and the comparison an error. Finite unreferenced vertices
-/// stay: the bounding box, and so the default peak, has always included them. A face's
-/// non-finite vertex stays, and the bounding box refuses it.
-fn without_stray_non_finite(m: &Mesh) -> std::borrow::Cow<'_, Mesh> {
+/// `m` without its vertices that are not finite and that no face uses, or an error for a face
+/// that uses one. Such a vertex is no part of the surface, and `encode` drops it too
+/// (`mesh::clean` drops unreferenced vertices); kept, it would make the bounding box NaN and the
+/// comparison an error. A face's non-finite vertex is an error: the bounding box alone would
+/// not tell (`min` and `max` pass over NaN), and the face would be sampled as if absent. Finite
+/// unreferenced vertices stay: the bounding box, and so the default peak, has always included
+/// them.
+fn usable_vertices<'m>(m: &'m Mesh, what: &str) -> Result<std::borrow::Cow<'m, Mesh>> {
     if m.positions.iter().all(|p| p.is_finite()) {
-        return std::borrow::Cow::Borrowed(m);
+        return Ok(std::borrow::Cow::Borrowed(m));
     }
     let mut used = vec![false; m.positions.len()];
     for &v in m.faces.iter().flatten() {
@@ -169,30 +171,30 @@ fn without_stray_non_finite(m: &Mesh) -> std::borrow::Cow<'_, Mesh> {
             *u = true;
         }
     }
-    let keep = |v: usize| used[v] || m.positions[v].is_finite();
     // Old index to new, for the vertices kept (`u32::MAX` for the others, which no face uses).
     let mut renumber = vec![u32::MAX; m.positions.len()];
     let mut positions = Vec::with_capacity(m.positions.len());
     for (v, &p) in m.positions.iter().enumerate() {
-        if keep(v) {
-            renumber[v] = positions.len() as u32;
-            positions.push(p);
+        match (p.is_finite(), used[v]) {
+            (false, true) => {
+                return Err(metric_error(format!("the {what} mesh has a face with a non-finite vertex coordinate")));
+            }
+            (false, false) => {}
+            (true, _) => {
+                renumber[v] = positions.len() as u32;
+                positions.push(p);
+            }
         }
     }
     // An index out of range is left as it is, for the sampler's own check to refuse.
     let faces = m.faces.iter().map(|f| f.map(|v| renumber.get(v as usize).copied().unwrap_or(v))).collect();
-    std::borrow::Cow::Owned(Mesh { positions, faces })
+    Ok(std::borrow::Cow::Owned(Mesh { positions, faces }))
 }
 
 /// A mesh's bounding box, which must exist and be finite, and its faces, which must exist (the
 /// samples' normals and the exact distances come from them).
 fn checked_bounds(m: &Mesh, what: &str) -> Result<(DVec3, DVec3)> {
     let (lo, hi) = m.bounds().ok_or_else(|| metric_error(format!("the {what} mesh has no vertices")))?;
-    // After `without_stray_non_finite`, a non-finite vertex is one a face uses. The box alone
-    // would not tell: `min` and `max` pass over NaN, so such a face was sampled as if absent.
-    if m.positions.iter().any(|p| !p.is_finite()) {
-        return Err(metric_error(format!("the {what} mesh has a face with a non-finite vertex coordinate")));
-    }
     if !(hi - lo).is_finite() {
         return Err(metric_error(format!(
             "the {what} mesh's bounding box is not finite (a coordinate is not finite, or they span more than a double holds)"
@@ -280,10 +282,11 @@ pub fn compare(a: &Mesh, b: &Mesh, cfg: &MetricsConfig) -> Result<Metrics> {
 /// direction is one thread's work, in sample order, so every sum and tie is as in [`compare`]).
 /// The two directions' search structures are then held at once.
 pub fn compare_with(a: &Mesh, b: &Mesh, cfg: &MetricsConfig, workers: usize) -> Result<Metrics> {
-    let (a, b) = (without_stray_non_finite(a), without_stray_non_finite(b));
+    let a = usable_vertices(a, "reference")?;
+    let (alo, ahi) = checked_bounds(&a, "reference")?;
+    let b = usable_vertices(b, "distorted")?;
+    let (blo, bhi) = checked_bounds(&b, "distorted")?;
     let (a, b) = (a.as_ref(), b.as_ref());
-    let (alo, ahi) = checked_bounds(a, "reference")?;
-    let (blo, bhi) = checked_bounds(b, "distorted")?;
     let (lo, hi) = (alo.min(blo), ahi.max(bhi));
     let range = (hi - lo).max_element();
     if !range.is_finite() {
