@@ -315,30 +315,39 @@ fn metrics_of_a_sequence_measures_each_pair_and_averages() {
     assert!(!ok && log.contains("do not pair up") && log.contains("d_002.ply"), "{log}");
 }
 
+/// The `.ztm` stream at `from` written again to `to`, each frame's chunks as `edit` leaves them
+/// and under the index it returns (given the frame's own).
+fn remux(from: &Path, to: &Path, mut edit: impl FnMut(u32, &mut ztmesh::bitstream::FrameParts) -> u32) {
+    use ztmesh::container::{self, Muxer};
+    let (seq, frames, _) = container::read_all(std::fs::read(from).unwrap()).unwrap();
+    let mut out = Vec::new();
+    let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
+    for f in &frames {
+        let mut parts = f.parts.clone().unwrap();
+        let index = edit(f.index, &mut parts);
+        mux.write_frame(index, &parts).unwrap();
+    }
+    mux.finish().unwrap();
+    drop(mux);
+    std::fs::write(to, &out).unwrap();
+}
+
 /// A frame whose chunks are intact but whose base mesh does not decode (a crafted or buggy
 /// stream): `decode` reports it by index, still writes the other frames, and fails naming how
 /// many did not decode. (Before, the first such frame stopped the whole decode.)
 #[test]
 fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
-    use ztmesh::container::{self, Muxer};
     let d = blob_stream("cli_badframe", 3);
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
-    let mut out = Vec::new();
-    let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
-    for f in &frames {
-        let mut parts = f.parts.clone().unwrap();
-        if f.index == 1 {
+    remux(&d.join("s.ztm"), &d.join("bad.ztm"), |index, parts| {
+        if index == 1 {
             // The base unit's body garbled; the muxer gives the chunk a fresh CRC.
             for b in parts.base.iter_mut().skip(8) {
                 *b = !*b;
             }
         }
-        mux.write_frame(f.index, &parts).unwrap();
-    }
-    mux.finish().unwrap();
-    drop(mux);
-    std::fs::write(p("bad.ztm"), &out).unwrap();
+        index
+    });
     let (ok, log) = ztmesh(&["decode", &p("bad.ztm"), "-o", &p("o_%d.ply")]);
     assert!(!ok, "{log}");
     assert!(log.contains("frame 1:") && log.contains("1 of 3 frames did not decode"), "{log}");
@@ -358,18 +367,9 @@ fn decode_writes_the_frames_that_decode_and_fails_for_the_others() {
 /// (They took frame 0 by default before: `info` showed no pass detail, the others failed.)
 #[test]
 fn frame_choices_default_to_the_streams_first_frame() {
-    use ztmesh::container::{self, Muxer};
     let d = blob_stream("cli_firstframe", 3);
     let p = |s: &str| d.join(s).to_str().unwrap().to_string();
-    let (seq, frames, _) = container::read_all(std::fs::read(p("s.ztm")).unwrap()).unwrap();
-    let mut out = Vec::new();
-    let mut mux = container::ztm::ZtmMuxer::new(&mut out, &seq.unwrap(), true).unwrap();
-    for f in &frames {
-        mux.write_frame(f.index + 5, f.parts.as_ref().unwrap()).unwrap();
-    }
-    mux.finish().unwrap();
-    drop(mux);
-    std::fs::write(p("later.ztm"), &out).unwrap();
+    remux(&d.join("s.ztm"), &d.join("later.ztm"), |index, _| index + 5);
     let (ok, log) = ztmesh(&["info", &p("later.ztm")]);
     assert!(ok && log.contains("ztmesh frame:") && !log.contains("no pass detail"), "{log}");
     let (ok, first) = ztmesh(&["info", &p("later.ztm"), "--frame", "5", "--json"]);

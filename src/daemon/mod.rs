@@ -451,7 +451,9 @@ pub async fn run(
     let (c1, c2) = (enc_cfg.clone(), enc_cfg.clone());
     let width = cfg.in_flight.max(1);
     let remesh = spawn_stage(parse_rx, rm_tx, width, 0, stats.clone(), move |raw: RawFrame| {
-        if let Some(why) = (raw.format == mesh::MeshFormat::Glb).then(|| carriage_refusal(&raw.bytes)).flatten() {
+        if raw.format == mesh::MeshFormat::Glb
+            && let Some(why) = carriage_refusal(&raw.bytes)
+        {
             return Err(why);
         }
         let m = mesh::parse(&raw.bytes, raw.format).map_err(|e| format!("{}: {}", e.at, e.what))?;
